@@ -1,0 +1,69 @@
+<mujoco model="spindle_twin_updt">
+  <compiler angle="radian"/>
+
+  <option timestep="1e-05" gravity="0 0 0" integrator="RK4">
+    <flag constraint="disable" contact="disable"/>
+  </option>
+
+  <worldbody>
+    <geom name="tool" size="0.001 0.004 0.004" pos="0 0.0065 0.063" type="box" contype="0" conaffinity="0" group="1" rgba="0.3 0.75 0.95 1"/>
+    <site name="tool_tip" size="0.001" pos="0 0.003 0.06"/>
+    <site name="radial_x_front_anchor" size="0.001" pos="-1 0 0.103833"/>
+    <site name="radial_x_rear_anchor" size="0.001" pos="-1 0 -0.103833"/>
+    <site name="radial_y_front_anchor" size="0.001" pos="0 -1 0.103833"/>
+    <site name="radial_y_rear_anchor" size="0.001" pos="0 -1 -0.103833"/>
+    <site name="damper_x_anchor" size="0.001" pos="-1 0 0"/>
+    <site name="damper_y_anchor" size="0.001" pos="0 -1 0"/>
+    <site name="axial_anchor" size="0.001" pos="0 0 -1"/>
+    <body name="rotor">
+      <inertial pos="1e-06 0 0" mass="0.5" diaginertia="0.0014 0.0014 5e-05"/>
+      <joint name="rotor_free" type="free"/>
+      <geom name="shaft" size="0.025 0.07" type="cylinder" contype="0" conaffinity="0" group="1" rgba="0.62 0.64 0.68 1"/>
+      <geom name="thrust_disk" size="0.05 0.005" pos="0 0 -0.07" type="cylinder" contype="0" conaffinity="0" group="1" rgba="0.62 0.64 0.68 1"/>
+      <geom name="workpiece" size="0.01 0.005" pos="0 0 0.055" type="cylinder" contype="0" conaffinity="0" group="1" rgba="0.83 0.85 0.88 1"/>
+      <site name="spin_axis" size="0.001"/>
+      <site name="radial_x_front_rotor" size="0.001" pos="0 0 0.103833"/>
+      <site name="radial_x_rear_rotor" size="0.001" pos="0 0 -0.103833"/>
+      <site name="radial_y_front_rotor" size="0.001" pos="0 0 0.103833"/>
+      <site name="radial_y_rear_rotor" size="0.001" pos="0 0 -0.103833"/>
+      <site name="damper_x_rotor" size="0.001"/>
+      <site name="damper_y_rotor" size="0.001"/>
+      <site name="axial_rotor" size="0.001"/>
+    </body>
+  </worldbody>
+
+  <tendon>
+    <spatial name="radial_x_front" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_x_front_anchor"/>
+      <site site="radial_x_front_rotor"/>
+    </spatial>
+    <spatial name="radial_x_rear" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_x_rear_anchor"/>
+      <site site="radial_x_rear_rotor"/>
+    </spatial>
+    <spatial name="radial_y_front" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_y_front_anchor"/>
+      <site site="radial_y_front_rotor"/>
+    </spatial>
+    <spatial name="radial_y_rear" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_y_rear_anchor"/>
+      <site site="radial_y_rear_rotor"/>
+    </spatial>
+    <spatial name="damper_x" width="0.0005" damping="157.953" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="damper_x_anchor"/>
+      <site site="damper_x_rotor"/>
+    </spatial>
+    <spatial name="damper_y" width="0.0005" damping="157.953" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="damper_y_anchor"/>
+      <site site="damper_y_rotor"/>
+    </spatial>
+    <spatial name="axial" width="0.0005" stiffness="25000000" damping="176.777" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="axial_anchor"/>
+      <site site="axial_rotor"/>
+    </spatial>
+  </tendon>
+
+  <actuator>
+    <general name="spindle_motor" site="spin_axis" gear="0 0 0 0 0 1" input="vel" biastype="affine" gainprm="0.314159" biasprm="0 0 -0.314159"/>
+  </actuator>
+</mujoco>

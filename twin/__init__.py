@@ -1,0 +1,1 @@
+"""spindle-twin: MuJoCo digital twin of an aerostatic-bearing UPM spindle."""

@@ -1,0 +1,521 @@
+"""Case files: TOML with engineering units in the key names -> validated Case, SI inside.
+
+Every field is checked here, once, so that nothing downstream has to guess. The
+pydantic models hold the values as written (unit in the key name); the properties
+give SI quantities, which is all the rest of the package reads.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+PRESETS = ("updt", "uprm")
+
+# The stiffness of an aerostatic film is speed-independent only below ~10 000 rpm
+# (thesis assumption 1); beyond that the linear model this twin is validated against
+# no longer describes the bearing.
+MAX_SPEED_RPM = 10000.0
+# RK4 resolves a mode with a few 1e-3 phase error per period at T/20; coarser steps
+# give results that look plausible and are wrong, so they are refused.
+MIN_STEPS_PER_PERIOD = 20.0
+DEFAULT_STEPS_PER_PERIOD = 50.0
+# Integer multiples of these make readable, reproducible default time steps.
+NICE_MANTISSAS = (1.0, 2.0, 5.0)
+
+
+class CaseError(ValueError):
+    """A case that cannot be run; the message names each field, value and allowed range."""
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+Positive = Annotated[float, Field(gt=0)]
+NonNegative = Annotated[float, Field(ge=0)]
+Ratio = Annotated[float, Field(ge=0, lt=1)]
+
+
+class Spindle(_Section):
+    name: str = ""
+    mass_kg: Positive
+    radial_stiffness_N_per_um: Positive
+    axial_stiffness_N_per_um: Positive
+    tilt_stiffness_N_m_per_rad: Positive | None = None
+    bearing_l1_mm: Positive
+    bearing_l2_mm: Positive
+    rotor_radius_mm: Positive
+    polar_inertia_g_m2: Positive
+    transverse_inertia_g_m2: Positive
+    linear_damping_ratio: Ratio
+    angular_damping_ratio: Ratio
+    unbalance_um: NonNegative = 0.0
+    bearing_clearance_um: Positive = 5.0
+    motor_bandwidth_Hz: Annotated[float, Field(gt=0, le=20000)] = 1000.0
+
+    @model_validator(mode="after")
+    def _rigid_body(self) -> "Spindle":
+        # A rigid body's principal moments obey J_p <= 2 J_t; MuJoCo refuses others.
+        if self.polar_inertia_g_m2 > 2 * self.transverse_inertia_g_m2:
+            raise ValueError(
+                f"spindle.polar_inertia_g_m2 = {self.polar_inertia_g_m2}: must be <= "
+                f"2 x transverse_inertia_g_m2 = {2 * self.transverse_inertia_g_m2} "
+                "(triangle inequality of a rigid body's inertia)"
+            )
+        return self
+
+    # --- SI view -----------------------------------------------------------------
+    @property
+    def m(self) -> float:
+        return self.mass_kg
+
+    @property
+    def k_radial(self) -> float:
+        return self.radial_stiffness_N_per_um * 1e6
+
+    @property
+    def k_axial(self) -> float:
+        return self.axial_stiffness_N_per_um * 1e6
+
+    @property
+    def l1(self) -> float:
+        return self.bearing_l1_mm * 1e-3
+
+    @property
+    def l2(self) -> float:
+        return self.bearing_l2_mm * 1e-3
+
+    @property
+    def radius(self) -> float:
+        return self.rotor_radius_mm * 1e-3
+
+    @property
+    def k_tilt(self) -> float:
+        """Tilt stiffness; default the thesis's kθ = (k2+k3)(l1²+l2²) + k1 R²."""
+        if self.tilt_stiffness_N_m_per_rad is not None:
+            return self.tilt_stiffness_N_m_per_rad
+        return 2 * self.k_radial * (self.l1**2 + self.l2**2) + self.k_axial * self.radius**2
+
+    @property
+    def J_p(self) -> float:
+        return self.polar_inertia_g_m2 * 1e-3
+
+    @property
+    def J_t(self) -> float:
+        return self.transverse_inertia_g_m2 * 1e-3
+
+    @property
+    def e(self) -> float:
+        return self.unbalance_um * 1e-6
+
+    @property
+    def clearance(self) -> float:
+        return self.bearing_clearance_um * 1e-6
+
+    @property
+    def c_radial(self) -> float:
+        return 2 * self.linear_damping_ratio * math.sqrt(self.k_radial * self.m)
+
+    @property
+    def c_axial(self) -> float:
+        return 2 * self.linear_damping_ratio * math.sqrt(self.k_axial * self.m)
+
+    @property
+    def d_tilt(self) -> float:
+        return 2 * self.angular_damping_ratio * math.sqrt(self.k_tilt * self.J_t)
+
+    @property
+    def com_axial_offset(self) -> float:
+        """CoM position on the spin axis, from the midpoint between the bearing planes.
+
+        The CoM is l1 from the rear bearing and l2 from the front one."""
+        return (self.l1 - self.l2) / 2
+
+    def natural_frequencies_Hz(self, speed_rpm: float) -> dict[str, float]:
+        """Undamped natural frequencies: radial √(k/m), axial √(k1/m), tilt √(kθ/J_t) at
+        rest, and the inertial-frame gyroscopic tilt whirls at speed,
+        λ = [J_pΩ ± √((J_pΩ)² + 4 J_t kθ)] / (2 J_t)."""
+        omega = 2 * math.pi * speed_rpm / 60
+        jp_w = self.J_p * omega
+        root = math.sqrt(jp_w**2 + 4 * self.J_t * self.k_tilt)
+        rates = {
+            "radial": math.sqrt(self.k_radial / self.m),
+            "axial": math.sqrt(self.k_axial / self.m),
+            "tilt": math.sqrt(self.k_tilt / self.J_t),
+            "tilt_forward": (root + jp_w) / (2 * self.J_t),
+            "tilt_backward": (root - jp_w) / (2 * self.J_t),
+        }
+        return {name: rate / (2 * math.pi) for name, rate in rates.items()}
+
+    def highest_natural_frequency_Hz(self, speed_rpm: float) -> float:
+        return max(self.natural_frequencies_Hz(speed_rpm).values())
+
+
+def _nose_chord(nose_radius: float, depth: float) -> float:
+    return 2 * math.sqrt(2 * nose_radius * depth - depth**2)
+
+
+class Turning(_Section):
+    """UPDT face turning: workpiece on the rotor, tool fixed in space, feeding inward."""
+
+    kind: Literal["turning"]
+    speed_rpm: Annotated[float, Field(gt=0, le=MAX_SPEED_RPM)]
+    feed_um_per_rev: Positive
+    depth_um: Positive
+    nose_radius_mm: Positive
+    tool_radius_mm: Positive = 3.0
+    tool_axial_offset_mm: Positive
+    rake_deg: Annotated[float, Field(ge=-45, le=45)] = 0.0
+    clearance_deg: Annotated[float, Field(gt=0, lt=90)] = 15.0
+
+    @model_validator(mode="after")
+    def _geometry(self) -> "Turning":
+        if self.depth_um * 1e-3 >= self.nose_radius_mm:
+            raise ValueError(
+                f"process.depth_um = {self.depth_um}: must be < nose_radius_mm x 1000 = "
+                f"{self.nose_radius_mm * 1e3} (the cut must stay on the nose arc)"
+            )
+        chord_um = _nose_chord(self.nose_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
+        if self.feed_um_per_rev >= chord_um:
+            raise ValueError(
+                f"process.feed_um_per_rev = {self.feed_um_per_rev}: must be < the nose chord at "
+                f"this depth, {chord_um:.4g} um (else the tool leaves uncut ridges)"
+            )
+        return self
+
+    @property
+    def speed(self) -> float:
+        return self.speed_rpm
+
+    @property
+    def feed_per_rev(self) -> float:
+        return self.feed_um_per_rev * 1e-6
+
+    @property
+    def depth(self) -> float:
+        return self.depth_um * 1e-6
+
+    @property
+    def nose_radius(self) -> float:
+        return self.nose_radius_mm * 1e-3
+
+    @property
+    def d1(self) -> float:
+        return self.tool_radius_mm * 1e-3
+
+    @property
+    def d2(self) -> float:
+        return self.tool_axial_offset_mm * 1e-3
+
+    @property
+    def chip_feed(self) -> float:
+        """The pitch between neighbouring cuts across the nose: the feed per revolution."""
+        return self.feed_per_rev
+
+
+class RasterMilling(_Section):
+    """UPRM raster fly-cutting: tool on the rotor at swing radius d1, workpiece on slides."""
+
+    kind: Literal["raster_milling"]
+    speed_rpm: Annotated[float, Field(gt=0, le=MAX_SPEED_RPM)]
+    feed_um_per_rev: Positive | None = None
+    feed_mm_per_min: Positive | None = None
+    depth_um: Positive
+    swing_radius_mm: Positive
+    tool_axial_offset_mm: Positive
+    step_um: Positive
+    nose_radius_mm: Positive
+    strategy: Literal["horizontal", "vertical"] = "horizontal"
+    direction: Literal["up", "down"] = "up"
+    shift_um: NonNegative = 0.0
+
+    @model_validator(mode="after")
+    def _geometry(self) -> "RasterMilling":
+        if (self.feed_um_per_rev is None) == (self.feed_mm_per_min is None):
+            raise ValueError(
+                "process: give exactly one of feed_um_per_rev or feed_mm_per_min "
+                f"(got feed_um_per_rev = {self.feed_um_per_rev}, "
+                f"feed_mm_per_min = {self.feed_mm_per_min})"
+            )
+        if self.depth_um * 1e-3 >= self.swing_radius_mm:
+            raise ValueError(
+                f"process.depth_um = {self.depth_um}: must be < swing_radius_mm x 1000 = "
+                f"{self.swing_radius_mm * 1e3} (depth of cut below the swing radius)"
+            )
+        if self.depth_um * 1e-3 >= self.nose_radius_mm:
+            raise ValueError(
+                f"process.depth_um = {self.depth_um}: must be < nose_radius_mm x 1000 = "
+                f"{self.nose_radius_mm * 1e3} (the cut must stay on the nose arc)"
+            )
+        chord_um = _nose_chord(self.nose_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
+        if self.step_um >= chord_um:
+            raise ValueError(
+                f"process.step_um = {self.step_um}: must be < the nose chord at this depth, "
+                f"{chord_um:.4g} um (else the raster lines leave uncut ridges)"
+            )
+        arc_um = _nose_chord(self.swing_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
+        if self.feed_per_rev * 1e6 >= arc_um:
+            raise ValueError(
+                f"process feed = {self.feed_per_rev * 1e6:.4g} um/rev: must be < the swing-arc "
+                f"chord at this depth, {arc_um:.4g} um"
+            )
+        return self
+
+    @property
+    def speed(self) -> float:
+        return self.speed_rpm
+
+    @property
+    def feed_per_rev(self) -> float:
+        if self.feed_um_per_rev is not None:
+            return self.feed_um_per_rev * 1e-6
+        return self.feed_mm_per_min * 1e-3 / self.speed_rpm
+
+    @property
+    def depth(self) -> float:
+        return self.depth_um * 1e-6
+
+    @property
+    def d1(self) -> float:
+        return self.swing_radius_mm * 1e-3
+
+    @property
+    def d2(self) -> float:
+        return self.tool_axial_offset_mm * 1e-3
+
+    @property
+    def step(self) -> float:
+        return self.step_um * 1e-6
+
+    @property
+    def nose_radius(self) -> float:
+        return self.nose_radius_mm * 1e-3
+
+    @property
+    def chip_feed(self) -> float:
+        """The pitch between neighbouring cuts across the nose: the raster step."""
+        return self.step
+
+    @property
+    def contact_half_angle(self) -> float:
+        """Half the spindle angle during which the tip is below the workpiece surface."""
+        return math.acos((self.d1 - self.depth) / self.d1)
+
+    @property
+    def contact_time(self) -> float:
+        """τ = 60·arccos((d1−d0)/d1)/(π n)."""
+        return 60 * self.contact_half_angle / (math.pi * self.speed_rpm)
+
+
+Process = Annotated[Union[Turning, RasterMilling], Field(discriminator="kind")]
+
+
+class Forces(_Section):
+    """Cutting-force magnitudes (main Fm, thrust Ft, feed/raster Fr) and how they vary."""
+
+    model: Literal["constant", "chip_area", "recorded", "none"] = "constant"
+    main_N: NonNegative = 0.05
+    thrust_N: NonNegative = 0.05
+    feed_N: NonNegative = 0.003
+    specific_main_N_per_mm2: Positive | None = None
+    specific_thrust_N_per_mm2: Positive | None = None
+    specific_feed_N_per_mm2: Positive | None = None
+    record_file: str | None = None
+    fluctuation_rms_percent: Annotated[float, Field(ge=0, le=50)] = 0.0
+    fluctuation_bandwidth_Hz: Positive = 2000.0
+    fluctuation_seed: Annotated[int, Field(ge=0)] = 0
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Forces":
+        if self.model == "recorded" and not self.record_file:
+            raise ValueError("forces.record_file: required when forces.model = 'recorded'")
+        if self.model != "recorded" and self.record_file:
+            raise ValueError(
+                f"forces.record_file = {self.record_file!r}: only allowed with "
+                f"forces.model = 'recorded' (got {self.model!r})"
+            )
+        specific = (self.specific_main_N_per_mm2, self.specific_thrust_N_per_mm2,
+                    self.specific_feed_N_per_mm2)
+        if self.model != "chip_area" and any(v is not None for v in specific):
+            raise ValueError(
+                "forces.specific_*_N_per_mm2: only allowed with forces.model = 'chip_area' "
+                f"(got {self.model!r})"
+            )
+        return self
+
+
+class Simulation(_Section):
+    duration_s: Annotated[float, Field(gt=0, le=60)] = 0.05
+    dt_s: Positive | None = None
+    start: Literal["at_speed", "rest"] = "at_speed"
+    output_every: Annotated[int, Field(ge=1, le=1000)] = 1
+    method: Literal["loop", "rollout"] = "loop"
+
+
+class Case(_Section):
+    name: str = "case"
+    description: str = ""
+    spindle: Spindle
+    process: Process
+    forces: Forces = Forces()
+    simulation: Simulation = Simulation()
+
+    @model_validator(mode="after")
+    def _time_step(self) -> "Case":
+        f_max = self.spindle.highest_natural_frequency_Hz(self.process.speed_rpm)
+        limit = 1 / (MIN_STEPS_PER_PERIOD * f_max)
+        if self.simulation.dt_s is not None and self.simulation.dt_s > limit:
+            raise ValueError(
+                f"simulation.dt_s = {self.simulation.dt_s}: must be <= {limit:.4g} s, "
+                f"1/{MIN_STEPS_PER_PERIOD:g} of the shortest natural period "
+                f"(highest natural frequency {f_max:.1f} Hz)"
+            )
+        servo_rate = 2 * math.pi * self.spindle.motor_bandwidth_Hz
+        if self.dt * servo_rate > 0.5:
+            raise ValueError(
+                f"spindle.motor_bandwidth_Hz = {self.spindle.motor_bandwidth_Hz}: must be <= "
+                f"{0.5 / (2 * math.pi * self.dt):.4g} Hz at dt = {self.dt:.4g} s "
+                "(the speed servo must be resolved by the time step)"
+            )
+        if self.simulation.duration_s / self.dt > 20_000_000:
+            raise ValueError(
+                f"simulation.duration_s = {self.simulation.duration_s}: at dt = {self.dt:.4g} s "
+                "that is more than 2e7 steps; shorten it or coarsen dt_s"
+            )
+        return self
+
+    @property
+    def dt(self) -> float:
+        """The time step: as given, else the largest 1-2-5 value <= T_min/50."""
+        if self.simulation.dt_s is not None:
+            return self.simulation.dt_s
+        f_max = self.spindle.highest_natural_frequency_Hz(self.process.speed_rpm)
+        return nice_floor(1 / (DEFAULT_STEPS_PER_PERIOD * f_max))
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.simulation.duration_s / self.dt))
+
+    @property
+    def omega(self) -> float:
+        """Spin rate Ω in rad/s."""
+        return 2 * math.pi * self.process.speed_rpm / 60
+
+    @property
+    def face_z(self) -> float:
+        """Axial position (rotor frame) of the machining plane: d2 beyond the CoM."""
+        return self.spindle.com_axial_offset + self.process.d2
+
+
+def nice_floor(x: float) -> float:
+    """Largest m·10^k <= x with m in NICE_MANTISSAS."""
+    exponent = math.floor(math.log10(x))
+    best = 10.0 ** (exponent - 1) * NICE_MANTISSAS[-1]
+    for mantissa in NICE_MANTISSAS:
+        candidate = mantissa * 10.0**exponent
+        if candidate <= x * (1 + 1e-12):
+            best = candidate
+    return best
+
+
+def _describe(error: dict, known: dict[tuple, list[str]]) -> str:
+    loc = ".".join(str(p) for p in error["loc"] if not (isinstance(p, str) and p in ("turning", "raster_milling")))
+    kind = error["type"]
+    if kind == "extra_forbidden":
+        parent, key = tuple(error["loc"][:-1]), str(error["loc"][-1])
+        hint = difflib.get_close_matches(key, known.get(parent, []), n=1, cutoff=0.5)
+        suggestion = f"; did you mean {hint[0]!r}? (units are part of the key name)" if hint else ""
+        allowed = ", ".join(known.get(parent, []))
+        return f"{loc}: unknown key{suggestion} (allowed: {allowed})"
+    if kind == "value_error":
+        return str(error["msg"]).removeprefix("Value error, ")
+    if kind == "missing":
+        return f"{loc}: required field is missing"
+    value = error.get("input")
+    message = f"{loc} = {value!r}: {error['msg'].lower().removeprefix('input ')}"
+    bounds = _allowed_range(tuple(error["loc"]))
+    return f"{message} (allowed: {bounds})" if bounds else message
+
+
+_SECTIONS = {"spindle": Spindle, "forces": Forces, "simulation": Simulation,
+             "turning": Turning, "raster_milling": RasterMilling}
+_BOUND_WORDS = (("ge", "{} <= value"), ("gt", "{} < value"), ("le", "value <= {}"), ("lt", "value < {}"))
+
+
+def _allowed_range(loc: tuple) -> str:
+    """The numeric range a field accepts, read from its declared constraints."""
+    if len(loc) < 2:
+        return ""
+    model = _SECTIONS.get(str(loc[-2]))
+    field = model.model_fields.get(str(loc[-1])) if model else None
+    if field is None:
+        return ""
+    parts = [template.format(getattr(meta, attr))
+             for meta in field.metadata
+             for attr, template in _BOUND_WORDS if getattr(meta, attr, None) is not None]
+    return ", ".join(parts)
+
+
+def _known_keys() -> dict[tuple, list[str]]:
+    return {
+        (): list(Case.model_fields),
+        ("spindle",): list(Spindle.model_fields),
+        ("process", "turning"): list(Turning.model_fields),
+        ("process", "raster_milling"): list(RasterMilling.model_fields),
+        ("forces",): list(Forces.model_fields),
+        ("simulation",): list(Simulation.model_fields),
+    }
+
+
+def parse_case(data: dict) -> Case:
+    """Validate a case mapping; raise CaseError listing every problem."""
+    try:
+        return Case.model_validate(data)
+    except ValidationError as exc:
+        known = _known_keys()
+        lines = [_describe(err, known) for err in exc.errors()]
+        raise CaseError("invalid case:\n  " + "\n  ".join(lines)) from None
+
+
+def load_case(name_or_path: str | Path, overrides: dict | None = None) -> Case:
+    """Load a preset by name ('updt', 'uprm') or a TOML file, with optional overrides.
+
+    overrides is a nested mapping merged over the file, e.g.
+    {"simulation": {"duration_s": 0.1}}."""
+    data = read_case_toml(name_or_path)
+    record = data.get("forces", {}).get("record_file")
+    if record and str(name_or_path) not in PRESETS:
+        # A record named in a case file is found next to that file, wherever it is run from.
+        data["forces"]["record_file"] = str((Path(name_or_path).parent / record).resolve())
+    for section, values in (overrides or {}).items():
+        if isinstance(values, dict):
+            data[section] = {**data.get(section, {}), **values}
+        else:
+            data[section] = values
+    return parse_case(data)
+
+
+def read_case_toml(name_or_path: str | Path) -> dict:
+    text = _case_text(name_or_path)
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"case {str(name_or_path)!r}: not valid TOML: {exc}") from None
+
+
+def _case_text(name_or_path: str | Path) -> str:
+    if str(name_or_path) in PRESETS:
+        return resources.files("twin.presets").joinpath(f"{name_or_path}.toml").read_text()
+    path = Path(name_or_path)
+    if not path.is_file():
+        raise CaseError(
+            f"case {str(name_or_path)!r}: no such file, and not a preset (presets: {', '.join(PRESETS)})"
+        )
+    return path.read_text()

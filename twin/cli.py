@@ -1,0 +1,176 @@
+"""The spindle-twin command.
+
+Exit codes: 0 done, 2 bad input (case, option or output folder; nothing written),
+3 the simulation left the modelled physics (non-finite state, rotor beyond clearance).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+import tomllib
+from datetime import datetime, timezone
+from pathlib import Path
+
+import click
+from tqdm import tqdm
+
+from twin.case import PRESETS, Case, CaseError, load_case
+from twin.io import atomic_write_bytes, check_writable, json_bytes, write_run_dir
+from twin.mjcf import to_xml
+from twin.simulate import SimulationError, simulate
+from twin.summary import run_summary
+
+EXIT_BAD_INPUT = 2
+EXIT_SIMULATION = 3
+
+
+def _fail(message: str, code: int) -> None:
+    click.echo(f"spindle-twin: error: {message}", err=True)
+    sys.exit(code)
+
+
+def _parse_set(assignments: tuple[str, ...]) -> dict:
+    """--set section.key=value (value in TOML syntax; bare words are strings)."""
+    overrides: dict = {}
+    for item in assignments:
+        key, sep, raw = item.partition("=")
+        section, dot, name = key.partition(".")
+        if not sep or not dot or not name:
+            raise CaseError(f"--set {item!r}: expected section.key=value, e.g. process.speed_rpm=5000")
+        try:
+            value = tomllib.loads(f"v = {raw}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = raw
+        overrides.setdefault(section, {})[name] = value
+    return overrides
+
+
+def _load(case: str, assignments: tuple[str, ...], **simulation) -> Case:
+    overrides = _parse_set(assignments)
+    extra = {k: v for k, v in simulation.items() if v is not None}
+    if extra:
+        overrides["simulation"] = {**overrides.get("simulation", {}), **extra}
+    return load_case(case, overrides)
+
+
+CASE_HELP = f"A preset ({', '.join(PRESETS)}) or a case TOML file."
+SET_HELP = "Override a case field: section.key=value (repeatable)."
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def main() -> None:
+    """Digital twin of an aerostatic-bearing UPM spindle and the surfaces it cuts.
+
+    \b
+    Example:
+      spindle-twin run                      # the updt preset, into runs/updt-<time>/
+      spindle-twin run uprm --duration 0.2 --out runs/uprm
+      spindle-twin mjcf updt -o updt.xml
+    """
+
+
+@main.command()
+@click.argument("case", default="updt")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Run folder (default runs/<case>-<UTC time>).")
+@click.option("--duration", "duration_s", type=float, default=None, help="Simulated time, s.")
+@click.option("--dt", "dt_s", type=float, default=None, help="Time step, s (default T_min/50).")
+@click.option("--start", type=click.Choice(["at_speed", "rest"]), default=None,
+              help="at_speed: spinning at the case speed; rest: spun up from standstill.")
+@click.option("--method", type=click.Choice(["loop", "rollout"]), default=None,
+              help="Step loop with a force callback, or mujoco.rollout with precomputed forces.")
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+@click.option("--json", "as_json", is_flag=True, help="Print summary.json to stdout.")
+def run(case, out_dir, duration_s, dt_s, start, method, assignments, quiet, as_json) -> None:
+    """Simulate CASE and write trajectory.npz and summary.json.
+
+    \b
+    Example:
+      spindle-twin run updt --duration 0.1 --set process.speed_rpm=5000 --out runs/u5000
+    """
+    try:
+        spec = _load(case, assignments, duration_s=duration_s, dt_s=dt_s, start=start, method=method)
+    except CaseError as exc:
+        _fail(str(exc), EXIT_BAD_INPUT)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+    out_dir = out_dir or Path("runs") / f"{spec.name}-{stamp}"
+    try:
+        check_writable(out_dir)
+    except OSError as exc:
+        _fail(f"--out {str(out_dir)!r}: cannot write there ({exc.strerror or exc})", EXIT_BAD_INPUT)
+
+    with tqdm(total=spec.n_steps, unit="step", disable=quiet, desc=spec.name,
+              file=sys.stderr) as bar:
+        began = time.perf_counter()
+        try:
+            trajectory = simulate(spec, on_chunk=bar.update)
+        except CaseError as exc:
+            _fail(str(exc), EXIT_BAD_INPUT)
+        except SimulationError as exc:
+            _fail(str(exc), EXIT_SIMULATION)
+        wall = time.perf_counter() - began
+    summary = run_summary(spec, trajectory, wall)
+    write_run_dir(out_dir, {"trajectory.npz": trajectory.npz_payload(),
+                            "summary.json": json_bytes(summary)})
+    if as_json:
+        click.echo(json.dumps(summary, indent=2, sort_keys=True))
+    elif not quiet:
+        click.echo(f"wrote {out_dir}/ (trajectory.npz, summary.json) in {wall:.2f} s")
+
+
+@main.command()
+@click.argument("case")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
+              help="Where to write the MJCF XML.")
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+def mjcf(case, output, assignments) -> None:
+    """Write the MuJoCo model (MJCF) of CASE.
+
+    \b
+    Example:
+      spindle-twin mjcf uprm -o uprm.xml && python -m mujoco.viewer --mjcf uprm.xml
+    """
+    try:
+        xml = to_xml(_load(case, assignments))
+    except CaseError as exc:
+        _fail(str(exc), EXIT_BAD_INPUT)
+    try:
+        atomic_write_bytes(output, xml.encode())
+    except OSError as exc:
+        _fail(f"-o {str(output)!r}: cannot write there ({exc.strerror or exc})", EXIT_BAD_INPUT)
+
+
+@main.command()
+@click.argument("case", default="updt")
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+def check(case, assignments) -> None:
+    """Validate CASE and print its SI parameters, time step and natural frequencies.
+
+    \b
+    Example:
+      spindle-twin check my_spindle.toml
+    """
+    try:
+        spec = _load(case, assignments)
+    except CaseError as exc:
+        _fail(str(exc), EXIT_BAD_INPUT)
+    s = spec.spindle
+    report = {
+        "case": spec.name,
+        "process": spec.process.kind,
+        "dt_s": spec.dt,
+        "steps": spec.n_steps,
+        "tilt_stiffness_N_m_per_rad": s.k_tilt,
+        "radial_damping_N_s_per_m": s.c_radial,
+        "axial_damping_N_s_per_m": s.c_axial,
+        "tilt_damping_N_m_s_per_rad": s.d_tilt,
+        "natural_frequencies_Hz": s.natural_frequencies_Hz(spec.process.speed_rpm),
+    }
+    click.echo(json.dumps(report, indent=2))
+
+
+if __name__ == "__main__":
+    main()

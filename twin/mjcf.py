@@ -1,0 +1,188 @@
+"""Case -> MjSpec / MjModel: the rotor on air-bearing tendons, the motor, tool and sites.
+
+Layout (SPEC §6). The rotor is the only free body; its local z is the spin axis and its
+frame origin lies on the bearing axis midway between the bearing planes. Every tendon
+ends on a rotor site *on the spin axis*, so spinning never winds a tendon up; the far
+end is anchored ANCHOR_ARM_M away in the world, which keeps the length change linear in
+the nm-scale displacement to ~1e-9.
+
+  radial pairs  x and y, in the planes z_c ± a, k/2 each: radial k, tilt k·a² = kθ
+                (a = √(kθ/k)); their dampers give the tilt damping d = 2·(c_a)·a².
+  CoM dampers   x and y in the CoM plane: the rest of the radial damping c − d/a².
+  axial         along z through the CoM plane: k1 and c1.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from twin.case import Case, CaseError, Turning
+
+ANCHOR_ARM_M = 1.0
+ROTOR_BODY = "rotor"
+TOOL_SITE = "tool_tip"
+SPIN_SITE = "spin_axis"
+MOTOR = "spindle_motor"
+
+_STEEL = (0.62, 0.64, 0.68, 1.0)
+_BRASS = (0.78, 0.62, 0.30, 1.0)
+_ALUMINIUM = (0.83, 0.85, 0.88, 1.0)
+_DIAMOND = (0.30, 0.75, 0.95, 1.0)
+_TENDON = (0.9, 0.3, 0.2, 0.35)
+
+
+@dataclass(frozen=True)
+class BearingTendon:
+    """One spring–damper of the air-film model, linearised: force = −k·δ − c·δ̇ with
+    δ = direction · (displacement of rotor_point)."""
+
+    name: str
+    rotor_point: tuple[float, float, float]  # rotor frame, on the spin axis
+    direction: tuple[float, float, float]  # world unit vector, anchor -> rotor site
+    stiffness: float  # N/m
+    damping: float  # N·s/m
+
+
+def bearing_tendons(case: Case) -> list[BearingTendon]:
+    s = case.spindle
+    a = math.sqrt(s.k_tilt / s.k_radial)
+    z_c = s.com_axial_offset
+    tilt_damper = s.d_tilt / (2 * a * a)
+    com_damper = s.c_radial - s.d_tilt / (a * a)
+    if com_damper < 0:
+        raise CaseError(
+            f"spindle.angular_damping_ratio = {s.angular_damping_ratio}: the tilt damping it "
+            f"implies needs {s.d_tilt / a**2:.4g} N·s/m of radial damping, more than "
+            f"linear_damping_ratio gives ({s.c_radial:.4g} N·s/m)"
+        )
+    x, y, z = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
+    return [
+        BearingTendon("radial_x_front", (0.0, 0.0, z_c + a), x, s.k_radial / 2, tilt_damper),
+        BearingTendon("radial_x_rear", (0.0, 0.0, z_c - a), x, s.k_radial / 2, tilt_damper),
+        BearingTendon("radial_y_front", (0.0, 0.0, z_c + a), y, s.k_radial / 2, tilt_damper),
+        BearingTendon("radial_y_rear", (0.0, 0.0, z_c - a), y, s.k_radial / 2, tilt_damper),
+        BearingTendon("damper_x", (0.0, 0.0, z_c), x, 0.0, com_damper),
+        BearingTendon("damper_y", (0.0, 0.0, z_c), y, 0.0, com_damper),
+        BearingTendon("axial", (0.0, 0.0, z_c), z, s.k_axial, s.c_axial),
+    ]
+
+
+def motor_gain(case: Case) -> float:
+    """Velocity-servo gain kv = J_p·2π·f_bw: a first-order speed loop of bandwidth f_bw."""
+    return case.spindle.J_p * 2 * math.pi * case.spindle.motor_bandwidth_Hz
+
+
+def _visual(body, name, geom_type, size, pos, rgba, quat=(1.0, 0.0, 0.0, 0.0)):
+    geom = body.add_geom()
+    geom.name = name
+    geom.type = geom_type
+    geom.size = list(size)
+    geom.pos = list(pos)
+    geom.quat = list(quat)
+    geom.rgba = list(rgba)
+    geom.contype = 0
+    geom.conaffinity = 0
+    geom.group = 1
+    return geom
+
+
+def _site(body, name, pos, size=0.001):
+    site = body.add_site()
+    site.name = name
+    site.pos = list(pos)
+    site.size = [size, size, size]
+    return site
+
+
+def _rotor_visuals(case: Case, rotor) -> None:
+    s = case.spindle
+    half_span = (s.l1 + s.l2) / 2
+    cyl = mujoco.mjtGeom.mjGEOM_CYLINDER
+    _visual(rotor, "shaft", cyl, (s.radius, half_span + 0.02, 0), (0, 0, 0), _STEEL)
+    _visual(rotor, "thrust_disk", cyl, (2 * s.radius, 0.005, 0), (0, 0, -half_span - 0.02), _STEEL)
+    p = case.process
+    if isinstance(p, Turning):
+        radius = max(1.5 * p.d1, 0.01)
+        _visual(rotor, "workpiece", cyl, (radius, 0.005, 0), (0, 0, case.face_z - 0.005), _ALUMINIUM)
+    else:
+        box = mujoco.mjtGeom.mjGEOM_BOX
+        _visual(rotor, "flycutter_arm", box, (p.d1 / 2, 0.004, 0.004),
+                (p.d1 / 2, 0, case.face_z), _BRASS)
+        _visual(rotor, "flycutter_tool", mujoco.mjtGeom.mjGEOM_SPHERE, (0.0015, 0, 0),
+                (p.d1, 0, case.face_z), _DIAMOND)
+
+
+def _world_visuals(case: Case, world) -> None:
+    p = case.process
+    box = mujoco.mjtGeom.mjGEOM_BOX
+    if isinstance(p, Turning):
+        _visual(world, "tool", box, (0.001, 0.004, 0.004), (0, p.d1 + 0.0035, case.face_z + 0.003),
+                _DIAMOND)
+    else:
+        surface_x = -(p.d1 - p.depth)
+        _visual(world, "workpiece", box, (0.01, 0.02, 0.02), (surface_x - 0.01, 0, case.face_z),
+                _ALUMINIUM)
+
+
+def build_spec(case: Case) -> mujoco.MjSpec:
+    s = case.spindle
+    spec = mujoco.MjSpec()
+    spec.modelname = f"spindle_twin_{case.name}"
+    spec.option.timestep = case.dt
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    spec.option.gravity = [0.0, 0.0, 0.0]  # thesis assumption 3: weight is in static equilibrium
+    # Air bearings are springs, not contacts: the constraint pipeline would only cost time.
+    spec.option.disableflags = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
+                                   | mujoco.mjtDisableBit.mjDSBL_CONTACT)
+
+    world = spec.worldbody
+    rotor = world.add_body()
+    rotor.name = ROTOR_BODY
+    rotor.add_freejoint().name = "rotor_free"
+    rotor.explicitinertial = True
+    rotor.mass = s.m
+    rotor.ipos = [s.e, 0.0, s.com_axial_offset]  # unbalance: CoM e off the axis
+    rotor.inertia = [s.J_t, s.J_t, s.J_p]
+    _site(rotor, SPIN_SITE, (0.0, 0.0, 0.0))
+    _rotor_visuals(case, rotor)
+    _world_visuals(case, world)
+
+    if isinstance(case.process, Turning):
+        _site(world, TOOL_SITE, (0.0, case.process.d1, case.face_z))
+    else:
+        _site(rotor, TOOL_SITE, (case.process.d1, 0.0, case.face_z))
+
+    for tendon_spec in bearing_tendons(case):
+        point = np.array(tendon_spec.rotor_point)
+        anchor = point - ANCHOR_ARM_M * np.array(tendon_spec.direction)
+        _site(rotor, f"{tendon_spec.name}_rotor", point)
+        _site(world, f"{tendon_spec.name}_anchor", anchor)
+        tendon = spec.add_tendon()
+        tendon.name = tendon_spec.name
+        tendon.stiffness = [tendon_spec.stiffness, 0.0, 0.0]
+        tendon.damping = [tendon_spec.damping, 0.0, 0.0]
+        tendon.springlength = [ANCHOR_ARM_M, ANCHOR_ARM_M]
+        tendon.width = 0.0005
+        tendon.rgba = list(_TENDON)
+        tendon.wrap_site(f"{tendon_spec.name}_anchor")
+        tendon.wrap_site(f"{tendon_spec.name}_rotor")
+
+    motor = spec.add_actuator()
+    motor.name = MOTOR
+    motor.trntype = mujoco.mjtTrn.mjTRN_SITE
+    motor.target = SPIN_SITE
+    motor.gear = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]  # torque about the spin axis
+    motor.set_to_velocity(kv=motor_gain(case))
+    return spec
+
+
+def build_model(case: Case) -> mujoco.MjModel:
+    return build_spec(case).compile()
+
+
+def to_xml(case: Case) -> str:
+    return build_spec(case).to_xml()

@@ -1,0 +1,157 @@
+"""Run the MuJoCo twin: fixed-step RK4, cutting forces through xfrc_applied.
+
+Two paths integrate the same model with the same precomputed step forces: a step loop
+(the force callback writes `xfrc_applied` before every `mj_step`) and a batch path
+through `mujoco.rollout`. Both advance in chunks so that the run can be guarded (a
+non-finite state or a rotor beyond the bearing clearance stops it with the time and
+DOF) and can report progress.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Literal
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from twin.case import Case
+from twin.forces import StepForces, step_forces
+from twin.mjcf import MOTOR, ROTOR_BODY, build_model
+from twin.trajectory import DOFS, Trajectory, trajectory_from_states
+
+CHUNK_STEPS = 2000
+Method = Literal["loop", "rollout"]
+
+
+class SimulationError(RuntimeError):
+    """The run left the physics the twin models; the message says when and where."""
+
+
+@dataclass(frozen=True)
+class InitialState:
+    qpos: np.ndarray  # (7,)
+    qvel: np.ndarray  # (6,) linear velocity (world), angular velocity (body frame)
+    spin_command: float  # motor speed set-point, rad/s
+
+
+def initial_state(case: Case) -> InitialState:
+    """Undisturbed rotor at the bearing centre; spinning at Ω unless started from rest."""
+    qpos = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
+    qvel = np.zeros(6)
+    if case.simulation.start == "at_speed":
+        qvel[5] = case.omega
+    return InitialState(qpos=qpos, qvel=qvel, spin_command=case.omega)
+
+
+def excursion_check(case: Case, t: np.ndarray, qpos: np.ndarray) -> None:
+    """Raise SimulationError at the first sample that is non-finite or outside the film."""
+    spin_axis = np.column_stack([
+        2 * (qpos[:, 4] * qpos[:, 6] + qpos[:, 3] * qpos[:, 5]),
+        -2 * (qpos[:, 5] * qpos[:, 6] - qpos[:, 3] * qpos[:, 4]),
+    ])  # ≈ (β, α) for small tilts
+    lever = max(case.spindle.l1, case.spindle.l2)
+    # Film gap used up at the bearing, per DOF: translations directly, tilts at the journal.
+    gap = np.column_stack([qpos[:, 0:3], spin_axis[:, 1] * lever, spin_axis[:, 0] * lever])
+    finite = np.isfinite(qpos).all(axis=1)
+    bad = ~finite | (np.abs(np.nan_to_num(gap, nan=np.inf)) > case.spindle.clearance).any(axis=1)
+    if not bad.any():
+        return
+    k = int(np.argmax(bad))
+    if not finite[k]:
+        dof = DOFS[int(np.argmax(~np.isfinite(gap[k])))] if not np.isfinite(gap[k]).all() else "orientation"
+        raise SimulationError(f"non-finite rotor state ({dof}) at t = {t[k]:.6g} s")
+    i = int(np.argmax(np.abs(gap[k])))
+    raise SimulationError(
+        f"rotor excursion in {DOFS[i]}: {abs(gap[k, i]) * 1e6:.4g} um at the bearing exceeds the "
+        f"bearing clearance {case.spindle.clearance_um:g} um at t = {t[k]:.6g} s "
+        "(spindle.bearing_clearance_um)"
+    )
+
+
+def _loop_chunk(model, data, rotor: int, wrench: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    for k in range(len(wrench)):
+        data.xfrc_applied[rotor] = wrench[k]
+        mujoco.mj_step(model, data)
+        qpos[k] = data.qpos
+        qvel[k] = data.qvel
+
+
+def _rollout_chunk(model, data, rotor: int, wrench: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    start = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, start, spec)
+    control = np.zeros((len(wrench), model.nu + 6 * model.nbody))
+    control[:, : model.nu] = data.ctrl
+    control[:, model.nu + 6 * rotor: model.nu + 6 * rotor + 6] = wrench
+    control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
+    states, _ = rollout.rollout(model, data, start[None, :], control[None, :, :],
+                                control_spec=int(control_spec))
+    states = states[0]
+    # FULLPHYSICS layout: time, qpos, qvel, ...
+    qpos[:] = states[:, 1: 1 + model.nq]
+    qvel[:] = states[:, 1 + model.nq: 1 + model.nq + model.nv]
+    mujoco.mj_setState(model, data, states[-1], spec)
+
+
+_CHUNK_RUNNERS = {"loop": _loop_chunk, "rollout": _rollout_chunk}
+
+
+def run_states(case: Case, model: mujoco.MjModel, wrench: np.ndarray, start: InitialState,
+               method: Method = "loop",
+               on_chunk: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate len(wrench) steps; return qpos (n+1, 7) and qvel (n+1, 6) incl. the start."""
+    n = len(wrench)
+    data = mujoco.MjData(model)
+    data.qpos[:] = start.qpos
+    data.qvel[:] = start.qvel
+    data.ctrl[model.actuator(MOTOR).id] = start.spin_command
+    rotor = model.body(ROTOR_BODY).id
+    qpos = np.empty((n + 1, model.nq))
+    qvel = np.empty((n + 1, model.nv))
+    qpos[0], qvel[0] = start.qpos, start.qvel
+    runner = _CHUNK_RUNNERS[method]
+    dt = model.opt.timestep
+    for begin in range(0, n, CHUNK_STEPS):
+        end = min(begin + CHUNK_STEPS, n)
+        runner(model, data, rotor, wrench[begin:end], qpos[begin + 1: end + 1], qvel[begin + 1: end + 1])
+        excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos[begin + 1: end + 1])
+        if on_chunk is not None:
+            on_chunk(end - begin)
+    return qpos, qvel
+
+
+def simulate(case: Case, *, method: Method | None = None, forces: StepForces | None = None,
+             start: InitialState | None = None,
+             on_chunk: Callable[[int], None] | None = None) -> Trajectory:
+    """Run the case on the MuJoCo twin and return its Trajectory.
+
+    forces: the step wrenches (n+1 rows for n steps; the last row is the wrench that
+    would act after the end, kept so each state sample has its force). Default: the
+    case's force law. start: default initial_state(case)."""
+    method = method or case.simulation.method
+    n = case.n_steps
+    dt = case.dt
+    t_edges = dt * np.arange(n + 2)
+    forces = forces or step_forces(case, t_edges)
+    if len(forces.force) != n + 1:
+        raise ValueError(f"forces: need {n + 1} step rows for {n} steps, got {len(forces.force)}")
+    model = build_model(case)
+    qpos, qvel = run_states(case, model, forces.wrench[:n], start or initial_state(case), method, on_chunk)
+    every = case.simulation.output_every
+    t = t_edges[: n + 1]
+    meta = {
+        "engine": "twin",
+        "method": method,
+        "case": case.name,
+        "process": case.process.kind,
+        "speed_rpm": case.process.speed_rpm,
+        "dt_s": dt,
+        "steps": n,
+        "output_every": every,
+        "mujoco_version": mujoco.__version__,
+    }
+    return trajectory_from_states(case, t[::every], qpos[::every], qvel[::every],
+                                  forces.force[::every], forces.moment[::every], meta)
+

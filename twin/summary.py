@@ -1,0 +1,34 @@
+"""summary.json of a run: the case, the numbers a user looks at first, units in the keys."""
+
+from __future__ import annotations
+
+import mujoco
+
+from twin.case import Case, RasterMilling
+from twin.forces import mean_magnitudes_N
+from twin.trajectory import Trajectory
+
+
+def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
+    meta = trajectory.meta
+    simulated = meta["steps"] * meta["dt_s"]
+    fm, ft, fr = mean_magnitudes_N(case)
+    forces = {"model": case.forces.model, "main_N": fm, "thrust_N": ft, "feed_N": fr}
+    if isinstance(case.process, RasterMilling):
+        forces["contact_time_s"] = case.process.contact_time
+    return {
+        "case": case.model_dump(mode="json"),
+        "engine": meta["engine"],
+        "method": meta["method"],
+        "speed_rpm": case.process.speed_rpm,
+        "srf_Hz": case.process.speed_rpm / 60,
+        "duration_s": simulated,
+        "dt_s": meta["dt_s"],
+        "steps": meta["steps"],
+        "wall_time_s": wall_time_s,
+        "real_time_factor": simulated / max(wall_time_s, 1e-12),
+        "natural_frequencies_Hz": case.spindle.natural_frequencies_Hz(case.process.speed_rpm),
+        "forces": forces,
+        "vibration_steady": trajectory.vibration_summary(),
+        "mujoco_version": mujoco.__version__,
+    }
