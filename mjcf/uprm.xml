@@ -2,7 +2,7 @@
   <compiler angle="radian"/>
 
   <option timestep="1e-05" gravity="0 0 0" integrator="RK4">
-    <flag constraint="disable" contact="disable"/>
+    <flag constraint="disable" contact="disable" autoreset="disable"/>
   </option>
 
   <worldbody>

@@ -1,0 +1,1 @@
+"""Surface generation from tool-tip trajectories (heightmaps, roughness, spectra)."""

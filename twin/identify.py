@@ -32,8 +32,9 @@ def matrix_pencil(signal: np.ndarray, dt: float, order: int) -> list[Mode]:
         raise ValueError(f"order = {order}: must be in 1..{pencil} for {n} samples")
     hankel = np.lib.stride_tricks.sliding_window_view(y, pencil + 1)  # (n - pencil, pencil + 1)
     _, _, vh = np.linalg.svd(hankel, full_matrices=False)
-    v = vh[:order].conj().T  # (pencil + 1, order)
-    poles = np.linalg.eigvals(np.linalg.pinv(v[:-1]) @ v[1:])
+    # Rows of vh span the signal space: its shifted halves are related by T·Z0·T⁻¹.
+    signal_space = vh[:order]
+    poles = np.linalg.eigvals(signal_space[:, 1:] @ np.linalg.pinv(signal_space[:, :-1]))
     s = np.log(poles.astype(complex)) / dt
     vandermonde = poles[None, :] ** np.arange(n)[:, None]
     amplitudes = np.linalg.lstsq(vandermonde, y.astype(complex), rcond=None)[0]

@@ -136,8 +136,10 @@ def build_spec(case: Case) -> mujoco.MjSpec:
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
     spec.option.gravity = [0.0, 0.0, 0.0]  # thesis assumption 3: weight is in static equilibrium
     # Air bearings are springs, not contacts: the constraint pipeline would only cost time.
+    # No auto-reset: a diverging run must surface as an error, not restart silently.
     spec.option.disableflags = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
-                                   | mujoco.mjtDisableBit.mjDSBL_CONTACT)
+                                   | mujoco.mjtDisableBit.mjDSBL_CONTACT
+                                   | mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
     world = spec.worldbody
     rotor = world.add_body()

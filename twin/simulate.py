@@ -65,7 +65,7 @@ def excursion_check(case: Case, t: np.ndarray, qpos: np.ndarray) -> None:
     i = int(np.argmax(np.abs(gap[k])))
     raise SimulationError(
         f"rotor excursion in {DOFS[i]}: {abs(gap[k, i]) * 1e6:.4g} um at the bearing exceeds the "
-        f"bearing clearance {case.spindle.clearance_um:g} um at t = {t[k]:.6g} s "
+        f"bearing clearance {case.spindle.bearing_clearance_um:g} um at t = {t[k]:.6g} s "
         "(spindle.bearing_clearance_um)"
     )
 

@@ -1,0 +1,80 @@
+"""The spindle-twin command: outputs on success, exit 2 and nothing written on bad input."""
+
+import json
+
+import numpy as np
+from click.testing import CliRunner
+
+from twin.cli import main
+from twin.trajectory import Trajectory
+
+
+def _run(*args):
+    return CliRunner().invoke(main, list(args), catch_exceptions=False)
+
+
+def test_run_writes_trajectory_and_summary(tmp_path):
+    out = tmp_path / "run"
+    result = _run("run", "updt", "--duration", "0.01", "--out", str(out), "--quiet")
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["case"]["name"] == "updt" and summary["speed_rpm"] == 3000
+    assert summary["duration_s"] == 0.01 and summary["dt_s"] == 1e-5 and summary["steps"] == 1000
+    assert summary["wall_time_s"] > 0
+    vibration = summary["vibration_steady"]
+    assert set(vibration) == {"radial_x", "radial_y", "axial", "tilt_alpha", "tilt_beta"}
+    assert "amplitude_nm" in vibration["radial_x"] and "amplitude_urad" in vibration["tilt_beta"]
+    traj = Trajectory.load(out / "trajectory.npz")
+    assert len(traj.t_s) == 1001
+    # The summary's static x offset is the trajectory's, in nm.
+    tail = traj.window(0.5).position_m[:, 0]
+    assert vibration["radial_x"]["mean_nm"] == np.mean(tail) * 1e9
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging left behind
+
+
+def test_json_flag_prints_the_summary(tmp_path):
+    result = _run("run", "uprm", "--duration", "0.005", "--out", str(tmp_path / "r"), "--json", "--quiet")
+    assert result.exit_code == 0
+    assert json.loads(result.output)["forces"]["contact_time_s"] > 0
+
+
+def test_bad_case_exits_2_and_writes_nothing(tmp_path):
+    out = tmp_path / "run"
+    result = _run("run", "updt", "--set", "spindle.mass_kg=-1", "--out", str(out))
+    assert result.exit_code == 2
+    assert "spindle.mass_kg = -1" in result.output
+    assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_bad_set_syntax_and_unknown_preset_exit_2(tmp_path):
+    assert _run("run", "--set", "mass_kg=1", "--out", str(tmp_path / "a")).exit_code == 2
+    result = _run("run", "nosuchcase", "--out", str(tmp_path / "b"))
+    assert result.exit_code == 2 and "not a preset" in result.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_unwritable_output_exits_2(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    result = _run("run", "updt", "--duration", "0.001", "--out", str(blocker / "run"))
+    assert result.exit_code == 2 and "cannot write there" in result.output
+
+
+def test_simulation_failure_exits_3_without_output(tmp_path):
+    out = tmp_path / "run"
+    result = _run("run", "updt", "--set", "forces.main_N=200", "--out", str(out), "--quiet")
+    assert result.exit_code == 3 and "bearing clearance" in result.output
+    assert not out.exists()
+
+
+def test_mjcf_command_writes_the_preset(tmp_path):
+    target = tmp_path / "updt.xml"
+    assert _run("mjcf", "updt", "-o", str(target)).exit_code == 0
+    assert target.read_text().startswith('<mujoco model="spindle_twin_updt">')
+
+
+def test_check_prints_frequencies():
+    result = _run("check", "updt", "--set", "process.speed_rpm=5000")
+    assert result.exit_code == 0
+    report = json.loads(result.output)
+    assert round(report["natural_frequencies_Hz"]["tilt_forward"], 2) == 1976.66

@@ -1,0 +1,98 @@
+"""Simulation paths, determinism, run guards and the workpiece-frame tool path."""
+
+import math
+
+import numpy as np
+import pytest
+
+from conftest import free_case
+from twin.case import load_case
+from twin.forces import step_forces
+from twin.simulate import SimulationError, simulate
+from twin.trajectory import Trajectory
+
+FIELDS = ("position_m", "tilt_rad", "spin_angle_rad", "spin_rate_rad_per_s", "tool_tip_wp_m")
+
+
+@pytest.mark.parametrize("preset", ["updt", "uprm"])
+def test_rollout_matches_the_step_loop(preset):
+    case = load_case(preset, {"simulation": {"duration_s": 0.03}})
+    loop = simulate(case, method="loop")
+    batch = simulate(case, method="rollout")
+    for name in FIELDS:
+        a, b = getattr(loop, name), getattr(batch, name)
+        scale = np.abs(a).max()
+        assert np.abs(a - b).max() <= 1e-12 * scale, name
+
+
+def test_same_inputs_give_bit_identical_trajectories():
+    case = load_case("uprm", {"simulation": {"duration_s": 0.01},
+                              "forces": {"fluctuation_rms_percent": 5.0}})
+    assert simulate(case).npz_payload() == simulate(case).npz_payload()
+
+
+def test_trajectory_round_trips_through_npz(tmp_path):
+    traj = simulate(load_case("updt", {"simulation": {"duration_s": 0.005, "output_every": 10}}))
+    traj.save(tmp_path / "t.npz")
+    back = Trajectory.load(tmp_path / "t.npz")
+    assert back.meta == traj.meta and len(back.t_s) == 51
+    for name in FIELDS + ("t_s", "force_N", "moment_N_m"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(traj, name))
+
+
+def test_excursion_beyond_clearance_stops_with_time_and_dof():
+    # 200 N on 20 N/µm pushes the axis 10 µm, twice the 5 µm film.
+    case = load_case("updt", {"forces": {"main_N": 200.0}, "simulation": {"duration_s": 0.05}})
+    with pytest.raises(SimulationError, match=r"radial_x: .* exceeds the bearing clearance 5 um at t = 0\.000"):
+        simulate(case)
+
+
+def test_non_finite_state_stops_with_its_time():
+    case = free_case(simulation={"duration_s": 0.05})
+    t_edges = case.dt * np.arange(case.n_steps + 2)
+    forces = step_forces(case, t_edges)
+    forces.force[3000, 1] = np.nan
+    with pytest.raises(SimulationError, match=r"non-finite rotor state .* t = 0\.03"):
+        simulate(case, forces=forces)
+
+
+def test_turning_tool_tip_spirals_inward_on_the_face():
+    case = load_case("updt", {"simulation": {"duration_s": 0.04}})
+    traj = simulate(case)
+    tip = traj.tool_tip_wp_m
+    rho = 3e-3 - 5e-6 * 50 * traj.t_s  # d1 − f·n·t/60
+    # Radius on the face follows the feed to the nm-scale vibration.
+    np.testing.assert_allclose(np.hypot(tip[:, 0], tip[:, 1]), rho, atol=5e-9)
+    # The face turns under the fixed tool: seen from the workpiece the tool goes round at −Ω
+    # (less the velocity servo's 5e-4 rad/s lag under the braking torque ρ·Fm).
+    angle = np.unwrap(np.arctan2(tip[:, 1], tip[:, 0]))
+    assert np.polyfit(traj.t_s, angle, 1)[0] == pytest.approx(-2 * math.pi * 50, rel=1e-5)
+    # Height: the axial shift −Ft/k1 moves the face away from the tool (tip 2 nm above it).
+    assert np.mean(tip[:, 2]) == pytest.approx(0.05 / 25e6, rel=0.2)
+
+
+def test_fly_cutter_reaches_depth_once_per_revolution_and_feeds():
+    case = load_case("uprm", {"simulation": {"duration_s": 0.03}})
+    traj = simulate(case)
+    tip = traj.tool_tip_wp_m
+    period = round(60 / 4000 / case.dt)
+    lows = [k * period + period // 2 for k in range(int(0.03 * 4000 / 60))]
+    np.testing.assert_allclose(tip[lows, 0], -3e-6, atol=2e-9)  # cut down to d0 = 3 µm
+    # Up-cutting horizontal: the tool advances f = 15 µm per revolution along −y on the part
+    # (to the nm that vibration and the servo's angle lag move the tip).
+    np.testing.assert_allclose(np.diff(tip[lows, 1]), -15e-6, atol=3e-9)
+
+
+def test_motor_holds_speed_against_the_cutting_torque():
+    traj = simulate(load_case("updt", {"simulation": {"duration_s": 0.02}}))
+    omega = 2 * math.pi * 3000 / 60
+    # Braking ρ·Fm = 1.5e-4 N·m on kv = J_p·2π·1 kHz: a lag of 5e-4 rad/s.
+    assert np.abs(traj.window(0.5).spin_rate_rad_per_s / omega - 1).max() < 1e-5
+
+
+def test_spin_up_from_rest_reaches_the_case_speed():
+    case = load_case("updt", {"simulation": {"duration_s": 0.01, "start": "rest"}})
+    traj = simulate(case)
+    omega = 2 * math.pi * 3000 / 60
+    assert traj.spin_rate_rad_per_s[0] == 0.0
+    assert traj.spin_rate_rad_per_s[-1] == pytest.approx(omega, rel=1e-5)
