@@ -33,8 +33,8 @@ def test_each_pulse_delivers_F_tau_at_the_engagement_angle():
         assert centre == pytest.approx((math.pi + 2 * math.pi * k) / omega, abs=case.dt / 50)
 
 
-def test_pulses_while_spinning_up_from_rest_keep_their_angle_span():
-    case = load_case("uprm", {"simulation": {"duration_s": 0.03, "start": "rest"}})
+def test_pulses_while_spinning_up_from_standstill_keep_their_angle_span():
+    case = load_case("uprm", {"simulation": {"duration_s": 0.03, "start": "standstill"}})
     forces = step_forces(case, _edges(case))
     contact_time = forces.force[:, 0] * case.dt / 0.05
     tau = 60 * math.acos((23e-3 - 3e-6) / 23e-3) / (math.pi * 4000)

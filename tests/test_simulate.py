@@ -90,8 +90,8 @@ def test_motor_holds_speed_against_the_cutting_torque():
     assert np.abs(traj.window(0.5).spin_rate_rad_per_s / omega - 1).max() < 1e-5
 
 
-def test_spin_up_from_rest_reaches_the_case_speed():
-    case = load_case("updt", {"simulation": {"duration_s": 0.01, "start": "rest"}})
+def test_spin_up_from_standstill_reaches_the_case_speed():
+    case = load_case("updt", {"simulation": {"duration_s": 0.01, "start": "standstill"}})
     traj = simulate(case)
     omega = 2 * math.pi * 3000 / 60
     assert traj.spin_rate_rad_per_s[0] == 0.0

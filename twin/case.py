@@ -354,7 +354,7 @@ class Forces(_Section):
 class Simulation(_Section):
     duration_s: Annotated[float, Field(gt=0, le=60)] = 0.05
     dt_s: Positive | None = None
-    start: Literal["at_speed", "rest"] = "at_speed"
+    start: Literal["at_speed", "standstill", "steady"] = "at_speed"
     output_every: Annotated[int, Field(ge=1, le=1000)] = 1
     method: Literal["loop", "rollout"] = "loop"
 

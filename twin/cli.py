@@ -77,8 +77,8 @@ def main() -> None:
               help="Run folder (default runs/<case>-<UTC time>).")
 @click.option("--duration", "duration_s", type=float, default=None, help="Simulated time, s.")
 @click.option("--dt", "dt_s", type=float, default=None, help="Time step, s (default T_min/50).")
-@click.option("--start", type=click.Choice(["at_speed", "rest"]), default=None,
-              help="at_speed: spinning at the case speed; rest: spun up from standstill.")
+@click.option("--start", type=click.Choice(["at_speed", "standstill", "steady"]), default=None,
+              help="at_speed: spinning, no vibration yet (a cut starting); standstill: spun up by the motor; steady: the periodic steady state of the exact linear model.")
 @click.option("--method", type=click.Choice(["loop", "rollout"]), default=None,
               help="Step loop with a force callback, or mujoco.rollout with precomputed forces.")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)

@@ -55,9 +55,9 @@ class StepForces:
 # --- geometry of the nominal motion ----------------------------------------------
 
 def nominal_spin_angle(case: Case, t: np.ndarray) -> np.ndarray:
-    """Commanded spindle angle. From rest the velocity servo spins up with τ_m = 1/(2π f_bw)."""
+    """Commanded spindle angle. From standstill the velocity servo spins up with τ_m = 1/(2π f_bw)."""
     omega = case.omega
-    if case.simulation.start == "rest":
+    if case.simulation.start == "standstill":
         tau = 1 / (2 * math.pi * case.spindle.motor_bandwidth_Hz)
         return omega * (t + tau * np.expm1(-t / tau))
     return omega * t
@@ -136,7 +136,7 @@ def contact_windows(case: Case, t_end: float) -> np.ndarray:
 
 
 def _invert_spin_angle(case: Case, angles: np.ndarray, t_end: float) -> np.ndarray:
-    if case.simulation.start == "at_speed":
+    if case.simulation.start != "standstill":
         return angles / case.omega
     # The spin-up angle is monotone in t: bisection to the last bit, all windows at once.
     lo = np.zeros_like(angles)

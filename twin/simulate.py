@@ -16,9 +16,10 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
+from twin.analytic.exact import free_joint_state, steady_state
 from twin.case import Case
 from twin.forces import StepForces, step_forces
-from twin.mjcf import MOTOR, ROTOR_BODY, build_model
+from twin.mjcf import ROTOR_BODY, build_model, motor_gain
 from twin.trajectory import DOFS, Trajectory, trajectory_from_states
 
 CHUNK_STEPS = 2000
@@ -36,11 +37,16 @@ class InitialState:
     spin_command: float  # motor speed set-point, rad/s
 
 
-def initial_state(case: Case) -> InitialState:
-    """Undisturbed rotor at the bearing centre; spinning at Ω unless started from rest."""
+def initial_state(case: Case, forces: StepForces) -> InitialState:
+    """Undisturbed rotor at the bearing centre, spinning at Ω (at_speed) or not (standstill);
+    or the exact model's periodic steady state under these forces (steady), which skips
+    the seconds-long transient of the lightly damped tilt mode."""
+    if case.simulation.start == "steady":
+        qpos, qvel = free_joint_state(case, steady_state(case, forces))
+        return InitialState(qpos=qpos, qvel=qvel, spin_command=case.omega)
     qpos = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
     qvel = np.zeros(6)
-    if case.simulation.start == "at_speed":
+    if case.simulation.start != "standstill":
         qvel[5] = case.omega
     return InitialState(qpos=qpos, qvel=qvel, spin_command=case.omega)
 
@@ -70,20 +76,23 @@ def excursion_check(case: Case, t: np.ndarray, qpos: np.ndarray) -> None:
     )
 
 
-def _loop_chunk(model, data, rotor: int, wrench: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+def _loop_chunk(model, data, rotor: int, wrench: np.ndarray, ctrl: np.ndarray,
+                qpos: np.ndarray, qvel: np.ndarray) -> None:
     for k in range(len(wrench)):
         data.xfrc_applied[rotor] = wrench[k]
+        data.ctrl[0] = ctrl[k]
         mujoco.mj_step(model, data)
         qpos[k] = data.qpos
         qvel[k] = data.qvel
 
 
-def _rollout_chunk(model, data, rotor: int, wrench: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> None:
+def _rollout_chunk(model, data, rotor: int, wrench: np.ndarray, ctrl: np.ndarray,
+                   qpos: np.ndarray, qvel: np.ndarray) -> None:
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     start = np.empty(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, start, spec)
     control = np.zeros((len(wrench), model.nu + 6 * model.nbody))
-    control[:, : model.nu] = data.ctrl
+    control[:, 0] = ctrl
     control[:, model.nu + 6 * rotor: model.nu + 6 * rotor + 6] = wrench
     control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
     states, _ = rollout.rollout(model, data, start[None, :], control[None, :, :],
@@ -98,6 +107,14 @@ def _rollout_chunk(model, data, rotor: int, wrench: np.ndarray, qpos: np.ndarray
 _CHUNK_RUNNERS = {"loop": _loop_chunk, "rollout": _rollout_chunk}
 
 
+def motor_command(case: Case, start: InitialState, wrench: np.ndarray) -> np.ndarray:
+    """Speed set-point per step, with the cutting torque about the spin axis fed forward.
+
+    A drive that knows its load torque holds the speed exactly, so the spindle angle
+    stays the commanded one on which the force law places the cut."""
+    return start.spin_command - wrench[:, 5] / motor_gain(case)
+
+
 def run_states(case: Case, model: mujoco.MjModel, wrench: np.ndarray, start: InitialState,
                method: Method = "loop",
                on_chunk: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -106,7 +123,7 @@ def run_states(case: Case, model: mujoco.MjModel, wrench: np.ndarray, start: Ini
     data = mujoco.MjData(model)
     data.qpos[:] = start.qpos
     data.qvel[:] = start.qvel
-    data.ctrl[model.actuator(MOTOR).id] = start.spin_command
+    ctrl = motor_command(case, start, wrench)
     rotor = model.body(ROTOR_BODY).id
     qpos = np.empty((n + 1, model.nq))
     qvel = np.empty((n + 1, model.nv))
@@ -115,7 +132,8 @@ def run_states(case: Case, model: mujoco.MjModel, wrench: np.ndarray, start: Ini
     dt = model.opt.timestep
     for begin in range(0, n, CHUNK_STEPS):
         end = min(begin + CHUNK_STEPS, n)
-        runner(model, data, rotor, wrench[begin:end], qpos[begin + 1: end + 1], qvel[begin + 1: end + 1])
+        runner(model, data, rotor, wrench[begin:end], ctrl[begin:end],
+               qpos[begin + 1: end + 1], qvel[begin + 1: end + 1])
         excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos[begin + 1: end + 1])
         if on_chunk is not None:
             on_chunk(end - begin)
@@ -129,7 +147,7 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
 
     forces: the step wrenches (n+1 rows for n steps; the last row is the wrench that
     would act after the end, kept so each state sample has its force). Default: the
-    case's force law. start: default initial_state(case)."""
+    case's force law. start: default initial_state(case, forces)."""
     method = method or case.simulation.method
     n = case.n_steps
     dt = case.dt
@@ -138,7 +156,8 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
     if len(forces.force) != n + 1:
         raise ValueError(f"forces: need {n + 1} step rows for {n} steps, got {len(forces.force)}")
     model = build_model(case)
-    qpos, qvel = run_states(case, model, forces.wrench[:n], start or initial_state(case), method, on_chunk)
+    start = start or initial_state(case, forces)
+    qpos, qvel = run_states(case, model, forces.wrench[:n], start, method, on_chunk)
     every = case.simulation.output_every
     t = t_edges[: n + 1]
     meta = {

@@ -1,0 +1,204 @@
+"""The exact small-motion linearization of the twin's rigid-body physics.
+
+Coordinates q = (x, y, z, α, β) of the spin-axis point in the CoM plane, tilts in the
+inertial frame (SPEC §5):
+    M q̈ + (C + Ω G) q̇ + K q = f(t)
+with M = diag(m, m, m, J_t, J_t), K and C assembled from the very tendon layout the MJCF
+builder uses, gyroscopic G from J_p (J_t α̈ + J_pΩ β̇ = M_x, J_t β̈ − J_pΩ α̇ = M_y), the
+cutting wrench about the CoM and the unbalance m·e·Ω² rotating with the spin.
+The CoM offset e couples tilt and axial motion (the offset CoM rises and falls as the
+rotor tilts; the axial film force acts e off the CoM). These terms are ~e/a ≈ 1e-5 of the
+response; they are added as a first-order perturbation, leaving O((e/a)²).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from twin.analytic.linear import Harmonic, LinearRotor
+from twin.case import Case, CaseError
+from twin.forces import StepForces, nominal_spin_angle, step_forces
+from twin.mjcf import bearing_tendons
+from twin.trajectory import Trajectory, workpiece_tool_tip
+
+MODES = ("radial_x", "radial_y", "axial", "tilt_forward", "tilt_backward")
+
+
+def _tendon_row(direction, height: float) -> np.ndarray:
+    """δ = n·(displacement of the axis point at `height` above the CoM plane)."""
+    nx, ny, nz = direction
+    # Tilt (α, β) moves an axis point at height h by (β·h, −α·h, 0).
+    return np.array([nx, ny, nz, -ny * height, nx * height])
+
+
+def exact_rotor(case: Case, speed_rpm: float | None = None) -> LinearRotor:
+    s = case.spindle
+    omega = 2 * math.pi * (case.process.speed_rpm if speed_rpm is None else speed_rpm) / 60
+    z_c = s.com_axial_offset
+    stiffness = np.zeros((5, 5))
+    damping = np.zeros((5, 5))
+    for tendon in bearing_tendons(case):
+        row = _tendon_row(tendon.direction, tendon.rotor_point[2] - z_c)
+        stiffness += tendon.stiffness * np.outer(row, row)
+        damping += tendon.damping * np.outer(row, row)
+    gyro = np.zeros((5, 5))
+    gyro[3, 4], gyro[4, 3] = s.J_p * omega, -s.J_p * omega
+    mass = np.diag([s.m, s.m, s.m, s.J_t, s.J_t])
+    return LinearRotor(mass=mass, damping=damping + gyro, stiffness=stiffness)
+
+
+def wrench_to_dof(force: np.ndarray, moment: np.ndarray) -> np.ndarray:
+    """(N, 3) force and moment about the CoM -> (N, 5) generalized forces."""
+    return np.column_stack([force, moment[:, 0:2]])
+
+
+def unbalance(case: Case) -> tuple[Harmonic, ...]:
+    """The CoM e off the axis, turning at Ω: m·e·Ω²·(cos Ωt, sin Ωt) on the axis point."""
+    s = case.spindle
+    if s.e == 0:
+        return ()
+    amplitude = np.zeros(5, dtype=complex)
+    amplitude[0], amplitude[1] = s.m * s.e * case.omega**2, -1j * s.m * s.e * case.omega**2
+    return (Harmonic(omega=case.omega, amplitude=amplitude),)
+
+
+def classify_modes(rotor: LinearRotor) -> dict[str, tuple[float, float]]:
+    """Mode name -> (frequency Hz, damping ratio), inertial frame."""
+    lam, vec = np.linalg.eig(rotor.state_matrix)
+    keep = lam.imag > 0
+    lam, vec = lam[keep], vec[:5, keep]
+    found: dict[str, tuple[float, float]] = {}
+    radial = []
+    for value, shape in zip(lam, vec.T):
+        energy = np.abs(shape) ** 2
+        entry = (value.imag / (2 * math.pi), -value.real / abs(value))
+        if energy[3:].sum() > energy[:3].sum():
+            alpha, beta = shape[3], shape[4]
+            # The axis tip (β, −α) turns with the spin when β − iα dominates.
+            forward = abs(beta - 1j * alpha) >= abs(beta + 1j * alpha)
+            name = "tilt_forward" if forward and "tilt_forward" not in found else "tilt_backward"
+            found[name] = entry
+        elif energy[2] > energy[:2].sum():
+            found["axial"] = entry
+        else:
+            radial.append(entry)
+    for name, entry in zip(("radial_x", "radial_y"), sorted(radial)):
+        found[name] = entry
+    return {name: found[name] for name in MODES}
+
+
+def _one_revolution(case: Case, forces: StepForces) -> np.ndarray:
+    steps = max(1, round(2 * math.pi / case.omega / case.dt))
+    if len(forces.force) < steps:
+        raise CaseError(
+            f"simulation.duration_s = {case.simulation.duration_s}: the steady start needs at "
+            f"least one revolution ({steps * case.dt:.4g} s)")
+    return wrench_to_dof(forces.force[:steps], forces.moment[:steps])
+
+
+def steady_state(case: Case, forces: StepForces) -> np.ndarray:
+    """(q, q̇) at t = 0 of the periodic response to the first revolution's forces,
+    with the CoM-offset coupling to first order."""
+    rotor = exact_rotor(case)
+    drive = _one_revolution(case, forces)
+    x0 = rotor.periodic_state(case.dt, drive, unbalance(case))
+    if case.spindle.e == 0:
+        return x0
+    t = case.dt * np.arange(len(drive) + 1)
+    orbit = rotor.response(t, x0, drive, unbalance(case))
+    return x0 + rotor.periodic_state(case.dt, _offset_coupling(case, rotor, t, orbit, drive))
+
+
+def _offset_coupling(case: Case, rotor: LinearRotor, t: np.ndarray, state: np.ndarray,
+                     drive: np.ndarray) -> np.ndarray:
+    """Step-held first-order CoM-offset forces evaluated on the zeroth-order response.
+
+    With the CoM at p + e·u(φ) + e(α sin φ − β cos φ)·ẑ, Newton gives an axial force
+    −m·e·d²/dt²(α sin φ − β cos φ); Euler about the CoM adds −e·u × F_axial."""
+    s = case.spindle
+    q, qd = state[:, :5], state[:, 5:]
+    applied = np.vstack([drive, drive[-1:]]) + sum(
+        (np.real(np.exp(1j * h.omega * t)[:, None] * h.amplitude[None, :]) for h in unbalance(case)), 0.0)
+    qdd = np.linalg.solve(rotor.mass, (applied - qd @ rotor.damping.T - q @ rotor.stiffness.T).T).T
+    w = case.omega
+    sin, cos = np.sin(w * t), np.cos(w * t)
+    alpha, beta = q[:, 3], q[:, 4]
+    lift = (qdd[:, 3] * sin + 2 * qd[:, 3] * w * cos - alpha * w**2 * sin
+            - qdd[:, 4] * cos + 2 * qd[:, 4] * w * sin + beta * w**2 * cos)
+    axial_film = -(q @ rotor.stiffness[2] + qd @ rotor.damping[2])
+    coupling = np.zeros_like(q)
+    coupling[:, 2] = -s.m * s.e * lift
+    coupling[:, 3] = -s.e * sin * axial_film
+    coupling[:, 4] = s.e * cos * axial_film
+    return 0.5 * (coupling[1:] + coupling[:-1])
+
+
+def free_joint_state(case: Case, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """MuJoCo free-joint (qpos, qvel) of the spinning rotor at state x = (q, q̇), φ = 0."""
+    q, qd = x[:5], x[5:]
+    alpha, beta = q[3], q[4]
+    rot = rotations(np.array([alpha]), np.array([beta]), np.zeros(1))[0]
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, rot.ravel())
+    rx = rotations(np.array([alpha]), np.zeros(1), np.zeros(1))[0]
+    omega_world = qd[3] * np.array([1.0, 0, 0]) + qd[4] * rx[:, 1] + case.omega * rot[:, 2]
+    position = origin_position(case, q[None, :])[0]
+    velocity = origin_position(case, qd[None, :])[0]
+    return np.concatenate([position, quat]), np.concatenate([velocity, rot.T @ omega_world])
+
+
+def rotations(alpha: np.ndarray, beta: np.ndarray, phi: np.ndarray) -> np.ndarray:
+    """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3)."""
+    ca, sa, cb, sb, cp, sp = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta), np.cos(phi), np.sin(phi)
+    zero, one = np.zeros_like(alpha), np.ones_like(alpha)
+    rx = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, ca, -sa], -1), np.stack([zero, sa, ca], -1)], 1)
+    ry = np.stack([np.stack([cb, zero, sb], -1), np.stack([zero, one, zero], -1), np.stack([-sb, zero, cb], -1)], 1)
+    rz = np.stack([np.stack([cp, -sp, zero], -1), np.stack([sp, cp, zero], -1), np.stack([zero, zero, one], -1)], 1)
+    return rx @ ry @ rz
+
+
+def origin_position(case: Case, q: np.ndarray) -> np.ndarray:
+    """Rotor frame origin (−z_c from the CoM plane along the axis) from q."""
+    z_c = case.spindle.com_axial_offset
+    return np.column_stack([q[:, 0] - z_c * q[:, 4], q[:, 1] + z_c * q[:, 3], q[:, 2]])
+
+
+def dof_trajectory(case: Case, t: np.ndarray, q: np.ndarray, force: np.ndarray,
+                   moment: np.ndarray, meta: dict) -> Trajectory:
+    """A Trajectory from generalized coordinates, spinning at the commanded angle."""
+    phi = nominal_spin_angle(case, t)
+    position = origin_position(case, q)
+    rot = rotations(q[:, 3], q[:, 4], phi)
+    return Trajectory(
+        t_s=t, position_m=position, tilt_rad=q[:, 3:5].copy(), spin_angle_rad=phi,
+        spin_rate_rad_per_s=np.full(len(t), case.omega), force_N=force, moment_N_m=moment,
+        tool_tip_wp_m=workpiece_tool_tip(case, t, position, rot), meta=meta,
+    )
+
+
+def _meta(case: Case, engine: str) -> dict:
+    return {"engine": engine, "method": "modal", "case": case.name, "process": case.process.kind,
+            "speed_rpm": case.process.speed_rpm, "dt_s": case.dt, "steps": case.n_steps,
+            "output_every": case.simulation.output_every}
+
+
+def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:
+    """The exact linear response on the twin's time grid, to the twin's step forces."""
+    if case.simulation.start == "standstill":
+        raise CaseError("simulation.start = 'standstill': the exact model holds the speed "
+                        "constant; use 'at_speed' or 'steady'")
+    n = case.n_steps
+    t = case.dt * np.arange(n + 1)
+    forces = forces or step_forces(case, case.dt * np.arange(n + 2))
+    rotor = exact_rotor(case)
+    x0 = steady_state(case, forces) if case.simulation.start == "steady" else np.zeros(10)
+    drive = wrench_to_dof(forces.force[:n], forces.moment[:n])
+    state = rotor.response(t, x0, drive, unbalance(case))
+    if case.spindle.e > 0:
+        state = state + rotor.response(t, np.zeros(10), _offset_coupling(case, rotor, t, state, drive))
+    every = case.simulation.output_every
+    return dof_trajectory(case, t[::every], state[::every, :5], forces.force[: n + 1: every],
+                          forces.moment[: n + 1: every], _meta(case, "exact"))

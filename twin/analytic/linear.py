@@ -1,0 +1,102 @@
+"""Exact solutions of the linear rotor M q̈ + D q̇ + K q = f(t) (D = damping + gyroscopic).
+
+Inputs are split into what each part solves exactly:
+  piecewise-constant on the time grid (zero-order hold, the twin's step-averaged wrench)
+      -> modal recursion with e^{λ·dt}, run by scipy's IIR filter at C speed;
+  harmonic Re[F̂ e^{iΩt}] (unbalance, the thesis's rotating-frame torques)
+      -> the particular solution (iΩ − A)⁻¹ B F̂;
+  the initial state -> the homogeneous modal solution.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import lfilter
+
+
+@dataclass(frozen=True)
+class Harmonic:
+    """A force Re[amplitude · e^{i·omega·t}] on the generalized coordinates."""
+
+    omega: float  # rad/s
+    amplitude: np.ndarray  # (n_dof,) complex
+
+
+@dataclass(frozen=True)
+class LinearRotor:
+    mass: np.ndarray  # (n, n)
+    damping: np.ndarray  # (n, n), gyroscopic terms included
+    stiffness: np.ndarray  # (n, n)
+
+    @property
+    def n_dof(self) -> int:
+        return len(self.mass)
+
+    @property
+    def state_matrix(self) -> np.ndarray:
+        """A of ẋ = A x + B f with x = (q, q̇)."""
+        n = self.n_dof
+        m_inv = np.linalg.inv(self.mass)
+        return np.block([[np.zeros((n, n)), np.eye(n)],
+                         [-m_inv @ self.stiffness, -m_inv @ self.damping]])
+
+    @property
+    def input_matrix(self) -> np.ndarray:
+        n = self.n_dof
+        return np.vstack([np.zeros((n, n)), np.linalg.inv(self.mass)])
+
+    def eigenvalues(self) -> np.ndarray:
+        return np.linalg.eigvals(self.state_matrix)
+
+    def static(self, force: np.ndarray) -> np.ndarray:
+        return np.linalg.solve(self.stiffness, force)
+
+    def harmonic_state(self, harmonic: Harmonic, t: np.ndarray) -> np.ndarray:
+        """Steady response state (N, 2n) to one harmonic force."""
+        a, b = self.state_matrix, self.input_matrix
+        phasor = np.linalg.solve(1j * harmonic.omega * np.eye(len(a)) - a, b @ harmonic.amplitude)
+        return np.real(np.exp(1j * harmonic.omega * t)[:, None] * phasor[None, :])
+
+    def response(self, t: np.ndarray, x0: np.ndarray, zoh_force: np.ndarray | None = None,
+                 harmonics: tuple[Harmonic, ...] = ()) -> np.ndarray:
+        """State (N, 2n) at the uniform grid t (t[0] = 0), exactly.
+
+        zoh_force (N-1, n): force held constant over [t_k, t_k+1]."""
+        a, b = self.state_matrix, self.input_matrix
+        lam, vec = np.linalg.eig(a)
+        vec_inv = np.linalg.inv(vec)
+        particular = sum((self.harmonic_state(h, t) for h in harmonics), np.zeros((len(t), len(a))))
+        eta0 = vec_inv @ (x0 - particular[0])
+        modal = np.empty((len(t), len(a)), dtype=complex)
+        if zoh_force is None:
+            modal[:] = np.exp(np.outer(t, lam)) * eta0
+        else:
+            dt = t[1] - t[0]
+            z = np.exp(lam * dt)
+            # ∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt
+            gain = np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
+            drive = (zoh_force @ (vec_inv @ b).T) * gain  # (N-1, 2n)
+            modal[0] = eta0
+            for j in range(len(a)):
+                # η[k+1] = z·η[k] + drive[k]; the filter state z·η[0] carries the start.
+                modal[1:, j], _ = lfilter([1.0], [1.0, -z[j]], drive[:, j], zi=[z[j] * eta0[j]])
+        return np.real(modal @ vec.T) + particular
+
+    def periodic_state(self, dt: float, zoh_force: np.ndarray,
+                       harmonics: tuple[Harmonic, ...] = ()) -> np.ndarray:
+        """State at t = 0 of the periodic steady response when zoh_force (one period of
+        step-held forces) repeats forever, plus the harmonics (periodic with it)."""
+        a, b = self.state_matrix, self.input_matrix
+        lam, vec = np.linalg.eig(a)
+        z = np.exp(lam * dt)
+        gain = np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
+        drive = (zoh_force @ (np.linalg.inv(vec) @ b).T) * gain
+        steps = len(zoh_force)
+        # η* = Σ_k z^(N−1−k)·drive_k / (1 − z^N): the fixed point of one period's map.
+        powers = z[None, :] ** np.arange(steps - 1, -1, -1)[:, None]
+        eta = (powers * drive).sum(axis=0) / (1 - z**steps)
+        zero = np.zeros(1)
+        particular = sum((self.harmonic_state(h, zero)[0] for h in harmonics), np.zeros(len(a)))
+        return np.real(vec @ eta) + particular
