@@ -494,12 +494,19 @@ def load_case(name_or_path: str | Path, overrides: dict | None = None) -> Case:
     if record and str(name_or_path) not in PRESETS:
         # A record named in a case file is found next to that file, wherever it is run from.
         data["forces"]["record_file"] = str((Path(name_or_path).parent / record).resolve())
-    for section, values in (overrides or {}).items():
-        if isinstance(values, dict):
-            data[section] = {**data.get(section, {}), **values}
-        else:
-            data[section] = values
-    return parse_case(data)
+    return parse_case(_merged(data, overrides or {}))
+
+
+def load_case_like(case: Case, overrides: dict) -> Case:
+    """A validated copy of `case` with nested overrides (same rules as a case file)."""
+    return parse_case(_merged(case.model_dump(mode="json", exclude_none=True), overrides))
+
+
+def _merged(data: dict, overrides: dict) -> dict:
+    merged = dict(data)
+    for section, values in overrides.items():
+        merged[section] = {**merged.get(section, {}), **values} if isinstance(values, dict) else values
+    return merged
 
 
 def read_case_toml(name_or_path: str | Path) -> dict:

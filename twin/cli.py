@@ -95,13 +95,7 @@ def run(case, out_dir, duration_s, dt_s, start, method, assignments, quiet, as_j
         spec = _load(case, assignments, duration_s=duration_s, dt_s=dt_s, start=start, method=method)
     except CaseError as exc:
         _fail(str(exc), EXIT_BAD_INPUT)
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
-    out_dir = out_dir or Path("runs") / f"{spec.name}-{stamp}"
-    try:
-        check_writable(out_dir)
-    except OSError as exc:
-        _fail(f"--out {str(out_dir)!r}: cannot write there ({exc.strerror or exc})", EXIT_BAD_INPUT)
-
+    out_dir = _prepare_out(out_dir, spec.name)
     with tqdm(total=spec.n_steps, unit="step", disable=quiet, desc=spec.name,
               file=sys.stderr) as bar:
         began = time.perf_counter()
@@ -119,6 +113,87 @@ def run(case, out_dir, duration_s, dt_s, start, method, assignments, quiet, as_j
         click.echo(json.dumps(summary, indent=2, sort_keys=True))
     elif not quiet:
         click.echo(f"wrote {out_dir}/ (trajectory.npz, summary.json) in {wall:.2f} s")
+
+
+def _prepare_out(out_dir: Path | None, default_name: str) -> Path:
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+    out_dir = out_dir or Path("runs") / f"{default_name}-{stamp}"
+    try:
+        check_writable(out_dir)
+    except OSError as exc:
+        _fail(f"--out {str(out_dir)!r}: cannot write there ({exc.strerror or exc})", EXIT_BAD_INPUT)
+    return out_dir
+
+
+@main.command()
+@click.argument("case", default="updt")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder (default runs/<case>-validate-<UTC time>).")
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+def validate(case, out_dir, assignments) -> None:
+    """Run twin, exact and thesis models on CASE; write validate.json and report.{md,html}.
+
+    Exit code 0 only if every twin-vs-exact check passes (1 otherwise).
+
+    \b
+    Example:
+      spindle-twin validate uprm --out runs/uprm-validate
+    """
+    from twin.report import report_files
+    from twin.validate import report_blocks, validate as run_validation
+
+    try:
+        spec = _load(case, assignments)
+    except CaseError as exc:
+        _fail(str(exc), EXIT_BAD_INPUT)
+    out_dir = _prepare_out(out_dir, f"{spec.name}-validate")
+    try:
+        result = run_validation(spec)
+    except SimulationError as exc:
+        _fail(str(exc), EXIT_SIMULATION)
+    files = report_files(f"spindle-twin validation: {spec.name}", report_blocks(result))
+    files["validate.json"] = json_bytes(result.as_dict())
+    write_run_dir(out_dir, files)
+    failed = [c.name for c in result.checks if not c.passed]
+    click.echo(f"{'PASSED' if result.passed else 'FAILED'}: {len(result.checks) - len(failed)} of "
+               f"{len(result.checks)} twin-vs-exact checks; wrote {out_dir}/"
+               + (f"\nfailed: {', '.join(failed)}" if failed else ""))
+    sys.exit(0 if result.passed else 1)
+
+
+@main.command()
+@click.argument("case", default="updt")
+@click.option("--speeds", default="0:8000:500", show_default=True, help="rpm: start:stop:step or a,b,c.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder (default runs/<case>-campbell-<UTC time>).")
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+def campbell(case, speeds, out_dir, assignments) -> None:
+    """Campbell diagram of CASE: twin (identified), exact and thesis frequencies vs speed.
+
+    \b
+    Example:
+      spindle-twin campbell updt --speeds 0:8000:500 --out runs/campbell
+    """
+    import csv
+    import io
+
+    from twin.campbell import campbell_rows, parse_speeds, table_points
+    from twin.plots import campbell as campbell_png
+
+    try:
+        spec = _load(case, assignments)
+        rows = campbell_rows(spec, parse_speeds(speeds))
+    except CaseError as exc:
+        _fail(str(exc), EXIT_BAD_INPUT)
+    out_dir = _prepare_out(out_dir, f"{spec.name}-campbell")
+    table = io.StringIO()
+    writer = csv.DictWriter(table, fieldnames=list(rows[0]), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    png = campbell_png(rows, table_points(), f"Campbell diagram, {spec.name} (inertial frame)")
+    write_run_dir(out_dir, {"campbell.json": json_bytes(rows), "campbell.csv": table.getvalue().encode(),
+                            "campbell.png": png})
+    click.echo(f"wrote {out_dir}/ (campbell.json, campbell.csv, campbell.png)")
 
 
 @main.command()

@@ -11,6 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.case import Case, load_case_like
+from twin.mjcf import build_model
+from twin.simulate import InitialState, run_states
+from twin.trajectory import rotation_matrices, tilts_and_spin
+
 
 @dataclass(frozen=True)
 class Mode:
@@ -43,3 +48,40 @@ def matrix_pencil(signal: np.ndarray, dt: float, order: int) -> list[Mode]:
                   amplitude=complex(ai))
              for si, ai in zip(s, amplitudes)]
     return sorted(modes, key=lambda m: -abs(m.amplitude))
+
+
+IDENTIFY_DURATION_S = 0.05
+IDENTIFY_KICK = (1e-5, 1e-5, 1e-5, 1e-4, 0.0)  # m/s and rad/s: nm-scale free vibration
+
+
+def twin_modes_Hz(case: Case, speed_rpm: float) -> dict[str, float]:
+    """Natural / whirl frequencies (inertial frame) identified from the twin's free response.
+
+    The rotor, balanced and uncut, spinning at speed_rpm, is kicked in x, y, z and α; the
+    matrix pencil fits each translation and the complex tilt β − iα, whose positive
+    frequency is the forward whirl and negative the backward one."""
+    # The case speed only sets the default step here; the rotor spins at speed_rpm (may be 0).
+    step_speed = max(speed_rpm, case.process.speed_rpm)
+    free = load_case_like(case, {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0},
+                                 "process": {"speed_rpm": step_speed},
+                                 "simulation": {"duration_s": IDENTIFY_DURATION_S, "start": "at_speed"}})
+    omega = 2 * np.pi * speed_rpm / 60
+    qvel = np.array([*IDENTIFY_KICK, omega])
+    start = InitialState(qpos=np.array([0.0, 0, 0, 1, 0, 0, 0]), qvel=qvel, spin_command=omega)
+    qpos, _ = run_states(free, build_model(free), np.zeros((free.n_steps, 6)), start)
+    tilt, _ = tilts_and_spin(rotation_matrices(qpos[:, 3:7]), np.zeros(len(qpos)))
+    # Sample at ≥ 8x the highest mode, keeping a few thousand points.
+    stride = max(1, int(1 / (8 * free.spindle.highest_natural_frequency_Hz(step_speed) * free.dt)))
+    dt = free.dt * stride
+
+    def dominant(signal):
+        return max(matrix_pencil(signal[::stride], dt, 2), key=lambda m: abs(m.amplitude))
+
+    whirl = matrix_pencil((tilt[:, 1] - 1j * tilt[:, 0])[::stride], dt, 2)
+    return {
+        "radial_x": abs(dominant(qpos[:, 0]).frequency_Hz),
+        "radial_y": abs(dominant(qpos[:, 1]).frequency_Hz),
+        "axial": abs(dominant(qpos[:, 2]).frequency_Hz),
+        "tilt_forward": max(m.frequency_Hz for m in whirl),
+        "tilt_backward": -min(m.frequency_Hz for m in whirl),
+    }

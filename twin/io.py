@@ -41,7 +41,7 @@ def atomic_write_bytes(path: Path, payload: bytes) -> None:
 
 
 
-def json_bytes(payload: dict) -> bytes:
+def json_bytes(payload) -> bytes:
     return (json.dumps(payload, indent=2, sort_keys=True) + "\n").encode()
 
 

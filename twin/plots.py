@@ -1,0 +1,114 @@
+"""Figures of trajectories and frequencies (matplotlib, headless), returned as PNG bytes."""
+
+from __future__ import annotations
+
+import io
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from surface.psd import psd  # noqa: E402
+from twin.trajectory import DOFS, Trajectory  # noqa: E402
+
+_UNITS = {"radial_x": ("x", "nm", 1e9), "radial_y": ("y", "nm", 1e9), "axial": ("z", "nm", 1e9),
+          "tilt_alpha": ("α", "µrad", 1e6), "tilt_beta": ("β", "µrad", 1e6)}
+_STYLES = {"twin": dict(lw=1.2, color="#1f5fa8"), "exact": dict(lw=0.9, ls="--", color="#d35400"),
+           "thesis": dict(lw=0.8, ls=":", color="#2e8b57")}
+
+
+def _png(fig) -> bytes:
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def time_histories(runs: dict[str, Trajectory], title: str) -> bytes:
+    fig, axes = plt.subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
+    for ax, (i, dof) in zip(axes, enumerate(DOFS)):
+        label, unit, scale = _UNITS[dof]
+        for name, traj in runs.items():
+            ax.plot(traj.t_s, traj.dofs[:, i] * scale, label=name, **_STYLES.get(name, {}))
+        ax.set_ylabel(f"{label} ({unit})")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", ncol=len(runs))
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t (s)")
+    return _png(fig)
+
+
+def differences(reference: Trajectory, others: dict[str, Trajectory], title: str) -> bytes:
+    fig, axes = plt.subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
+    for ax, (i, dof) in zip(axes, enumerate(DOFS)):
+        label, unit, scale = _UNITS[dof]
+        for name, traj in others.items():
+            ax.plot(reference.t_s, (traj.dofs[:, i] - reference.dofs[:, i]) * scale, label=name, lw=0.8)
+        ax.set_ylabel(f"Δ{label} ({unit})")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("t (s)")
+    return _png(fig)
+
+
+def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str) -> bytes:
+    fig, axes = plt.subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
+    for ax, (i, dof) in zip(axes, enumerate(DOFS)):
+        label, unit, scale = _UNITS[dof]
+        for name, traj in runs.items():
+            f, p = psd(traj.dofs[:, i] * scale, traj.t_s[1] - traj.t_s[0])
+            ax.semilogy(f[1:], p[1:], label=name, **_STYLES.get(name, {}))
+        for mark, freq in marks_Hz.items():
+            ax.axvline(freq, color="0.5", lw=0.6, ls="--")
+            ax.text(freq, 1, mark, rotation=90, fontsize=6, va="bottom", transform=ax.get_xaxis_transform())
+        ax.set_ylabel(f"PSD {label} ({unit}²/Hz)")
+        ax.set_xlim(0, 2.5 * max(marks_Hz.values()) if marks_Hz else None)
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel("f (Hz)")
+    return _png(fig)
+
+
+def orbits(runs: dict[str, Trajectory], title: str) -> bytes:
+    fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.8))
+    for name, traj in runs.items():
+        left.plot(traj.position_m[:, 0] * 1e9, traj.position_m[:, 1] * 1e9, label=name, **_STYLES.get(name, {}))
+        right.plot(traj.tilt_rad[:, 1] * 1e6, -traj.tilt_rad[:, 0] * 1e6, label=name, **_STYLES.get(name, {}))
+    left.set(xlabel="x (nm)", ylabel="y (nm)", title="rotor-centre orbit", aspect="equal")
+    right.set(xlabel="β (µrad)", ylabel="−α (µrad)", title="spin-axis tilt orbit", aspect="equal")
+    for ax in (left, right):
+        ax.grid(alpha=0.3)
+    left.legend()
+    fig.suptitle(title)
+    return _png(fig)
+
+
+def campbell(rows: list[dict], table_points: list[tuple[float, float]], title: str) -> bytes:
+    """Full range on the left; the tilt whirls, where the models part, zoomed on the right."""
+    fig, axes = plt.subplots(1, 2, figsize=(13, 6))
+    speeds = sorted({r["speed_rpm"] for r in rows})
+    modes = list(dict.fromkeys(r["mode"] for r in rows))
+    for ax in axes:
+        for k, mode in enumerate(modes):
+            series = [r for r in rows if r["mode"] == mode]
+            x = [r["speed_rpm"] for r in series]
+            colour = f"C{k}"
+            ax.plot(x, [r["exact_hz"] for r in series], lw=1.2, color=colour, label=f"exact {mode}")
+            ax.plot(x, [r["twin_hz"] for r in series], "o", ms=4, mfc="none", color=colour, label=f"twin {mode}")
+            ax.plot(x, [r["thesis_hz"] for r in series], ":", lw=1.2, color=colour, label=f"thesis {mode}")
+        ax.plot(speeds, [v / 60 for v in speeds], "k-", lw=0.8, label="1× SRF")
+        if table_points:
+            ax.plot(*zip(*table_points), "k^", ms=5, label="thesis Table 5.4")
+        ax.set(xlabel="spindle speed (rpm)", ylabel="frequency (Hz)")
+        ax.grid(alpha=0.3)
+    tilt = [r for r in rows if r["mode"].startswith("tilt")]
+    values = [r[k] for r in tilt for k in ("exact_hz", "thesis_hz")] + [p[1] for p in table_points]
+    axes[1].set_ylim(min(values) - 10, max(values) + 10)
+    axes[1].set_title("tilt whirl (zoom)")
+    axes[0].set_title(title)
+    axes[1].legend(fontsize=6, ncol=3, loc="upper left")
+    return _png(fig)

@@ -1,0 +1,308 @@
+"""Twin vs exact vs thesis on one case: the checks, the frequency table, the report.
+
+Gating checks compare the MuJoCo twin with the exact linearization of the same physics
+(they must agree to integration error). Thesis checks compare the thesis's formulas with
+its own tables. The thesis model is reported beside both, not asserted equal.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from twin import plots
+from twin.analytic import thesis
+from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact
+from twin.case import Case, Turning, load_case_like
+from twin.identify import twin_modes_Hz
+from twin.mjcf import ANCHOR_ARM_M
+from twin.report import Figure, Heading, Paragraph, Table
+from twin.simulate import simulate
+from twin.trajectory import DOFS, Trajectory
+
+HISTORY_S = 0.5
+STEADY_S = 0.1
+MAX_ERROR_OF_PEAK_TO_PEAK = 0.02
+RK4_HALVING_GAIN = 16.0
+# Below 1e-6 of the peak-to-peak, or below the round-off of the 1 m tendon lengths
+# (10 ulp ≈ 2e-15 m, per tilt-arm a for the tilts), the twin–exact difference is not
+# integration error and halving the step cannot show.
+HALVING_FLOOR = 1e-6
+TENDON_ROUNDOFF_M = 10 * np.finfo(float).eps * ANCHOR_ARM_M
+# A DOF whose vibration is under 1e-4 of its static offset is static (sub-pm here);
+# its steady-start drift is judged against the offset.
+STATIC_VIBRATION = 1e-4
+FREQUENCY_REL_TOL = 5e-4
+WHIRL_ABS_TOL_HZ = 0.05
+AMPLITUDE_REL_TOL = 1e-3
+STEADY_DRIFT = 0.01
+
+TABLE_4_2 = {"axial": 1125.0, "radial": 1006.0, "ctf_centre": 1975.0, "ctf_half_split": 41.0}
+TABLE_5_4 = {2000: (1961, 1993), 3000: (1953, 2001), 4000: (1945, 2009), 5000: (1937, 2017),
+             6000: (1929, 2025), 7000: (1921, 2033), 8000: (1913, 2041)}
+
+
+@dataclass(frozen=True)
+class Check:
+    name: str
+    quantity: str
+    twin: float
+    reference: float
+    reference_kind: str
+    tolerance: float
+    rule: Literal["relative", "absolute", "at_most", "at_least"]
+
+    @property
+    def abs_error(self) -> float:
+        return abs(self.twin - self.reference)
+
+    @property
+    def rel_error(self) -> float:
+        return self.abs_error / abs(self.reference) if self.reference else float("inf")
+
+    @property
+    def passed(self) -> bool:
+        return bool({"relative": self.rel_error <= self.tolerance,
+                "absolute": self.abs_error <= self.tolerance,
+                "at_most": self.twin <= self.tolerance,
+                "at_least": self.twin >= self.tolerance}[self.rule])
+
+    def as_dict(self) -> dict:
+        return {"name": self.name, "quantity": self.quantity, "twin": float(self.twin),
+                "reference": float(self.reference), "reference_kind": self.reference_kind,
+                "abs_error": float(self.abs_error), "rel_error": float(self.rel_error),
+                "tolerance": self.tolerance, "rule": self.rule, "passed": self.passed}
+
+
+@dataclass(frozen=True)
+class Validation:
+    case: Case
+    checks: list[Check]
+    thesis_checks: list[Check]
+    frequencies: list[dict]
+    runs: dict[str, Trajectory]
+    steady: dict[str, Trajectory]
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+    def as_dict(self) -> dict:
+        return {"case": self.case.name, "passed": self.passed,
+                "checks": [c.as_dict() for c in self.checks],
+                "thesis_checks": [c.as_dict() for c in self.thesis_checks],
+                "frequencies": self.frequencies}
+
+
+# --- checks --------------------------------------------------------------------------
+
+def frequency_checks(case: Case) -> tuple[list[Check], dict[str, float], dict[str, float]]:
+    speed = case.process.speed_rpm
+    twin = twin_modes_Hz(case, speed)
+    exact = {mode: f for mode, (f, _) in classify_modes(exact_rotor(case)).items()}
+    checks = []
+    for mode in exact:
+        whirl = mode.startswith("tilt")
+        checks.append(Check(
+            name=f"frequency_{mode}", quantity=f"{mode} natural/whirl frequency at {speed:g} rpm (Hz)",
+            twin=twin[mode], reference=exact[mode], reference_kind="exact_eigenvalue",
+            tolerance=WHIRL_ABS_TOL_HZ if whirl else FREQUENCY_REL_TOL,
+            rule="absolute" if whirl else "relative"))
+    return checks, twin, exact
+
+
+def _history_runs(case: Case, dt: float) -> tuple[Trajectory, Trajectory]:
+    run = load_case_like(case, {"simulation": {"duration_s": HISTORY_S, "dt_s": dt, "start": "at_speed",
+                                               "output_every": 1}})
+    return simulate(run), simulate_exact(run)
+
+
+def history_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
+    """0.5 s from rest (spinning, no vibration yet) with the case's forces and unbalance."""
+    twin, exact = _history_runs(case, case.dt)
+    twin_half, exact_half = _history_runs(case, case.dt / 2)
+    tilt_arm = math.sqrt(case.spindle.k_tilt / case.spindle.k_radial)
+    checks = []
+    for i, dof in enumerate(DOFS):
+        scale = np.ptp(exact.dofs[:, i])
+        roundoff = TENDON_ROUNDOFF_M / (tilt_arm if dof.startswith("tilt") else 1.0)
+        error = np.abs(twin.dofs[:, i] - exact.dofs[:, i]).max() / scale
+        error_half = np.abs(twin_half.dofs[:, i] - exact_half.dofs[:, i]).max() / np.ptp(exact_half.dofs[:, i])
+        checks.append(Check(
+            name=f"history_{dof}", quantity=f"max |twin − exact| / peak-to-peak, {dof}, {HISTORY_S} s at dt",
+            twin=float(error), reference=0.0, reference_kind="exact_solution",
+            tolerance=MAX_ERROR_OF_PEAK_TO_PEAK, rule="at_most"))
+        if error > max(HALVING_FLOOR, roundoff / scale):
+            checks.append(Check(
+                name=f"halving_{dof}", quantity=f"error(dt) / error(dt/2), {dof} (RK4: 16)",
+                twin=float(error / error_half), reference=RK4_HALVING_GAIN, reference_kind="rk4_order",
+                tolerance=RK4_HALVING_GAIN, rule="at_least"))
+    runs_case = load_case_like(case, {"simulation": {"duration_s": HISTORY_S, "start": "at_speed",
+                                                     "output_every": 1}})
+    return checks, {"twin": twin, "exact": exact, "thesis": thesis.simulate_thesis(runs_case)}
+
+
+def steady_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
+    """Started on the exact periodic steady state, the twin must show no transient."""
+    run = load_case_like(case, {"simulation": {"duration_s": STEADY_S, "start": "steady", "output_every": 1}})
+    twin, exact = simulate(run), simulate_exact(run)
+    checks = []
+    for i, dof in enumerate(DOFS):
+        amplitude = np.ptp(exact.dofs[:, i]) / 2
+        offset = np.abs(exact.dofs[:, i]).max()
+        vibrates = amplitude > STATIC_VIBRATION * offset
+        yardstick = amplitude if vibrates else offset
+        drift = np.abs(twin.dofs[:, i] - exact.dofs[:, i]).max() / yardstick
+        checks.append(Check(
+            name=f"steady_drift_{dof}",
+            quantity=f"max |twin − exact| / {'amplitude' if vibrates else 'static offset'}, {dof}, steady start",
+            twin=float(drift), reference=0.0, reference_kind="exact_periodic_solution",
+            tolerance=STEADY_DRIFT, rule="at_most"))
+        if vibrates:
+            checks.append(Check(
+                name=f"steady_amplitude_{dof}", quantity=f"steady vibration amplitude (half p-p), {dof}",
+                twin=float(np.ptp(twin.dofs[:, i]) / 2), reference=float(amplitude),
+                reference_kind="exact_periodic_solution", tolerance=AMPLITUDE_REL_TOL, rule="relative"))
+    if case.spindle.e > 0:
+        omega = case.omega
+        basis = np.column_stack([np.cos(omega * twin.t_s), np.sin(omega * twin.t_s), np.ones_like(twin.t_s)])
+        coef, *_ = np.linalg.lstsq(basis, twin.position_m[:, 0], rcond=None)
+        checks.append(Check(
+            name="unbalance_amplitude_radial_x", quantity="1× SRF radial amplitude from unbalance (m)",
+            twin=float(math.hypot(coef[0], coef[1])),
+            reference=thesis.unbalance_amplitude(case.spindle, case.process.speed_rpm),
+            reference_kind="closed_form", tolerance=AMPLITUDE_REL_TOL, rule="relative"))
+    return checks, {"twin": twin, "exact": exact}
+
+
+def thesis_table_checks(case: Case) -> list[Check]:
+    """The thesis's formulas against its own Tables 4.2, 5.4 and 6.2 (Optoform 30)."""
+    s = case.spindle
+    f = thesis.natural_frequencies_Hz(s)
+    checks = []
+
+    def add(name, quantity, value, table, tol):
+        checks.append(Check(name=name, quantity=quantity, twin=value, reference=table,
+                            reference_kind="thesis_table", tolerance=tol, rule="absolute"))
+
+    high, low = thesis.coupled_tilting_frequencies_Hz(s, 5000)
+    add("table_4_2_axial", "axial natural frequency (Hz), Table 4.2", f["axial"], TABLE_4_2["axial"], 2)
+    add("table_4_2_radial", "radial natural frequency (Hz), Table 4.2", f["radial"], TABLE_4_2["radial"], 2)
+    add("table_4_2_ctf_centre", "CTF centre at 5000 rpm (Hz), Table 4.2", (high + low) / 2, TABLE_4_2["ctf_centre"], 2)
+    add("table_4_2_ctf_split", "CTF half split at 5000 rpm (Hz), Table 4.2", (high - low) / 2, TABLE_4_2["ctf_half_split"], 2)
+    for rpm, (table_low, table_high) in TABLE_5_4.items():
+        high, low = thesis.coupled_tilting_frequencies_Hz(s, rpm)
+        add(f"table_5_4_{rpm}_low", f"lower CTF f_θ at {rpm} rpm (Hz), Table 5.4", low, table_low, 3)
+        add(f"table_5_4_{rpm}_high", f"higher CTF f_φ at {rpm} rpm (Hz), Table 5.4", high, table_high, 3)
+    high, low = thesis.coupled_tilting_frequencies_Hz(s, 3000)
+    dctf = thesis.double_coupled_tilting_frequencies_Hz(s, 3000)
+    # Table 6.2 quotes values rounded to 50 Hz.
+    for name, value, table in [("radial", f["radial"], 1000), ("axial", f["axial"], 1100),
+                               ("tilt", f["tilt"], 1975), ("ctf_low", low, 1950), ("ctf_high", high, 2000),
+                               ("dctf_1", dctf[0], 1950), ("dctf_2", dctf[1], 2050),
+                               ("dctf_3", dctf[2], 1900), ("dctf_4", dctf[3], 2000)]:
+        add(f"table_6_2_{name}", f"{name} at 3000 rpm (Hz), Table 6.2 (50 Hz rounding)", value, table, 25.5)
+    return checks
+
+
+def frequency_table(case: Case, twin: dict[str, float], exact: dict[str, float]) -> list[dict]:
+    """Rows per mode: inertial and rotating (workpiece) frame, twin / exact / thesis."""
+    speed = case.process.speed_rpm
+    srf = speed / 60
+    f = thesis.natural_frequencies_Hz(case.spindle)
+    high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, speed)
+    table_low, table_high = TABLE_5_4.get(int(speed), (None, None)) if float(speed).is_integer() else (None, None)
+    # Seen from the rotor a forward whirl slows by the SRF, a backward one speeds up.
+    to_rotating = {"tilt_forward": -srf, "tilt_backward": +srf}
+    thesis_rot = {"radial_x": f["radial_damped"], "radial_y": f["radial_damped"], "axial": f["axial_damped"],
+                  "tilt_forward": high, "tilt_backward": low}
+    tables = {"tilt_forward": table_high, "tilt_backward": table_low}
+    rows = []
+    for mode in exact:
+        shift = to_rotating.get(mode, 0.0)
+        rows.append({"mode": mode, "twin_inertial_Hz": twin[mode], "exact_inertial_Hz": exact[mode],
+                     "twin_rotating_Hz": twin[mode] + shift, "exact_rotating_Hz": exact[mode] + shift,
+                     "thesis_formula_Hz": thesis_rot[mode], "thesis_table_Hz": tables.get(mode)})
+    return rows
+
+
+def validate(case: Case) -> Validation:
+    frequency, twin_f, exact_f = frequency_checks(case)
+    history, runs = history_checks(case)
+    steady, steady_runs = steady_checks(case)
+    thesis_checks = thesis_table_checks(case) if isinstance(case.process, Turning) else []
+    return Validation(case=case, checks=frequency + history + steady, thesis_checks=thesis_checks,
+                      frequencies=frequency_table(case, twin_f, exact_f), runs=runs, steady=steady_runs)
+
+
+# --- report ------------------------------------------------------------------------------
+
+def _explanation(case: Case, rows: list[dict]) -> str:
+    s = case.spindle
+    speed = case.process.speed_rpm
+    by_mode = {r["mode"]: r for r in rows}
+    fwd, bwd = by_mode["tilt_forward"], by_mode["tilt_backward"]
+    return (
+        f"The thesis couples its two tilt equations through (J_t − J_p)·Ω, where a spinning rigid body "
+        f"has J_p·Ω (gyroscopic moment). With J_t = {s.J_t:.4g} kg·m² and J_p = {s.J_p:.4g} kg·m² its "
+        f"coupling is {(s.J_t - s.J_p) / s.J_p:.1f}× too strong, so its coupled tilting frequencies at "
+        f"{speed:g} rpm, {fwd['thesis_formula_Hz']:.1f} / {bwd['thesis_formula_Hz']:.1f} Hz, straddle the tilt "
+        f"frequency by about ±SRF/2 instead of the physical ±J_pΩ/(4πJ_t). The rigid body whirls at "
+        f"{fwd['exact_inertial_Hz']:.2f} Hz forward and {bwd['exact_inertial_Hz']:.2f} Hz backward in the "
+        f"inertial frame; seen from the rotating workpiece these are {fwd['exact_rotating_Hz']:.2f} and "
+        f"{bwd['exact_rotating_Hz']:.2f} Hz, split by twice the SRF. The thesis's CTFs are neither. Its "
+        "UPDT cutting torques are harmonic at the SRF (rotating-frame torques), so the thesis model "
+        "vibrates at the SRF in proportion to the cutting force; in the twin a cutting force fixed in "
+        "space only deflects the rotor statically once the cut-start transient has died out. The "
+        "thesis writes its UPDT forces as +(Fm, Fr, Ft) along +x, +y, +z, so its static feed and thrust "
+        "offsets have the opposite sign of the twin's, whose forces act on the rotor as (+Fm, −Fr, −Ft).")
+
+
+def report_blocks(result: Validation) -> list:
+    case = result.case
+    speed = case.process.speed_rpm
+    srf = speed / 60
+    rows = result.frequencies
+    marks = {"SRF": srf, **{r["mode"]: r["exact_inertial_Hz"] for r in rows}}
+    verdict = "PASSED" if result.passed else "FAILED"
+    blocks = [
+        Paragraph(f"Case {case.name!r}, {case.process.kind} at {speed:g} rpm, dt = {case.dt:g} s. "
+                  f"Twin vs exact: {verdict} ({sum(c.passed for c in result.checks)} of {len(result.checks)} checks)."),
+        Heading("Frequencies"),
+        Table(["mode", "twin inertial (Hz)", "exact inertial (Hz)", "twin rotating (Hz)", "exact rotating (Hz)",
+               "thesis formula (Hz)", "thesis table (Hz)"],
+              [[r["mode"], r["twin_inertial_Hz"], r["exact_inertial_Hz"], r["twin_rotating_Hz"],
+                r["exact_rotating_Hz"], r["thesis_formula_Hz"], r["thesis_table_Hz"]] for r in rows]),
+        Paragraph("Twin frequencies are identified (matrix pencil) from the MuJoCo rotor's free response; "
+                  "exact ones are eigenvalues of the linearized rigid-body model; the thesis columns are "
+                  "its CTFs (Eq. 4-12/4-13; listed as forward = higher, backward = lower) and damped natural frequencies (Eq. 4-4)."),
+        Heading("Where the thesis model and the physics differ"),
+        Paragraph(_explanation(case, rows)),
+        Heading("Checks"),
+        Table(["check", "quantity", "twin", "reference", "kind", "tolerance", "passed"],
+              [[c.name, c.quantity, c.twin, c.reference, c.reference_kind, c.tolerance, c.passed]
+               for c in result.checks]),
+    ]
+    if result.thesis_checks:
+        blocks += [Heading("Thesis formulas vs thesis tables"),
+                   Table(["check", "quantity", "formula", "table", "tolerance", "passed"],
+                         [[c.name, c.quantity, c.twin, c.reference, c.tolerance, c.passed]
+                          for c in result.thesis_checks])]
+    title = f"{case.name}: {HISTORY_S} s from rest"
+    blocks += [
+        Heading("Time histories"),
+        Figure("time_histories.png", f"{title}: twin, exact and thesis per DOF",
+               plots.time_histories(result.runs, title)),
+        Figure("differences.png", f"{title}: difference from the exact solution",
+               plots.differences(result.runs["exact"], {k: v for k, v in result.runs.items() if k != "exact"}, title)),
+        Heading("Spectra"),
+        Figure("spectra.png", "PSD (Hamming-smoothed periodogram) with SRF and exact mode frequencies",
+               plots.spectra(result.runs, marks, title)),
+        Heading("Orbits"),
+        Figure("orbits.png", "Rotor-centre and spin-axis orbits, steady start",
+               plots.orbits(result.steady, f"{case.name}: steady start, {STEADY_S} s")),
+    ]
+    return blocks
