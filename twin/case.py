@@ -359,6 +359,30 @@ class Simulation(_Section):
     method: Literal["loop", "rollout"] = "loop"
 
 
+class Patch(_Section):
+    """A machined patch to generate. Turning: centred radius_mm from the face centre on
+    the tool's radial line, feed_mm along the feed (radial), cross_mm along the cut.
+    Raster milling: feed_mm along the feed, cross_mm along the raster steps."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]+$")]
+    radius_mm: NonNegative = 0.0
+    feed_mm: Positive
+    cross_mm: Positive
+
+
+class SurfaceSpec(_Section):
+    spacing_um: Annotated[float, Field(ge=0.05, le=50)] = 0.5
+    nose_margin_nm: Annotated[float, Field(gt=0, le=1000)] = 50.0
+    patches: list[Patch] = []
+
+    @model_validator(mode="after")
+    def _unique(self) -> "SurfaceSpec":
+        names = [p.name for p in self.patches]
+        if len(set(names)) != len(names):
+            raise ValueError(f"surface.patches: names must be unique (got {names})")
+        return self
+
+
 class Case(_Section):
     name: str = "case"
     description: str = ""
@@ -366,6 +390,7 @@ class Case(_Section):
     process: Process
     forces: Forces = Forces()
     simulation: Simulation = Simulation()
+    surface: SurfaceSpec = SurfaceSpec()
 
     @model_validator(mode="after")
     def _time_step(self) -> "Case":
@@ -444,7 +469,7 @@ def _describe(error: dict, known: dict[tuple, list[str]]) -> str:
     return f"{message} (allowed: {bounds})" if bounds else message
 
 
-_SECTIONS = {"spindle": Spindle, "forces": Forces, "simulation": Simulation,
+_SECTIONS = {"spindle": Spindle, "forces": Forces, "simulation": Simulation, "surface": SurfaceSpec,
              "turning": Turning, "raster_milling": RasterMilling}
 _BOUND_WORDS = (("ge", "{} <= value"), ("gt", "{} < value"), ("le", "value <= {}"), ("lt", "value < {}"))
 
@@ -471,6 +496,7 @@ def _known_keys() -> dict[tuple, list[str]]:
         ("process", "raster_milling"): list(RasterMilling.model_fields),
         ("forces",): list(Forces.model_fields),
         ("simulation",): list(Simulation.model_fields),
+        ("surface",): list(SurfaceSpec.model_fields),
     }
 
 

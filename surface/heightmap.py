@@ -1,0 +1,67 @@
+"""The Heightmap: a machined patch on a regular grid, and the profiles one takes from it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.io import npz_bytes
+
+
+class SurfaceError(ValueError):
+    """A surface that cannot be generated; the message names the input and its range."""
+
+
+@dataclass(frozen=True, eq=False)
+class Heightmap:
+    x_m: np.ndarray  # (nx,) column coordinates
+    y_m: np.ndarray  # (ny,) row coordinates
+    z_m: np.ndarray  # (ny, nx) heights
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def spacing(self) -> tuple[float, float]:
+        return float(self.x_m[1] - self.x_m[0]), float(self.y_m[1] - self.y_m[0])
+
+    def levelled(self) -> "Heightmap":
+        """Least-squares mean plane removed (ISO 25178 F-operation, plane)."""
+        xx, yy = np.meshgrid(self.x_m - self.x_m.mean(), self.y_m - self.y_m.mean())
+        design = np.column_stack([np.ones(xx.size), xx.ravel(), yy.ravel()])
+        coef, *_ = np.linalg.lstsq(design, self.z_m.ravel(), rcond=None)
+        return Heightmap(self.x_m, self.y_m, self.z_m - (design @ coef).reshape(self.z_m.shape), self.meta)
+
+    def row(self, y: float) -> tuple[np.ndarray, np.ndarray]:
+        """Profile along x at the row nearest y: (positions, heights)."""
+        i = int(np.argmin(np.abs(self.y_m - y)))
+        return self.x_m, self.z_m[i]
+
+    def column(self, x: float) -> tuple[np.ndarray, np.ndarray]:
+        """Profile along y at the column nearest x."""
+        j = int(np.argmin(np.abs(self.x_m - x)))
+        return self.y_m, self.z_m[:, j]
+
+    def circle(self, radius: float, samples: int = 4096) -> tuple[np.ndarray, np.ndarray]:
+        """Profile round a circle centred on (0, 0): (angles, heights), bilinear."""
+        from scipy.interpolate import RegularGridInterpolator
+
+        angle = np.linspace(0, 2 * np.pi, samples, endpoint=False)
+        points = np.column_stack([radius * np.sin(angle), radius * np.cos(angle)])
+        inside = ((points[:, 0] >= self.y_m[0]) & (points[:, 0] <= self.y_m[-1])
+                  & (points[:, 1] >= self.x_m[0]) & (points[:, 1] <= self.x_m[-1]))
+        if not inside.all():
+            raise SurfaceError(f"circle radius = {radius * 1e3:.4g} mm: leaves the patch")
+        interp = RegularGridInterpolator((self.y_m, self.x_m), self.z_m)
+        return angle, interp(points)
+
+    def npz_payload(self) -> bytes:
+        return npz_bytes({"x_m": self.x_m, "y_m": self.y_m, "z_m": self.z_m,
+                          "meta_json": np.array(json.dumps(self.meta, sort_keys=True))})
+
+
+def grid(start: float, stop: float, spacing: float) -> np.ndarray:
+    count = int(np.floor((stop - start) / spacing + 1e-9)) + 1
+    if count < 2:
+        raise SurfaceError(f"patch: {stop - start:.4g} m is shorter than one grid spacing {spacing:.4g} m")
+    return start + spacing * np.arange(count)

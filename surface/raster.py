@@ -1,0 +1,141 @@
+"""UPRM raster fly-cutting: scallops left by the tool arc (radius d1) and nose (R_r).
+
+Workpiece frame (twin.trajectory): x = height, y = swing (cutting) direction, z = spindle
+axis. Each contact cuts the surface x = (d1 − d0) − √(d1² − (y − y_c)²) + R_r − √(R_r² −
+(z − z_c)²) + δx, where (y_c, z_c) is where the arc bottoms out and δ = the tool tip's
+vibration during that contact, read from the trajectory (tip minus its ideal path, so
+the ~100 µm the tip travels per time step does not blur the arc).
+
+Horizontal: feed along y (pitch f, arc cusps), raster lines stepped along z (pitch s_r,
+nose cusps). Vertical: feed along z (nose cusps), lines stepped along y (arc cusps).
+Consecutive raster lines take consecutive blocks of contacts of the one trajectory; the
+shift length offsets each line's contacts along the feed (see _directions for up/down).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from surface.heightmap import Heightmap, SurfaceError, grid
+from surface.turning import nearby_passes
+from twin.analytic.exact import dof_trajectory
+from twin.case import Case, Patch, RasterMilling
+from twin.trajectory import Trajectory
+
+ROW_CHUNK = 64
+
+
+@dataclass(frozen=True)
+class RasterLayout:
+    contacts_per_line: int
+    lines: int
+    feed_neighbours: int
+    line_neighbours: int
+
+
+def _pitches(p: RasterMilling) -> tuple[float, float, float, float]:
+    """(feed pitch, its profile radius, line pitch, its profile radius)."""
+    if p.strategy == "horizontal":
+        return p.feed_per_rev, p.d1, p.step, p.nose_radius
+    return p.feed_per_rev, p.nose_radius, p.step, p.d1
+
+
+def layout(case: Case, patch: Patch, height_range: float = 0.0) -> RasterLayout:
+    p: RasterMilling = case.process
+    feed_pitch, feed_radius, line_pitch, line_radius = _pitches(p)
+    margin = case.surface.nose_margin_nm * 1e-9
+    kf = nearby_passes(feed_radius, feed_pitch, height_range, margin)
+    kl = nearby_passes(line_radius, line_pitch, height_range, margin)
+    per_line = math.ceil(patch.feed_mm * 1e-3 / feed_pitch) + 2 * kf + 2
+    lines = math.ceil(patch.cross_mm * 1e-3 / line_pitch) + 2 * kl + 2
+    return RasterLayout(per_line, lines, kf, kl)
+
+
+def raster_run_overrides(case: Case, patch: Patch) -> dict:
+    """Duration that gives every raster line of the patch its contacts."""
+    plan = layout(case, patch, height_range=case.surface.nose_margin_nm * 1e-9)
+    revolutions = plan.contacts_per_line * plan.lines + 1
+    return {"simulation": {"duration_s": revolutions * 60 / case.process.speed_rpm}}
+
+
+def tip_vibration(case: Case, traj: Trajectory) -> np.ndarray:
+    """δ(t): the tool tip minus its undisturbed path, workpiece frame."""
+    zeros = np.zeros((len(traj.t_s), 5))
+    ideal = dof_trajectory(case, traj.t_s, zeros, traj.force_N, traj.moment_N_m, {})
+    return traj.tool_tip_wp_m - ideal.tool_tip_wp_m
+
+
+def _directions(p: RasterMilling) -> tuple[float, float]:
+    """Signs of the tool's feed and of the line steps on the workpiece.
+
+    Horizontal: the feed runs along y, the way the tip moves at contact (−y) when
+    up-cutting (as the slides move in the trajectory), the other way when down-cutting;
+    lines step +z. Vertical: the feed runs −z (slides move +z); lines step along y, against
+    the tip's motion (+y) when up-cutting, with it when down-cutting."""
+    up = p.direction == "up"
+    if p.strategy == "horizontal":
+        return (-1.0 if up else 1.0), 1.0
+    return -1.0, (1.0 if up else -1.0)
+
+
+def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
+    p: RasterMilling = case.process
+    spacing = case.surface.spacing_um * 1e-6
+    delta = tip_vibration(case, traj)
+    plan = layout(case, patch, float(np.ptp(delta[:, 0])))
+    omega = case.omega
+    bottoms = (math.pi + 2 * math.pi * np.arange(plan.contacts_per_line * plan.lines)) / omega
+    if bottoms[-1] + p.contact_time > traj.t_s[-1]:
+        raise SurfaceError(
+            f"surface.patches[{patch.name}]: needs {len(bottoms)} contacts "
+            f"({bottoms[-1] + p.contact_time:.4g} s of cutting), the trajectory has {traj.t_s[-1]:.4g} s")
+    feed_pitch, _, line_pitch, _ = _pitches(p)
+    horizontal = p.strategy == "horizontal"
+    feed_sign, line_sign = _directions(p)
+    half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
+    feed_axis = grid(-half_feed, half_feed, spacing)
+    cross_axis = grid(-half_cross, half_cross, spacing)
+    # Contact (line j, k-th of the line) bottoms out at feed k·f + j·shift, line j·s_r, both
+    # measured from the first line's centre contact, which sits at the patch origin.
+    first = plan.line_neighbours + 1
+    centre_k = plan.contacts_per_line // 2
+
+    def heights_at(feed, cross):
+        best = np.full(feed.shape, np.inf)
+        line_centre = np.round(cross / (line_sign * line_pitch)) + first
+        for dj in range(-plan.line_neighbours, plan.line_neighbours + 1):
+            j = np.clip(line_centre + dj, 0, plan.lines - 1)
+            line_offset = (j - first) * line_sign * line_pitch
+            shift = (j - first) * p.shift_um * 1e-6
+            k_centre = np.round((feed - shift) / (feed_sign * feed_pitch)) + centre_k
+            for dk in range(-plan.feed_neighbours, plan.feed_neighbours + 1):
+                k = np.clip(k_centre + dk, 0, plan.contacts_per_line - 1)
+                c = (j * plan.contacts_per_line + k).astype(int)
+                feed_c = (k - centre_k) * feed_sign * feed_pitch + shift
+                along, across = feed - feed_c, cross - line_offset
+                dy, dz = (along, across) if horizontal else (across, along)
+                # The tip moves along −y: it passes y_c + dy at asin(dy/d1)/Ω before the bottom.
+                when = bottoms[c] - np.arcsin(np.clip(dy / p.d1, -1, 1)) / omega
+                vib = [np.interp(when, traj.t_s, delta[:, i]) for i in range(3)]
+                dy, dz = dy - vib[1], dz - vib[2]
+                arc = p.d1 - np.sqrt(np.maximum(p.d1**2 - dy**2, 0.0))
+                nose = p.nose_radius - np.sqrt(np.maximum(p.nose_radius**2 - dz**2, 0.0))
+                reach = (np.abs(dy) < p.d1) & (np.abs(dz) < p.nose_radius)
+                best = np.minimum(best, np.where(reach, arc + nose - p.depth + vib[0], np.inf))
+        return best
+
+    # Rows along the feed direction's cross axis; columns along the feed.
+    z = np.empty((len(cross_axis), len(feed_axis)))
+    for start in range(0, len(cross_axis), ROW_CHUNK):
+        ff, cc = np.meshgrid(feed_axis, cross_axis[start: start + ROW_CHUNK])
+        z[start: start + ROW_CHUNK] = heights_at(ff, cc)
+    if not np.isfinite(z).all():
+        raise SurfaceError(f"surface.patches[{patch.name}]: some points were not cut; widen the layout")
+    meta = {"process": "raster_milling", "strategy": p.strategy, "direction": p.direction,
+            "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
+            "x_axis": "feed", "y_axis": "raster (line steps)",
+            "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}
+    return Heightmap(x_m=feed_axis, y_m=cross_axis, z_m=z, meta=meta)

@@ -1,0 +1,103 @@
+"""UPDT face turning: the lower envelope of the nose circle swept along the spiral.
+
+A workpiece point (r, ϕ) is cut by every pass of the tool over the angle ϕ; the pass at
+tool radius ρ and height z leaves z + R_r − √(R_r² − (r − ρ)²) (the nose circle in the
+radial–axial plane). Near the centre the nose also reaches across it: a pass on the
+opposite ray at radius ρ cuts the point at distance r + ρ from the nose centre.
+Passes far from r leave heights (Δr)²/(2R_r) above the nearest ones, so only the K
+nearest passes each side are evaluated, K chosen from the vibration's height range.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from surface.heightmap import Heightmap, SurfaceError, grid
+from twin.case import Case, Patch, Turning
+from twin.trajectory import Trajectory
+
+ROW_CHUNK = 64
+
+
+def nearby_passes(nose_radius: float, pitch: float, height_range: float, margin: float) -> int:
+    """Passes each side that can still be lowest: (K·pitch)²/(2R) > range + margin."""
+    return max(2, math.ceil(math.sqrt(2 * nose_radius * (height_range + margin)) / pitch) + 1)
+
+
+def patch_grid(patch: Patch, spacing: float) -> tuple[np.ndarray, np.ndarray]:
+    """x along the cut (tangential), y along the feed (radial), centred on (0, radius)."""
+    half_cut, half_feed = patch.cross_mm * 5e-4, patch.feed_mm * 5e-4
+    centre = patch.radius_mm * 1e-3
+    return grid(-half_cut, half_cut, spacing), grid(centre - half_feed, centre + half_feed, spacing)
+
+
+def _envelope(r, side_angle, signed, rev, tip_r, tip_z, psi0, nose, candidates):
+    """Lowest height over the candidate passes for points at angle side_angle."""
+    frac = np.mod((psi0 - side_angle) / (2 * math.pi), 1.0)
+    best = np.full(r.shape, np.inf)
+    for k in candidates(frac):
+        n = frac + k
+        valid = (n >= 0) & (n <= rev[-1])
+        rho = np.interp(n, rev, tip_r)
+        z = np.interp(n, rev, tip_z)
+        d = signed - rho
+        inside = valid & (np.abs(d) < nose)
+        height = np.where(inside, z + nose - np.sqrt(np.maximum(nose * nose - d * d, 0.0)), np.inf)
+        best = np.minimum(best, height)
+    return best
+
+
+def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
+    process: Turning = case.process
+    nose, pitch = process.nose_radius, process.feed_per_rev
+    spacing = case.surface.spacing_um * 1e-6
+    x, y = patch_grid(patch, spacing)
+    tip = traj.tool_tip_wp_m
+    tip_r = np.hypot(tip[:, 0], tip[:, 1])
+    psi = np.unwrap(np.arctan2(tip[:, 1], tip[:, 0]))
+    rev = (psi[0] - psi) / (2 * math.pi)  # revolutions done, increasing
+    if not np.all(np.diff(rev) > 0):
+        raise SurfaceError("trajectory: the tool must go round the face monotonically (spindle turning)")
+    tip_z = tip[:, 2]
+    K = nearby_passes(nose, pitch, float(np.ptp(tip_z)), case.surface.nose_margin_nm * 1e-9)
+    rho_start, rho_end = float(tip_r[0]), float(tip_r[-1])
+    reached_centre = rho_end < pitch / 2
+
+    heights = np.empty((len(y), len(x)))
+    for start in range(0, len(y), ROW_CHUNK):
+        xx, yy = np.meshgrid(x, y[start: start + ROW_CHUNK])
+        r = np.hypot(xx, yy)
+        phi = np.arctan2(yy, xx)
+        # Same side: the passes around the one at radius r.
+        centre_k = np.round((rho_start - r) / pitch)
+        near = _envelope(r, phi, r, rev, tip_r, tip_z, psi[0], nose,
+                         lambda frac: (np.round(centre_k - frac) + dk for dk in range(-K, K + 1)))
+        # Across the centre: the last passes, nearest the axis.
+        across = _envelope(r, phi + math.pi, -r, rev, tip_r, tip_z, psi[0], nose,
+                           lambda frac: (np.floor(rev[-1] - frac) - dk for dk in range(0, K + 1)))
+        covered = (rho_start >= r + K * pitch) & (reached_centre | (rho_end <= r - K * pitch))
+        heights[start: start + ROW_CHUNK] = np.where(covered, np.minimum(near, across), np.nan)
+    if np.isnan(heights).any():
+        raise SurfaceError(
+            f"surface.patches[{patch.name}]: not covered by the trajectory, whose tool radius runs "
+            f"{rho_start * 1e3:.4g} -> {rho_end * 1e3:.4g} mm; the patch needs "
+            f"{(patch.radius_mm + patch.feed_mm / 2) + K * pitch * 1e3:.4g} -> "
+            f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - K * pitch * 1e3:.4g} mm")
+    meta = {"process": "turning", "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
+            "passes_each_side": K, "x_axis": "cutting (tangential)", "y_axis": "feed (radial)"}
+    return Heightmap(x_m=x, y_m=y, z_m=heights, meta=meta)
+
+
+def turning_run_overrides(case: Case, patch: Patch) -> dict:
+    """Start radius and duration that make the tool sweep the whole patch once."""
+    p: Turning = case.process
+    K = nearby_passes(p.nose_radius, p.feed_per_rev, 0.0, case.surface.nose_margin_nm * 1e-9) + 1
+    outer = math.hypot(patch.radius_mm + patch.feed_mm / 2, patch.cross_mm / 2) * 1e-3
+    inner = max(patch.radius_mm - patch.feed_mm / 2, 0.0) * 1e-3
+    start = outer + K * p.feed_per_rev
+    end = max(inner - K * p.feed_per_rev, 0.0)
+    revolutions = (start - end) / p.feed_per_rev
+    return {"process": {"tool_radius_mm": start * 1e3},
+            "simulation": {"duration_s": revolutions * 60 / p.speed_rpm}}
