@@ -6,6 +6,7 @@ import json
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.interpolate import RegularGridInterpolator
 
 from twin.io import npz_bytes
 
@@ -44,8 +45,6 @@ class Heightmap:
 
     def circle(self, radius: float, samples: int = 4096) -> tuple[np.ndarray, np.ndarray]:
         """Profile round a circle centred on (0, 0): (angles, heights), bilinear."""
-        from scipy.interpolate import RegularGridInterpolator
-
         angle = np.linspace(0, 2 * np.pi, samples, endpoint=False)
         points = np.column_stack([radius * np.sin(angle), radius * np.cos(angle)])
         inside = ((points[:, 0] >= self.y_m[0]) & (points[:, 0] <= self.y_m[-1])

@@ -25,7 +25,7 @@ from twin.analytic.exact import dof_trajectory
 from twin.case import Case, Patch, RasterMilling
 from twin.trajectory import Trajectory
 
-ROW_CHUNK = 64
+CHUNK_POINTS = 131072  # grid points per vectorised block: big enough to amortise Python
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,9 @@ def _pitches(p: RasterMilling) -> tuple[float, float, float, float]:
 def layout(case: Case, patch: Patch, height_range: float = 0.0) -> RasterLayout:
     p: RasterMilling = case.process
     feed_pitch, feed_radius, line_pitch, line_radius = _pitches(p)
-    margin = case.surface.nose_margin_nm * 1e-9
-    kf = nearby_passes(feed_radius, feed_pitch, height_range, margin)
-    kl = nearby_passes(line_radius, line_pitch, height_range, margin)
+    heights = max(height_range, case.surface.nose_margin_nm * 1e-9)
+    kf = nearby_passes(feed_radius, feed_pitch, heights)
+    kl = nearby_passes(line_radius, line_pitch, heights)
     per_line = math.ceil(patch.feed_mm * 1e-3 / feed_pitch) + 2 * kf + 2
     lines = math.ceil(patch.cross_mm * 1e-3 / line_pitch) + 2 * kl + 2
     return RasterLayout(per_line, lines, kf, kl)
@@ -56,7 +56,7 @@ def layout(case: Case, patch: Patch, height_range: float = 0.0) -> RasterLayout:
 
 def raster_run_overrides(case: Case, patch: Patch) -> dict:
     """Duration that gives every raster line of the patch its contacts."""
-    plan = layout(case, patch, height_range=case.surface.nose_margin_nm * 1e-9)
+    plan = layout(case, patch)
     revolutions = plan.contacts_per_line * plan.lines + 1
     return {"simulation": {"duration_s": revolutions * 60 / case.process.speed_rpm}}
 
@@ -92,6 +92,10 @@ def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
         raise SurfaceError(
             f"surface.patches[{patch.name}]: needs {len(bottoms)} contacts "
             f"({bottoms[-1] + p.contact_time:.4g} s of cutting), the trajectory has {traj.t_s[-1]:.4g} s")
+    # Over one contact (~τ) the vibration is a straight line in time to ~1e-3 of itself.
+    at_bottom = np.column_stack([np.interp(bottoms, traj.t_s, delta[:, i]) for i in range(3)])
+    slope = np.gradient(delta, traj.t_s, axis=0)
+    rate = np.column_stack([np.interp(bottoms, traj.t_s, slope[:, i]) for i in range(3)])
     feed_pitch, _, line_pitch, _ = _pitches(p)
     horizontal = p.strategy == "horizontal"
     feed_sign, line_sign = _directions(p)
@@ -118,8 +122,8 @@ def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
                 along, across = feed - feed_c, cross - line_offset
                 dy, dz = (along, across) if horizontal else (across, along)
                 # The tip moves along −y: it passes y_c + dy at asin(dy/d1)/Ω before the bottom.
-                when = bottoms[c] - np.arcsin(np.clip(dy / p.d1, -1, 1)) / omega
-                vib = [np.interp(when, traj.t_s, delta[:, i]) for i in range(3)]
+                lead = -np.arcsin(np.clip(dy / p.d1, -1, 1)) / omega
+                vib = [at_bottom[c, i] + rate[c, i] * lead for i in range(3)]
                 dy, dz = dy - vib[1], dz - vib[2]
                 arc = p.d1 - np.sqrt(np.maximum(p.d1**2 - dy**2, 0.0))
                 nose = p.nose_radius - np.sqrt(np.maximum(p.nose_radius**2 - dz**2, 0.0))
@@ -129,9 +133,10 @@ def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
 
     # Rows along the feed direction's cross axis; columns along the feed.
     z = np.empty((len(cross_axis), len(feed_axis)))
-    for start in range(0, len(cross_axis), ROW_CHUNK):
-        ff, cc = np.meshgrid(feed_axis, cross_axis[start: start + ROW_CHUNK])
-        z[start: start + ROW_CHUNK] = heights_at(ff, cc)
+    rows = max(1, CHUNK_POINTS // len(feed_axis))
+    for start in range(0, len(cross_axis), rows):
+        ff, cc = np.meshgrid(feed_axis, cross_axis[start: start + rows])
+        z[start: start + rows] = heights_at(ff, cc)
     if not np.isfinite(z).all():
         raise SurfaceError(f"surface.patches[{patch.name}]: some points were not cut; widen the layout")
     meta = {"process": "raster_milling", "strategy": p.strategy, "direction": p.direction,
@@ -139,3 +144,21 @@ def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
             "x_axis": "feed", "y_axis": "raster (line steps)",
             "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}
     return Heightmap(x_m=feed_axis, y_m=cross_axis, z_m=z, meta=meta)
+
+
+def raster_cusp_height(d1: float, feed: float, nose_radius: float, step: float, half_shift: bool) -> float:
+    """Highest point above the deepest cut, ideal horizontal cutting.
+
+    Zero shift (Eq. 5-17): h1 + h2 with h1 = d1 − √(d1² − f²/4), h2 = R − √(R² − s²/4).
+    Half shift (derived here; the printed Eq. 5-18 is not this): the arc bottoms of one line
+    fall on the arc cusps of the next. With the parabolic profiles u²/2d1 and v²/2R, between
+    two lines (at z = 0 and s) the surface is min(z²/2R + p, (s−z)²/2R + q) for line
+    heights p, q at the point's feed position; its ridge top is
+        H = s²/8R + (p + q)/2 + R (q − p)² / (2 s²),
+    largest where one line is at its cusp (p = h1) and the other at its bottom (q = 0):
+        Rt = h2 + h1/2 + R h1² / (2 s²)."""
+    h1 = d1 - math.sqrt(d1**2 - feed**2 / 4)
+    h2 = nose_radius - math.sqrt(nose_radius**2 - step**2 / 4)
+    if not half_shift:
+        return h1 + h2
+    return h2 + h1 / 2 + nose_radius * h1**2 / (2 * step**2)

@@ -18,12 +18,13 @@ from surface.heightmap import Heightmap, SurfaceError, grid
 from twin.case import Case, Patch, Turning
 from twin.trajectory import Trajectory
 
-ROW_CHUNK = 64
+CHUNK_POINTS = 131072  # grid points per vectorised block: big enough to amortise Python
 
 
-def nearby_passes(nose_radius: float, pitch: float, height_range: float, margin: float) -> int:
-    """Passes each side that can still be lowest: (K·pitch)²/(2R) > range + margin."""
-    return max(2, math.ceil(math.sqrt(2 * nose_radius * (height_range + margin)) / pitch) + 1)
+def nearby_passes(nose_radius: float, pitch: float, height_range: float) -> int:
+    """Passes each side that can still be lowest: those with (K·pitch)²/(2R) < the range
+    of the tool's heights (the case's nose margin, or more if the vibration is larger)."""
+    return max(2, math.ceil(math.sqrt(2 * nose_radius * height_range) / pitch) + 1)
 
 
 def patch_grid(patch: Patch, spacing: float) -> tuple[np.ndarray, np.ndarray]:
@@ -56,29 +57,31 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     x, y = patch_grid(patch, spacing)
     tip = traj.tool_tip_wp_m
     tip_r = np.hypot(tip[:, 0], tip[:, 1])
-    psi = np.unwrap(np.arctan2(tip[:, 1], tip[:, 0]))
-    rev = (psi[0] - psi) / (2 * math.pi)  # revolutions done, increasing
+    # Revolutions from the spin angle: the tool tip's own angle is undefined at the centre.
+    rev = (traj.spin_angle_rad - traj.spin_angle_rad[0]) / (2 * math.pi)
     if not np.all(np.diff(rev) > 0):
-        raise SurfaceError("trajectory: the tool must go round the face monotonically (spindle turning)")
+        raise SurfaceError("trajectory: the spindle must turn forward throughout the cut")
+    psi0 = float(np.arctan2(tip[0, 1], tip[0, 0]))
     tip_z = tip[:, 2]
-    K = nearby_passes(nose, pitch, float(np.ptp(tip_z)), case.surface.nose_margin_nm * 1e-9)
+    K = nearby_passes(nose, pitch, max(float(np.ptp(tip_z)), case.surface.nose_margin_nm * 1e-9))
     rho_start, rho_end = float(tip_r[0]), float(tip_r[-1])
     reached_centre = rho_end < pitch / 2
 
     heights = np.empty((len(y), len(x)))
-    for start in range(0, len(y), ROW_CHUNK):
-        xx, yy = np.meshgrid(x, y[start: start + ROW_CHUNK])
+    rows = max(1, CHUNK_POINTS // len(x))
+    for start in range(0, len(y), rows):
+        xx, yy = np.meshgrid(x, y[start: start + rows])
         r = np.hypot(xx, yy)
         phi = np.arctan2(yy, xx)
         # Same side: the passes around the one at radius r.
         centre_k = np.round((rho_start - r) / pitch)
-        near = _envelope(r, phi, r, rev, tip_r, tip_z, psi[0], nose,
+        near = _envelope(r, phi, r, rev, tip_r, tip_z, psi0, nose,
                          lambda frac: (np.round(centre_k - frac) + dk for dk in range(-K, K + 1)))
         # Across the centre: the last passes, nearest the axis.
-        across = _envelope(r, phi + math.pi, -r, rev, tip_r, tip_z, psi[0], nose,
+        across = _envelope(r, phi + math.pi, -r, rev, tip_r, tip_z, psi0, nose,
                            lambda frac: (np.floor(rev[-1] - frac) - dk for dk in range(0, K + 1)))
         covered = (rho_start >= r + K * pitch) & (reached_centre | (rho_end <= r - K * pitch))
-        heights[start: start + ROW_CHUNK] = np.where(covered, np.minimum(near, across), np.nan)
+        heights[start: start + rows] = np.where(covered, np.minimum(near, across), np.nan)
     if np.isnan(heights).any():
         raise SurfaceError(
             f"surface.patches[{patch.name}]: not covered by the trajectory, whose tool radius runs "
@@ -93,7 +96,7 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
 def turning_run_overrides(case: Case, patch: Patch) -> dict:
     """Start radius and duration that make the tool sweep the whole patch once."""
     p: Turning = case.process
-    K = nearby_passes(p.nose_radius, p.feed_per_rev, 0.0, case.surface.nose_margin_nm * 1e-9) + 1
+    K = nearby_passes(p.nose_radius, p.feed_per_rev, case.surface.nose_margin_nm * 1e-9) + 1
     outer = math.hypot(patch.radius_mm + patch.feed_mm / 2, patch.cross_mm / 2) * 1e-3
     inner = max(patch.radius_mm - patch.feed_mm / 2, 0.0) * 1e-3
     start = outer + K * p.feed_per_rev

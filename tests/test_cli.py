@@ -3,6 +3,7 @@
 import json
 
 import numpy as np
+import pytest
 from click.testing import CliRunner
 
 from twin.cli import main
@@ -15,7 +16,7 @@ def _run(*args):
 
 def test_run_writes_trajectory_and_summary(tmp_path):
     out = tmp_path / "run"
-    result = _run("run", "updt", "--duration", "0.01", "--out", str(out), "--quiet")
+    result = _run("run", "updt", "--duration", "0.01", "--out", str(out), "--quiet", "--no-surface")
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["case"]["name"] == "updt" and summary["speed_rpm"] == 3000
@@ -32,8 +33,28 @@ def test_run_writes_trajectory_and_summary(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]  # no staging left behind
 
 
+def test_run_cuts_the_case_patches_and_reports_roughness(tmp_path):
+    out = tmp_path / "run"
+    result = _run("run", "updt", "--duration", "0.005", "--out", str(out), "--quiet",
+                  "--set", 'surface.patches=[{name="p", radius_mm=1.0, feed_mm=0.02, cross_mm=0.05}]')
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["roughness"]) >= {"Ra_nm", "Rq_nm", "Rt_nm", "Rz_nm", "Sa_nm", "Sq_nm", "Sz_nm"}
+    for suffix in ("npz", "png", "x3p", "stl"):
+        assert (out / f"surface_p.{suffix}").stat().st_size > 1000
+    with np.load(out / "surface_p.npz") as data:
+        assert data["z_m"].shape == (len(data["y_m"]), len(data["x_m"]))
+        # Sa of the written heights (levelled) is the summary's.
+        z = data["z_m"]
+        xx, yy = np.meshgrid(data["x_m"], data["y_m"])
+        design = np.column_stack([np.ones(z.size), xx.ravel(), yy.ravel()])
+        residual = z.ravel() - design @ np.linalg.lstsq(design, z.ravel(), rcond=None)[0]
+        assert summary["roughness"]["Sa_nm"] == pytest.approx(np.mean(np.abs(residual)) * 1e9, rel=1e-9)
+
+
 def test_json_flag_prints_the_summary(tmp_path):
-    result = _run("run", "uprm", "--duration", "0.005", "--out", str(tmp_path / "r"), "--json", "--quiet")
+    result = _run("run", "uprm", "--duration", "0.005", "--out", str(tmp_path / "r"), "--json", "--quiet",
+                  "--no-surface")
     assert result.exit_code == 0
     assert json.loads(result.output)["forces"]["contact_time_s"] > 0
 
@@ -62,7 +83,7 @@ def test_unwritable_output_exits_2(tmp_path):
 
 def test_simulation_failure_exits_3_without_output(tmp_path):
     out = tmp_path / "run"
-    result = _run("run", "updt", "--set", "forces.main_N=200", "--out", str(out), "--quiet")
+    result = _run("run", "updt", "--set", "forces.main_N=200", "--out", str(out), "--quiet", "--no-surface")
     assert result.exit_code == 3 and "bearing clearance" in result.output
     assert not out.exists()
 

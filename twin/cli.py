@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 import tomllib
 from datetime import datetime, timezone
 from pathlib import Path
@@ -19,8 +18,9 @@ from tqdm import tqdm
 from twin.case import PRESETS, Case, CaseError, load_case
 from twin.io import atomic_write_bytes, check_writable, json_bytes, write_run_dir
 from twin.mjcf import to_xml
-from twin.simulate import SimulationError, simulate
-from twin.summary import run_summary
+from surface.heightmap import SurfaceError
+from twin.job import planned_steps, run_job
+from twin.simulate import SimulationError
 
 EXIT_BAD_INPUT = 2
 EXIT_SIMULATION = 3
@@ -82,10 +82,13 @@ def main() -> None:
 @click.option("--method", type=click.Choice(["loop", "rollout"]), default=None,
               help="Step loop with a force callback, or mujoco.rollout with precomputed forces.")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@click.option("--no-surface", is_flag=True, help="Skip the [surface] patches.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--json", "as_json", is_flag=True, help="Print summary.json to stdout.")
-def run(case, out_dir, duration_s, dt_s, start, method, assignments, quiet, as_json) -> None:
-    """Simulate CASE and write trajectory.npz and summary.json.
+def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface, quiet, as_json) -> None:
+    """Simulate CASE; write trajectory.npz, summary.json and, for every patch of the
+    case's [surface] section, surface_<patch>.{npz,png,x3p,stl} (each patch is cut by a
+    run of its own, started where the tool must enter the patch).
 
     \b
     Example:
@@ -96,23 +99,21 @@ def run(case, out_dir, duration_s, dt_s, start, method, assignments, quiet, as_j
     except CaseError as exc:
         _fail(str(exc), EXIT_BAD_INPUT)
     out_dir = _prepare_out(out_dir, spec.name)
-    with tqdm(total=spec.n_steps, unit="step", disable=quiet, desc=spec.name,
+    with_surfaces = not no_surface
+    with tqdm(total=planned_steps(spec, with_surfaces), unit="step", disable=quiet, desc=spec.name,
               file=sys.stderr) as bar:
-        began = time.perf_counter()
         try:
-            trajectory = simulate(spec, on_chunk=bar.update)
-        except CaseError as exc:
+            result = run_job(spec, with_surfaces, on_chunk=bar.update)
+        except (CaseError, SurfaceError) as exc:
             _fail(str(exc), EXIT_BAD_INPUT)
         except SimulationError as exc:
             _fail(str(exc), EXIT_SIMULATION)
-        wall = time.perf_counter() - began
-    summary = run_summary(spec, trajectory, wall)
-    write_run_dir(out_dir, {"trajectory.npz": trajectory.npz_payload(),
-                            "summary.json": json_bytes(summary)})
+    write_run_dir(out_dir, result.files)
     if as_json:
-        click.echo(json.dumps(summary, indent=2, sort_keys=True))
+        click.echo(json.dumps(result.summary, indent=2, sort_keys=True))
     elif not quiet:
-        click.echo(f"wrote {out_dir}/ (trajectory.npz, summary.json) in {wall:.2f} s")
+        click.echo(f"wrote {out_dir}/ ({', '.join(sorted(result.files))}) in "
+                   f"{result.summary['wall_time_s']:.1f} s")
 
 
 def _prepare_out(out_dir: Path | None, default_name: str) -> Path:

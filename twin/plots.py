@@ -19,7 +19,7 @@ _STYLES = {"twin": dict(lw=1.2, color="#1f5fa8"), "exact": dict(lw=0.9, ls="--",
            "thesis": dict(lw=0.8, ls=":", color="#2e8b57")}
 
 
-def _png(fig) -> bytes:
+def figure_png(fig) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
     plt.close(fig)
@@ -37,7 +37,7 @@ def time_histories(runs: dict[str, Trajectory], title: str) -> bytes:
     axes[0].legend(loc="upper right", ncol=len(runs))
     axes[0].set_title(title)
     axes[-1].set_xlabel("t (s)")
-    return _png(fig)
+    return figure_png(fig)
 
 
 def differences(reference: Trajectory, others: dict[str, Trajectory], title: str) -> bytes:
@@ -51,7 +51,7 @@ def differences(reference: Trajectory, others: dict[str, Trajectory], title: str
     axes[0].legend(loc="upper right")
     axes[0].set_title(title)
     axes[-1].set_xlabel("t (s)")
-    return _png(fig)
+    return figure_png(fig)
 
 
 def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str) -> bytes:
@@ -70,7 +70,7 @@ def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str)
     axes[0].legend(loc="upper right")
     axes[0].set_title(title)
     axes[-1].set_xlabel("f (Hz)")
-    return _png(fig)
+    return figure_png(fig)
 
 
 def orbits(runs: dict[str, Trajectory], title: str) -> bytes:
@@ -84,7 +84,7 @@ def orbits(runs: dict[str, Trajectory], title: str) -> bytes:
         ax.grid(alpha=0.3)
     left.legend()
     fig.suptitle(title)
-    return _png(fig)
+    return figure_png(fig)
 
 
 def campbell(rows: list[dict], table_points: list[tuple[float, float]], title: str) -> bytes:
@@ -111,4 +111,4 @@ def campbell(rows: list[dict], table_points: list[tuple[float, float]], title: s
     axes[1].set_title("tilt whirl (zoom)")
     axes[0].set_title(title)
     axes[1].legend(fontsize=6, ncol=3, loc="upper left")
-    return _png(fig)
+    return figure_png(fig)

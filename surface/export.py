@@ -1,0 +1,60 @@
+"""Surface files: false-colour PNG, ISO 25178-72 .x3p (x3pio), triangle mesh (trimesh)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import trimesh
+import x3pio
+
+from surface.heightmap import Heightmap
+from twin.plots import figure_png, plt
+
+MESH_MAX_SIDE = 400  # points per side: a mesh is for looking at, the npz/x3p keep every point
+
+
+def png_bytes(surface: Heightmap, title: str) -> bytes:
+    """Heights in nm over the patch in µm, with a colour bar and a scale bar."""
+    z = surface.levelled().z_m * 1e9
+    x, y = surface.x_m * 1e6, surface.y_m * 1e6
+    fig, ax = plt.subplots(figsize=(9, max(3.0, 9 * np.ptp(y) / max(np.ptp(x), 1e-12) + 1.2)))
+    image = ax.imshow(z, origin="lower", extent=(x[0], x[-1], y[0], y[-1]), cmap="viridis",
+                      aspect="equal", interpolation="nearest")
+    fig.colorbar(image, ax=ax, label="height (nm)", shrink=0.8)
+    bar = 10 ** np.floor(np.log10(np.ptp(x) / 4))
+    ax.plot([x[0] + 0.05 * np.ptp(x), x[0] + 0.05 * np.ptp(x) + bar], [y[0] + 0.08 * np.ptp(y)] * 2,
+            color="white", lw=3)
+    ax.text(x[0] + 0.05 * np.ptp(x) + bar / 2, y[0] + 0.12 * np.ptp(y), f"{bar:g} µm", color="white",
+            ha="center", fontsize=8)
+    ax.set(xlabel=f"{surface.meta.get('x_axis', 'x')} (µm)", ylabel=f"{surface.meta.get('y_axis', 'y')} (µm)",
+           title=title)
+    return figure_png(fig)
+
+
+def x3p_bytes(surface: Heightmap) -> bytes:
+    """ISO 25178-72 file of the heights in metres (no metadata: equal surfaces, equal bytes)."""
+    dx, dy = surface.spacing
+    layer = x3pio.Surface.from_array(surface.z_m, x_scale=dx, y_scale=dy)
+    layer.metadata = None
+    buffer = io.BytesIO()
+    layer.save(buffer)
+    return buffer.getvalue()
+
+
+def mesh(surface: Heightmap) -> trimesh.Trimesh:
+    """Triangulated patch in metres, subsampled to at most MESH_MAX_SIDE points a side."""
+    sy = max(1, int(np.ceil(len(surface.y_m) / MESH_MAX_SIDE)))
+    sx = max(1, int(np.ceil(len(surface.x_m) / MESH_MAX_SIDE)))
+    x, y, z = surface.x_m[::sx], surface.y_m[::sy], surface.z_m[::sy, ::sx]
+    xx, yy = np.meshgrid(x, y)
+    vertices = np.column_stack([xx.ravel(), yy.ravel(), z.ravel()])
+    ny, nx = z.shape
+    corner = (np.arange(ny - 1)[:, None] * nx + np.arange(nx - 1)[None, :]).ravel()
+    faces = np.vstack([np.column_stack([corner, corner + 1, corner + nx + 1]),
+                       np.column_stack([corner, corner + nx + 1, corner + nx])])
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
+
+
+def mesh_bytes(surface: Heightmap, file_type: str = "stl") -> bytes:
+    return mesh(surface).export(file_type=file_type)

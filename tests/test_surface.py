@@ -1,0 +1,166 @@
+"""Surface generation and metrology against geometry, hand calculations and a second engine."""
+
+import io
+import math
+
+import numpy as np
+import pytest
+import trimesh
+import x3pio
+
+from surface.export import mesh_bytes, x3p_bytes
+from surface.generate import heightmap, patch_case
+from surface.heightmap import Heightmap, SurfaceError
+from surface.metrics import areal_roughness, pattern_count, phase_shift, profile_roughness
+from surface.prescribed import Vibration, prescribed_trajectory
+from surface.raster import raster_cusp_height
+from twin.analytic.exact import simulate_exact
+from twin.case import CaseError, Patch, load_case, load_case_like
+from twin.simulate import simulate
+
+
+def _aligned_cut(patch, nose_mm=0.762, spacing_um=0.25):
+    """Start at 3.1 mm so that, at 5 µm/rev, pass radii and cusps fall on the grid of a
+    patch centred at 3 mm (in the column x = 0, where the tool starts)."""
+    case = load_case("updt", {"process": {"nose_radius_mm": nose_mm, "tool_radius_mm": 3.1},
+                              "surface": {"spacing_um": spacing_um}})
+    inner = patch.radius_mm - patch.feed_mm / 2
+    revolutions = (3.1 - inner + 0.03) / 0.005
+    return load_case_like(case, {"simulation": {"duration_s": revolutions * 0.02}})
+
+
+def _ideal_turning(nose_mm):
+    patch = Patch(name="p", radius_mm=3.0, feed_mm=0.05, cross_mm=0.01)
+    cut = _aligned_cut(patch, nose_mm)
+    return heightmap(cut, prescribed_trajectory(cut, []), patch)
+
+
+@pytest.mark.parametrize("nose_mm", [0.762, 0.128])
+def test_turning_scallop_height_is_the_geometric_cusp(nose_mm):
+    surface = _ideal_turning(nose_mm)
+    _, profile = surface.column(0.0)
+    r, f = nose_mm * 1e-3, 5e-6
+    assert profile_roughness(profile)["Rt"] == pytest.approx(r - math.sqrt(r * r - f * f / 4), rel=0.01)
+
+
+def _raster(preset_overrides, patch, shift_um=0.0, spacing_um=0.25):
+    case = load_case("uprm", {**preset_overrides, "surface": {"spacing_um": spacing_um}})
+    case = load_case_like(case, {"process": {"shift_um": shift_um}})
+    cut = patch_case(case, patch)
+    return cut, heightmap(cut, prescribed_trajectory(cut, []), patch)
+
+
+TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
+                         "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}
+
+
+@pytest.mark.parametrize("overrides", [{}, TABLE_6_3], ids=["table_4_6", "table_6_3"])
+def test_raster_zero_shift_rt_is_eq_5_17(overrides):
+    cut, surface = _raster(overrides, Patch(name="p", feed_mm=0.08, cross_mm=0.04))
+    p = cut.process
+    d1, f, r, s = p.d1, p.feed_per_rev, p.nose_radius, p.step
+    eq_5_17 = d1 - math.sqrt(d1**2 - (f / 2) ** 2) + r - math.sqrt(r**2 - (s / 2) ** 2)
+    assert areal_roughness(surface)["St"] == pytest.approx(eq_5_17, rel=0.02)
+
+
+def test_raster_half_shift_cusp_height_rederived():
+    cut, surface = _raster(TABLE_6_3, Patch(name="p", feed_mm=0.08, cross_mm=0.04), shift_um=10.0,
+                           spacing_um=0.1)
+    p = cut.process
+    predicted = raster_cusp_height(p.d1, p.feed_per_rev, p.nose_radius, p.step, half_shift=True)
+    zero = raster_cusp_height(p.d1, p.feed_per_rev, p.nose_radius, p.step, half_shift=False)
+    assert areal_roughness(surface)["St"] == pytest.approx(predicted, rel=0.03)
+    assert 21.0e-9 < predicted < zero < 22.1e-9  # the printed Eq. 5-18 gives ~60 nm here
+
+
+def _phase_study(amplitude):
+    patch = Patch(name="p", radius_mm=3.0, feed_mm=0.03, cross_mm=1.0)
+    cut = _aligned_cut(patch, spacing_um=0.5)
+    st, rt = [], []
+    for eps in np.arange(10) / 10:
+        vibration = [Vibration(amplitude, (20 + eps) * 50.0)]
+        surface = heightmap(cut, prescribed_trajectory(cut, vibration), patch)
+        # As the thesis does: heights from the nominal plane, without a fitted plane.
+        st.append(areal_roughness(surface, level=False)["St"])
+        rt.append(profile_roughness(surface.column(0.0)[1])["Rt"])
+    return np.array(st), np.array(rt)
+
+
+@pytest.mark.parametrize("amplitude", [8e-9, 20e-9])
+def test_phase_shift_extremes_fig_5_10(amplitude):
+    st, rt = _phase_study(amplitude)
+    assert np.argmax(st) == 0 and np.argmin(st) == 5
+    r, f = 0.762e-3, 5e-6
+    assert rt[0] == pytest.approx(r - math.sqrt(r * r - f * f / 4), rel=0.05)
+
+
+def test_centre_patch_shows_23_radial_patterns_at_1150_hz():
+    case = load_case("updt", {"surface": {"spacing_um": 0.5}})
+    patch = Patch(name="c", radius_mm=0.0, feed_mm=0.16, cross_mm=0.16)
+    cut = patch_case(case, patch)
+    surface = heightmap(cut, prescribed_trajectory(cut, [Vibration(8e-9, 1150.0)]), patch)
+    assert phase_shift(1150.0, 3000.0) == (23, pytest.approx(0.0, abs=1e-9))
+    assert pattern_count(surface, 0.05e-3) == 23
+
+
+def test_twin_and_exact_surfaces_agree():
+    case = load_case("updt", {"surface": {"spacing_um": 1.0}, "spindle": {"unbalance_um": 2.0}})
+    patch = Patch(name="p", radius_mm=3.0, feed_mm=0.03, cross_mm=0.5)
+    cut = patch_case(case, patch)
+    twin = areal_roughness(heightmap(cut, simulate(cut), patch))["Sa"]
+    exact = areal_roughness(heightmap(cut, simulate_exact(cut), patch))["Sa"]
+    assert twin == pytest.approx(exact, rel=0.02)
+
+
+def _grid(z, spacing=1e-6):
+    ny, nx = z.shape
+    return Heightmap(np.arange(nx) * spacing, np.arange(ny) * spacing, z, {})
+
+
+def test_profile_metrics_on_a_cosine():
+    a, n = 7e-9, 4000
+    # Ten whole periods of a cosine: its least-squares line is flat, so levelling leaves it.
+    z = a * np.cos(2 * np.pi * np.arange(n) / 400)
+    m = profile_roughness(z)
+    assert m["Ra"] == pytest.approx(2 * a / np.pi, rel=1e-4)
+    assert m["Rq"] == pytest.approx(a / np.sqrt(2), rel=1e-4)
+    # Sampled levelling leaves a slope of ~1e-4: peak heights move by that much.
+    assert m["Rt"] == pytest.approx(2 * a, rel=1e-3)
+    assert m["Rz"] == pytest.approx(2 * a, rel=1e-3) and m["Rz_JIS"] == pytest.approx(2 * a, rel=1e-3)
+
+
+def test_areal_metrics_on_a_step_and_a_tilted_plane():
+    z = np.where(np.arange(100)[None, :] < 50, 0.0, 4e-9) * np.ones((80, 1))
+    m = areal_roughness(_grid(z))
+    # A centred step of height h levels to ±h/2 around its plane fit... less the fitted tilt.
+    x = np.arange(100) - 49.5
+    step = np.where(x < 0, 0.0, 4e-9)
+    residual = step - np.polyval(np.polyfit(x, step, 1), x)
+    assert m["Sa"] == pytest.approx(np.mean(np.abs(residual)), rel=1e-9)
+    assert m["Sq"] == pytest.approx(np.sqrt(np.mean(residual**2)), rel=1e-9)
+    assert m["Sz"] == pytest.approx(np.ptp(residual), rel=1e-9) and m["St"] == m["Sz"]
+    tilted = 1e-4 * np.arange(100)[None, :] * 1e-6 + 3e-5 * np.arange(80)[:, None] * 1e-6
+    assert areal_roughness(_grid(tilted))["Sq"] < 1e-20
+
+
+def test_exports_round_trip():
+    surface = _grid(np.random.default_rng(1).normal(0, 2e-9, (40, 60)))
+    back = x3pio.read(io.BytesIO(x3p_bytes(surface))).layers[0].z
+    np.testing.assert_allclose(back, surface.z_m, rtol=1e-12)
+    assert x3p_bytes(surface) == x3p_bytes(surface)
+    mesh = trimesh.load(io.BytesIO(mesh_bytes(surface, "stl")), file_type="stl")
+    assert len(mesh.faces) == 2 * 39 * 59
+
+
+def test_bad_geometry_is_refused():
+    with pytest.raises(CaseError, match="process.feed_um_per_rev = 200.0"):
+        load_case("updt", {"process": {"feed_um_per_rev": 200.0}})
+    with pytest.raises(CaseError, match="process.depth_um"):
+        load_case("uprm", {"process": {"depth_um": 30000.0}})
+    case = load_case("updt", {"surface": {"spacing_um": 1.0}})
+    with pytest.raises(SurfaceError, match="shorter than one grid spacing"):
+        heightmap(case, simulate(load_case_like(case, {"simulation": {"duration_s": 0.01}})),
+                  Patch(name="tiny", radius_mm=3.0, feed_mm=0.0005, cross_mm=0.1))
+    with pytest.raises(SurfaceError, match="not covered by the trajectory"):
+        heightmap(case, simulate(load_case_like(case, {"simulation": {"duration_s": 0.01}})),
+                  Patch(name="far", radius_mm=2.0, feed_mm=0.05, cross_mm=0.1))
