@@ -162,6 +162,22 @@ def _nose_chord(nose_radius: float, depth: float) -> float:
     return 2 * math.sqrt(2 * nose_radius * depth - depth**2)
 
 
+def _check_nose_cut(depth_um: float, nose_radius_mm: float, pitch_key: str, pitch_um: float,
+                    leaves: str) -> None:
+    """The cut stays on the nose arc, and neighbouring cuts across it overlap."""
+    if depth_um * 1e-3 >= nose_radius_mm:
+        raise ValueError(
+            f"process.depth_um = {depth_um}: must be < nose_radius_mm x 1000 = "
+            f"{nose_radius_mm * 1e3} (the cut must stay on the nose arc)"
+        )
+    chord_um = _nose_chord(nose_radius_mm * 1e-3, depth_um * 1e-6) * 1e6
+    if pitch_um >= chord_um:
+        raise ValueError(
+            f"process.{pitch_key} = {pitch_um}: must be < the nose chord at this depth, "
+            f"{chord_um:.4g} um (else {leaves})"
+        )
+
+
 class Turning(_Section):
     """UPDT face turning: workpiece on the rotor, tool fixed in space, feeding inward."""
 
@@ -177,22 +193,9 @@ class Turning(_Section):
 
     @model_validator(mode="after")
     def _geometry(self) -> "Turning":
-        if self.depth_um * 1e-3 >= self.nose_radius_mm:
-            raise ValueError(
-                f"process.depth_um = {self.depth_um}: must be < nose_radius_mm x 1000 = "
-                f"{self.nose_radius_mm * 1e3} (the cut must stay on the nose arc)"
-            )
-        chord_um = _nose_chord(self.nose_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
-        if self.feed_um_per_rev >= chord_um:
-            raise ValueError(
-                f"process.feed_um_per_rev = {self.feed_um_per_rev}: must be < the nose chord at "
-                f"this depth, {chord_um:.4g} um (else the tool leaves uncut ridges)"
-            )
+        _check_nose_cut(self.depth_um, self.nose_radius_mm, "feed_um_per_rev", self.feed_um_per_rev,
+                        "the tool leaves uncut ridges")
         return self
-
-    @property
-    def speed(self) -> float:
-        return self.speed_rpm
 
     @property
     def feed_per_rev(self) -> float:
@@ -249,17 +252,8 @@ class RasterMilling(_Section):
                 f"process.depth_um = {self.depth_um}: must be < swing_radius_mm x 1000 = "
                 f"{self.swing_radius_mm * 1e3} (depth of cut below the swing radius)"
             )
-        if self.depth_um * 1e-3 >= self.nose_radius_mm:
-            raise ValueError(
-                f"process.depth_um = {self.depth_um}: must be < nose_radius_mm x 1000 = "
-                f"{self.nose_radius_mm * 1e3} (the cut must stay on the nose arc)"
-            )
-        chord_um = _nose_chord(self.nose_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
-        if self.step_um >= chord_um:
-            raise ValueError(
-                f"process.step_um = {self.step_um}: must be < the nose chord at this depth, "
-                f"{chord_um:.4g} um (else the raster lines leave uncut ridges)"
-            )
+        _check_nose_cut(self.depth_um, self.nose_radius_mm, "step_um", self.step_um,
+                        "the raster lines leave uncut ridges")
         arc_um = _nose_chord(self.swing_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
         if self.feed_per_rev * 1e6 >= arc_um:
             raise ValueError(
@@ -267,10 +261,6 @@ class RasterMilling(_Section):
                 f"chord at this depth, {arc_um:.4g} um"
             )
         return self
-
-    @property
-    def speed(self) -> float:
-        return self.speed_rpm
 
     @property
     def feed_per_rev(self) -> float:
