@@ -81,21 +81,44 @@ def _directions(p: RasterMilling) -> tuple[float, float]:
     return -1.0, (1.0 if up else -1.0)
 
 
+def contact_times(case: Case, count: int) -> np.ndarray:
+    """When the tip bottoms out (θ = π), contact by contact."""
+    return (math.pi + 2 * math.pi * np.arange(count)) / case.omega
+
+
+def contact_vibration(case: Case, traj: Trajectory, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Tip vibration δ and its rate at the first `count` arc bottoms, (count, 3) each.
+
+    Over one contact (~τ) the vibration is a straight line in time to ~1e-3 of itself."""
+    bottoms = contact_times(case, count)
+    if bottoms[-1] + case.process.contact_time > traj.t_s[-1]:
+        raise SurfaceError(
+            f"trajectory: {count} contacts need {bottoms[-1] + case.process.contact_time:.4g} s of "
+            f"cutting, it has {traj.t_s[-1]:.4g} s")
+    delta = tip_vibration(case, traj)
+    slope = np.gradient(delta, traj.t_s, axis=0)
+    at_bottom = np.column_stack([np.interp(bottoms, traj.t_s, delta[:, i]) for i in range(3)])
+    rate = np.column_stack([np.interp(bottoms, traj.t_s, slope[:, i]) for i in range(3)])
+    return at_bottom, rate
+
+
 def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
+    plan = layout(case, patch, float(np.ptp(tip_vibration(case, traj)[:, 0])))
+    at_bottom, rate = contact_vibration(case, traj, plan.contacts_per_line * plan.lines)
+    surface = raster_surface(case, patch, at_bottom, rate)
+    return Heightmap(surface.x_m, surface.y_m, surface.z_m, {**surface.meta, "engine": traj.meta.get("engine")})
+
+
+def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.ndarray) -> Heightmap:
+    """The patch cut by contacts whose tip vibration at the arc bottom (and its rate) are
+    given, in cutting order: line by line, plan.contacts_per_line contacts each."""
     p: RasterMilling = case.process
     spacing = case.surface.spacing_um * 1e-6
-    delta = tip_vibration(case, traj)
-    plan = layout(case, patch, float(np.ptp(delta[:, 0])))
+    plan = layout(case, patch, float(np.ptp(at_bottom[:, 0])))
+    if len(at_bottom) < plan.contacts_per_line * plan.lines:
+        raise SurfaceError(f"surface.patches[{patch.name}]: needs {plan.contacts_per_line * plan.lines} "
+                           f"contacts, got {len(at_bottom)}")
     omega = case.omega
-    bottoms = (math.pi + 2 * math.pi * np.arange(plan.contacts_per_line * plan.lines)) / omega
-    if bottoms[-1] + p.contact_time > traj.t_s[-1]:
-        raise SurfaceError(
-            f"surface.patches[{patch.name}]: needs {len(bottoms)} contacts "
-            f"({bottoms[-1] + p.contact_time:.4g} s of cutting), the trajectory has {traj.t_s[-1]:.4g} s")
-    # Over one contact (~τ) the vibration is a straight line in time to ~1e-3 of itself.
-    at_bottom = np.column_stack([np.interp(bottoms, traj.t_s, delta[:, i]) for i in range(3)])
-    slope = np.gradient(delta, traj.t_s, axis=0)
-    rate = np.column_stack([np.interp(bottoms, traj.t_s, slope[:, i]) for i in range(3)])
     feed_pitch, _, line_pitch, _ = _pitches(p)
     horizontal = p.strategy == "horizontal"
     feed_sign, line_sign = _directions(p)
@@ -140,7 +163,7 @@ def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     if not np.isfinite(z).all():
         raise SurfaceError(f"surface.patches[{patch.name}]: some points were not cut; widen the layout")
     meta = {"process": "raster_milling", "strategy": p.strategy, "direction": p.direction,
-            "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
+            "patch": patch.model_dump(),
             "x_axis": "feed", "y_axis": "raster (line steps)",
             "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}
     return Heightmap(x_m=feed_axis, y_m=cross_axis, z_m=z, meta=meta)

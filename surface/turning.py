@@ -87,7 +87,8 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
             f"surface.patches[{patch.name}]: not covered by the trajectory, whose tool radius runs "
             f"{rho_start * 1e3:.4g} -> {rho_end * 1e3:.4g} mm; the patch needs "
             f"{(patch.radius_mm + patch.feed_mm / 2) + K * pitch * 1e3:.4g} -> "
-            f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - K * pitch * 1e3:.4g} mm")
+            f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - K * pitch * 1e3:.4g} mm (tool heights span "
+            f"{np.ptp(tip_z) * 1e9:.3g} nm: a surface.nose_margin_nm above that plans longer runs)")
     meta = {"process": "turning", "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
             "passes_each_side": K, "x_axis": "cutting (tangential)", "y_axis": "feed (radial)"}
     return Heightmap(x_m=x, y_m=y, z_m=heights, meta=meta)

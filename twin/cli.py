@@ -197,6 +197,108 @@ def campbell(case, speeds, out_dir, assignments) -> None:
     click.echo(f"wrote {out_dir}/ (campbell.json, campbell.csv, campbell.png)")
 
 
+def _number_list(text: str, option: str) -> list[float]:
+    try:
+        return [float(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CaseError(f"{option} {text!r}: expected a comma list of numbers") from None
+
+
+ENGINE_OPTION = click.option("--engine", type=click.Choice(["exact", "twin", "thesis"]), default="exact",
+                             show_default=True, help="Vibration model behind the prediction.")
+WORKERS_OPTION = click.option("--workers", type=int, default=1, show_default=True,
+                              help="Local worker processes.")
+SCHEDULER_OPTION = click.option("--scheduler", default=None,
+                                help="Dask distributed scheduler address (tcp://host:8786) to run on.")
+
+
+@main.command()
+@click.argument("case", default="updt")
+@click.option("--speeds", default=None, help="rpm: start:stop:step or a,b,c (default: the case speed).")
+@click.option("--depths-um", default=None, help="Depths of cut, µm, comma list (default: the case depth).")
+@ENGINE_OPTION
+@WORKERS_OPTION
+@SCHEDULER_OPTION
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder; rerunning into it resumes (default runs/<case>-sweep-<UTC time>).")
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, quiet) -> None:
+    """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
+
+    \b
+    Example:
+      spindle-twin sweep uprm --speeds 4000:4900:20 --depths-um 5,10,20 --engine exact --out runs/s
+    """
+    from twin.campbell import parse_speeds
+    from twin.sweep import run_sweep, sweep_plot, table_files
+
+    try:
+        spec = _load(case, assignments)
+        speed_list = parse_speeds(speeds) if speeds else [spec.process.speed_rpm]
+        depth_list = _number_list(depths_um, "--depths-um") if depths_um else [spec.process.depth_um]
+    except CaseError as exc:
+        _fail(str(exc), EXIT_BAD_INPUT)
+    out_dir = _prepare_out(out_dir, f"{spec.name}-sweep")
+    with tqdm(total=len(speed_list) * len(depth_list), unit="point", disable=quiet, file=sys.stderr) as bar:
+        try:
+            rows, computed = run_sweep(spec, speed_list, depth_list, engine, out_dir, workers, scheduler,
+                                       on_row=lambda _: bar.update())
+        except (CaseError, SurfaceError) as exc:
+            _fail(str(exc), EXIT_BAD_INPUT)
+    files = table_files(rows, "sweep")
+    files["sweep.png"] = sweep_plot(rows, f"{spec.name}: predicted roughness ({engine}, {spec.simulation.start})")
+    write_run_dir(out_dir, files)
+    click.echo(f"{len(rows)} rows ({computed} computed now); wrote {out_dir}/")
+
+
+@main.command()
+@click.argument("case", default="uprm")
+@click.option("--speed-range", default=None, help="rpm lo:hi (default ±10 % of the case speed).")
+@click.option("--step", "step_rpm", type=float, default=20.0, show_default=True, help="Sweep step, rpm.")
+@ENGINE_OPTION
+@WORKERS_OPTION
+@SCHEDULER_OPTION
+@click.option("--no-twin", is_flag=True, help="Skip the twin's confirmation at the best and worst speeds.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder (default runs/<case>-optimize-<UTC time>).")
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments, quiet) -> None:
+    """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.
+
+    \b
+    Example:
+      spindle-twin optimize uprm --speed-range 4000:4900 --out runs/opt
+    """
+    from twin.optimize import optimize as run_optimize
+    from twin.sweep import sweep_plot
+
+    try:
+        spec = _load(case, assignments)
+        if speed_range:
+            lo, hi = _number_list(speed_range.replace(":", ","), "--speed-range")
+        else:
+            lo, hi = 0.9 * spec.process.speed_rpm, 1.1 * spec.process.speed_rpm
+        if not 0 < lo < hi or step_rpm <= 0:
+            raise CaseError(f"--speed-range {lo:g}:{hi:g} --step {step_rpm:g}: need 0 < lo < hi and step > 0")
+    except (CaseError, ValueError) as exc:
+        _fail(str(exc), EXIT_BAD_INPUT)
+    out_dir = _prepare_out(out_dir, f"{spec.name}-optimize")
+    with tqdm(total=int((hi - lo) / step_rpm) + 1, unit="point", disable=quiet, file=sys.stderr) as bar:
+        try:
+            result, rows = run_optimize(spec, lo, hi, step_rpm, engine, out_dir, workers, scheduler,
+                                        confirm_with_twin=not no_twin, on_row=lambda _: bar.update())
+        except (CaseError, SurfaceError) as exc:
+            _fail(str(exc), EXIT_BAD_INPUT)
+        except SimulationError as exc:
+            _fail(str(exc), EXIT_SIMULATION)
+    write_run_dir(out_dir, {"optimize.json": json_bytes(result),
+                            "optimize.png": sweep_plot(rows, f"{spec.name}: speed optimization ({engine})")})
+    best = result["recommended_rpm"][0]
+    click.echo(f"recommended {best['speed_rpm']:g} rpm (St {best['St_nm']:.3f} nm); wrote {out_dir}/")
+
+
 @main.command()
 @click.argument("case")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True,

@@ -1,0 +1,136 @@
+"""Prediction, sweeps and optimization: resonances, the force-size finding, the optimizer,
+and that serial, process and Dask runs (and resumed ones) give the same rows."""
+
+import math
+
+import numpy as np
+import pytest
+
+from twin.case import load_case
+from twin.forces import chip_area
+from twin.optimize import optimize
+from twin.predict import predict
+from twin.sweep import local_maxima, local_minima, mode_frequencies_Hz, read_rows, resonance_speeds, run_sweep
+
+TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
+                         "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}
+SPEEDS = [float(v) for v in range(4000, 4901, 20)]
+
+
+@pytest.fixture(scope="module")
+def steady_uprm_sweep(tmp_path_factory):
+    case = load_case("uprm", {**TABLE_6_3, "simulation": {"start": "steady"}})
+    rows, _ = run_sweep(case, SPEEDS, [5.0], "exact", tmp_path_factory.mktemp("s"))
+    return case, rows
+
+
+def test_vibration_at_contact_peaks_at_tilt_resonances(steady_uprm_sweep):
+    case, rows = steady_uprm_sweep
+    normal = np.array([r["normal_at_contact_nm"] for r in rows])
+    resonances = resonance_speeds(case, SPEEDS[0], SPEEDS[-1])
+    maxima = [SPEEDS[i] for i in local_maxima(normal) if 0 < i < len(SPEEDS) - 1]
+    assert maxima, "no interior maximum"
+    for speed in maxima:  # every maximum sits on a resonance (mode = n × SRF)
+        assert min(abs(speed - r["speed_rpm"]) for r in resonances) <= 20
+    tilt = [r["speed_rpm"] for r in resonances if r["mode"].startswith("tilt")]
+    for speed in tilt:  # every tilt resonance in range shows
+        assert any(abs(speed - m) <= 20 for m in maxima)
+    # Minima near half-integer ratios f_tilt / SRF (Eq. 5-24).
+    f_tilt = mode_frequencies_Hz(case)["tilt_forward"]
+    for i in local_minima(normal):
+        if 0 < i < len(SPEEDS) - 1:
+            ratio = f_tilt / (SPEEDS[i] / 60)
+            assert abs(ratio - math.floor(ratio) - 0.5) < 0.2
+    # The well-damped radial mode (μ = 0.025) barely shows: at its n = 7 resonance the
+    # contact vibration is below a tenth of the tilt peaks.
+    radial = [r["speed_rpm"] for r in resonances if r["mode"] == "radial_x"]
+    for speed in radial:
+        i = int(np.argmin(np.abs(np.array(SPEEDS) - speed)))
+        assert normal[i] < 0.1 * normal.max()
+
+
+def test_steady_state_st_departs_from_ideal_only_at_resonances(steady_uprm_sweep):
+    case, rows = steady_uprm_sweep
+    p = case.process
+    ideal = (p.d1 - math.sqrt(p.d1**2 - p.feed_per_rev**2 / 4)
+             + p.nose_radius - math.sqrt(p.nose_radius**2 - p.step**2 / 4)) * 1e9
+    st = np.array([r["St_nm"] for r in rows])
+    departed = [SPEEDS[i] for i in np.flatnonzero(np.abs(st / ideal - 1) > 5e-4)]
+    tilt = [r["speed_rpm"] for r in resonance_speeds(case, SPEEDS[0], SPEEDS[-1]) if r["mode"].startswith("tilt")]
+    assert departed and all(min(abs(s - t) for t in tilt) <= 20 for s in departed)
+
+
+def _updt(depth, start, engine, **forces):
+    case = load_case("updt", {"forces": {"model": "chip_area", **forces}, "simulation": {"start": start},
+                              "spindle": {"unbalance_um": 0.0}, "surface": {"nose_margin_nm": 100.0}})
+    return predict(case, engine, 3000.0, depth)
+
+
+def test_thesis_vibration_and_roughness_rise_with_depth_exact_steady_does_not():
+    depths = (1.0, 5.0, 25.0)
+    thesis_runs = [_updt(d, "steady", "thesis") for d in depths]
+    # Its rotating-frame torques make it vibrate at the SRF in proportion to the force.
+    tilt = [p.vibration_at_contact["tilt_alpha"] for p in thesis_runs]
+    area = [chip_area(d * 1e-6, 5e-6, 0.762e-3) for d in depths]
+    np.testing.assert_allclose(np.array(tilt) / tilt[0], np.array(area) / area[0], rtol=0.02)
+    st = [p.roughness["St_nm"] for p in thesis_runs]
+    assert st[0] < st[1] < st[2]
+    # The rigid body under a constant force only deflects: the same surface at any depth.
+    exact_st = [_updt(d, "steady", "exact").roughness["St_nm"] for d in depths]
+    assert max(exact_st) == pytest.approx(min(exact_st), rel=0.01)
+    # What does raise it: the cut-start transient (+3.5 % at 25 µm here) and fluctuation.
+    assert _updt(25.0, "at_speed", "exact").roughness["St_nm"] > 1.02 * exact_st[2]
+    assert _updt(25.0, "steady", "exact", fluctuation_rms_percent=20.0).roughness["St_nm"] > 1.02 * exact_st[2]
+
+
+def test_optimizer_picks_the_lowest_and_the_twin_confirms(tmp_path):
+    case = load_case("uprm", {**TABLE_6_3, "simulation": {"start": "at_speed"}})
+    result, rows = optimize(case, 4060.0, 4140.0, 20.0, "exact", tmp_path)
+    st = [r["St_nm"] for r in rows]
+    assert result["recommended_rpm"][0]["St_nm"] == min(st)
+    assert result["worst"]["St_nm"] == max(st)
+    for confirmation in result["twin_confirmation"]:
+        assert confirmation["twin_St_nm"] == pytest.approx(confirmation["engine_St_nm"], rel=0.05)
+    assert any(band["low_rpm"] <= 4104 <= band["high_rpm"] for band in result["avoid_rpm"])
+    assert set(result["strategies"]) >= {"stiffness_plus_20pct", "forces_minus_20pct", "balanced", "as_is"}
+
+
+SMALL = [4000.0, 4100.0, 4200.0]
+
+
+def _small_case():
+    return load_case("uprm", {**TABLE_6_3, "simulation": {"start": "steady"}})
+
+
+def test_dask_local_cluster_matches_serial_bit_for_bit(tmp_path):
+    from distributed import LocalCluster
+
+    serial, _ = run_sweep(_small_case(), SMALL, [5.0], "exact", tmp_path / "serial")
+    with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
+        dask, computed = run_sweep(_small_case(), SMALL, [5.0], "exact", tmp_path / "dask",
+                                   scheduler=cluster.scheduler_address)
+    assert computed == len(SMALL) and dask == serial
+
+
+def test_worker_processes_match_serial(tmp_path):
+    serial, _ = run_sweep(_small_case(), SMALL, [5.0], "exact", tmp_path / "serial")
+    pooled, _ = run_sweep(_small_case(), SMALL, [5.0], "exact", tmp_path / "pool", workers=2)
+    assert pooled == serial
+
+
+def test_interrupted_sweep_resumes_without_repeating_rows(tmp_path):
+    out = tmp_path / "resume"
+    seen = []
+
+    def stop_after_two(row):
+        seen.append(row)
+        if len(seen) == 2:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(_small_case(), SMALL, [3.0, 5.0], "exact", out, on_row=stop_after_two)
+    assert len(read_rows(out)) == 2
+    rows, computed = run_sweep(_small_case(), SMALL, [3.0, 5.0], "exact", out)
+    assert computed == 4 and len(read_rows(out)) == 6
+    fresh, _ = run_sweep(_small_case(), SMALL, [3.0, 5.0], "exact", tmp_path / "fresh")
+    assert rows == fresh

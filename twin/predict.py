@@ -1,0 +1,166 @@
+"""Roughness prediction at one (speed, depth of cut): any engine, from rest or steady.
+
+UPDT (thesis Eq. 5-9): the engine's trajectory over the patch, its tool-tip height
+(axial motion + tilt at d1) swept into the turning heightmap.
+UPRM (Eq. 5-19…5-23): the vibration state at every contact, then the scallops. The
+exact and thesis engines step from contact to contact with the exact one-revolution map
+of a rectangular pulse (matrix exponentials: contact half, contact half, free flight),
+so a sweep point costs a few small matrix products per revolution; the twin integrates.
+
+Material offsets (the thesis's "modified" prediction) add pile-up at the feed and raster
+cusps and elastic swelling to the heights: Rt + pile-up_feed + pile-up_raster + swelling.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from scipy.linalg import expm
+
+from surface.generate import heightmap, patch_case
+from surface.metrics import roughness_nm
+from surface.raster import contact_times, contact_vibration, layout, raster_surface
+from twin.analytic import thesis
+from twin.analytic.exact import exact_rotor, simulate_exact
+from twin.analytic.linear import LinearRotor
+from twin.case import Case, Patch, RasterMilling, load_case_like
+from twin.forces import RASTER_AXES, mean_magnitudes_N
+from twin.simulate import simulate
+from twin.trajectory import DOFS
+
+Engine = Literal["exact", "twin", "thesis"]
+# Profile values along the feed (ISO 4287) and the areal ones (ISO 25178); the thesis's
+# "Rt" of a milled surface (Eq. 5-17: arc cusp + nose cusp) is the areal St.
+ROW_ROUGHNESS = ("Ra_nm", "Rq_nm", "Rz_nm", "Rt_nm", "Sa_nm", "Sq_nm", "Sz_nm", "St_nm")
+ENGINES = ("exact", "twin", "thesis")
+# The patch every prediction cuts: small, so a sweep point is cheap, but with several
+# cusps each way.
+PREDICTION_PATCH = {"turning": Patch(name="predict", radius_mm=3.0, feed_mm=0.04, cross_mm=0.3),
+                    "raster_milling": Patch(name="predict", feed_mm=0.1, cross_mm=0.03)}
+
+
+@dataclass(frozen=True)
+class MaterialOffsets:
+    """Thesis Ch. 6 'modified' prediction: pile-up 1–2 nm (feed), 12–15 nm (raster),
+    swelling ~20 nm."""
+
+    pile_up_feed_nm: float = 0.0
+    pile_up_raster_nm: float = 0.0
+    swelling_nm: float = 0.0
+
+    @property
+    def total_nm(self) -> float:
+        return self.pile_up_feed_nm + self.pile_up_raster_nm + self.swelling_nm
+
+
+@dataclass(frozen=True)
+class Prediction:
+    speed_rpm: float
+    depth_um: float
+    engine: str
+    start: str
+    roughness: dict
+    vibration_at_contact: dict  # per DOF, nm or µrad: peak |q| at the contacts
+    normal_at_contact_nm: float  # peak surface-normal tool-tip displacement at contact
+    extra: dict = field(default_factory=dict)
+
+    def row(self) -> dict:
+        return {"speed_rpm": self.speed_rpm, "depth_um": self.depth_um, "engine": self.engine,
+                "start": self.start, **{k: self.roughness[k] for k in ROW_ROUGHNESS},
+                "normal_at_contact_nm": self.normal_at_contact_nm,
+                **{f"peak_{dof}_{'urad' if dof.startswith('tilt') else 'nm'}": v
+                   for dof, v in self.vibration_at_contact.items()}, **self.extra}
+
+
+def _scale(dof: str) -> float:
+    return 1e6 if dof.startswith("tilt") else 1e9
+
+
+def tip_jacobian(case: Case) -> np.ndarray:
+    """Tool-tip displacement (workpiece frame) per q at the arc bottom (tip at (−d1, 0, h)):
+    (α, β, 0) × (−d1, 0, h) = (β h, −α h, β d1)."""
+    h, d1 = case.face_z, case.process.d1
+    return np.array([[1, 0, 0, 0, h], [0, 1, 0, -h, 0], [0, 0, 1, 0, d1]], dtype=float)
+
+
+def _pulse(case: Case, engine: Engine) -> tuple[LinearRotor, np.ndarray]:
+    if engine == "thesis":
+        fm, ft, fr = mean_magnitudes_N(case)
+        p = case.process
+        rotor = thesis.thesis_rotor(case.spindle, p.speed_rpm)
+        return rotor, np.array([-ft, -fm, -fr, fm * p.d2, fr * p.d1 - ft * p.d2])
+    force = mean_magnitudes_N(case) @ RASTER_AXES
+    moment = np.cross(np.array([-case.process.d1, 0.0, case.face_z]), force)
+    return exact_rotor(case), np.concatenate([force, moment[:2]])
+
+
+def contact_states(case: Case, engine: Engine, count: int) -> np.ndarray:
+    """(count, 10) states (q, q̇) at successive arc bottoms, exact pulse-to-pulse map."""
+    rotor, f = _pulse(case, engine)
+    a, b = rotor.state_matrix, rotor.input_matrix
+    tau, period = case.process.contact_time, 2 * math.pi / case.omega
+    size = len(a)
+
+    def step(duration):
+        phi = expm(a * duration)
+        return phi, np.linalg.solve(a, (phi - np.eye(size)) @ b @ f)
+
+    half, half_drive = step(tau / 2)
+    flight, _ = step(period - tau)
+    # bottom -> bottom: second half of the pulse, free flight, first half of the next pulse
+    monodromy = half @ flight @ half
+    drive = half @ flight @ half_drive + half_drive
+    if case.simulation.start == "steady":
+        first = np.linalg.solve(np.eye(size) - monodromy, drive)
+    else:
+        first = half_drive  # from rest: the first half pulse
+    states = np.empty((count, size))
+    states[0] = first
+    for k in range(1, count):
+        states[k] = monodromy @ states[k - 1] + drive
+    return states
+
+
+def _raster_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, np.ndarray, np.ndarray]:
+    plan = layout(case, patch)
+    count = plan.contacts_per_line * plan.lines
+    if engine == "twin":
+        cut = patch_case(case, patch)
+        traj = simulate(cut)
+        at_bottom, rate = contact_vibration(cut, traj, count)
+        q = np.column_stack([np.interp(contact_times(case, count), traj.t_s, traj.dofs[:, i])
+                             for i in range(5)])
+    else:
+        states = contact_states(case, engine, count)
+        jac = tip_jacobian(case)
+        q = states[:, :5]
+        at_bottom, rate = q @ jac.T, states[:, 5:] @ jac.T
+    surface = raster_surface(case, patch, at_bottom, rate)
+    return roughness_nm(surface), q, at_bottom
+
+
+def _turning_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, np.ndarray, np.ndarray]:
+    cut = patch_case(case, patch)
+    traj = {"exact": simulate_exact, "thesis": thesis.simulate_thesis, "twin": simulate}[engine](cut)
+    surface = heightmap(cut, traj, patch)
+    normal = traj.tool_tip_wp_m[:, 2:3] - np.median(traj.tool_tip_wp_m[:, 2])
+    return roughness_nm(surface), traj.dofs - np.median(traj.dofs, axis=0), normal
+
+
+def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None,
+            depth_um: float | None = None, offsets: MaterialOffsets = MaterialOffsets()) -> Prediction:
+    overrides = {k: v for k, v in (("speed_rpm", speed_rpm), ("depth_um", depth_um)) if v is not None}
+    point = load_case_like(case, {"process": overrides}) if overrides else case
+    patch = PREDICTION_PATCH[point.process.kind]
+    runner = _raster_prediction if isinstance(point.process, RasterMilling) else _turning_prediction
+    roughness, q, normal = runner(point, engine, patch)
+    if offsets.total_nm:
+        roughness = {**roughness, "Rt_modified_nm": roughness["Rt_nm"] + offsets.total_nm,
+                     "Rz_modified_nm": roughness["Rz_nm"] + offsets.total_nm}
+    peaks = {dof: float(np.abs(q[:, i]).max() * _scale(dof)) for i, dof in enumerate(DOFS)}
+    return Prediction(speed_rpm=point.process.speed_rpm, depth_um=point.process.depth_um, engine=engine,
+                      start=point.simulation.start, roughness=roughness, vibration_at_contact=peaks,
+                      normal_at_contact_nm=float(np.abs(normal[:, 0]).max() * 1e9))
