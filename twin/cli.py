@@ -83,12 +83,14 @@ def main() -> None:
               help="Step loop with a force callback, or mujoco.rollout with precomputed forces.")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 @click.option("--no-surface", is_flag=True, help="Skip the [surface] patches.")
+@click.option("--no-rrd", is_flag=True, help="Skip the Rerun recording.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--json", "as_json", is_flag=True, help="Print summary.json to stdout.")
-def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface, quiet, as_json) -> None:
-    """Simulate CASE; write trajectory.npz, summary.json and, for every patch of the
-    case's [surface] section, surface_<patch>.{npz,png,x3p,stl} (each patch is cut by a
-    run of its own, started where the tool must enter the patch).
+def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface, no_rrd, quiet,
+        as_json) -> None:
+    """Simulate CASE; write trajectory.npz, summary.json, report.{html,md}, recording.rrd
+    and, for every patch of the case's [surface] section, surface_<patch>.{npz,png,x3p,stl}
+    (each patch is cut by a run of its own, started where the tool must enter the patch).
 
     \b
     Example:
@@ -103,7 +105,7 @@ def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface,
     with tqdm(total=planned_steps(spec, with_surfaces), unit="step", disable=quiet, desc=spec.name,
               file=sys.stderr) as bar:
         try:
-            result = run_job(spec, with_surfaces, on_chunk=bar.update)
+            result = run_job(spec, with_surfaces, not no_rrd, on_chunk=bar.update)
         except (CaseError, SurfaceError) as exc:
             _fail(str(exc), EXIT_BAD_INPUT)
         except SimulationError as exc:
@@ -297,6 +299,29 @@ def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, o
                             "optimize.png": sweep_plot(rows, f"{spec.name}: speed optimization ({engine})")})
     best = result["recommended_rpm"][0]
     click.echo(f"recommended {best['speed_rpm']:g} rpm (St {best['St_nm']:.3f} nm); wrote {out_dir}/")
+
+
+@main.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+def view(run_dir) -> None:
+    """Open RUN_DIR/recording.rrd in the Rerun viewer.
+
+    \b
+    Example:
+      spindle-twin view runs/updt-20261214T120000
+    """
+    import shutil
+    import subprocess
+
+    recording = Path(run_dir) / "recording.rrd"
+    if not recording.is_file():
+        _fail(f"RUN_DIR {str(run_dir)!r}: no recording.rrd there (was the run made with --no-rrd?)",
+              EXIT_BAD_INPUT)
+    viewer = shutil.which("rerun")
+    if viewer is None:
+        _fail(f"no Rerun viewer on PATH; open {recording} in one (pip install rerun-sdk provides `rerun`)",
+              EXIT_BAD_INPUT)
+    sys.exit(subprocess.call([viewer, str(recording)]))
 
 
 @main.command()

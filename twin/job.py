@@ -13,6 +13,9 @@ from surface.heightmap import Heightmap
 from surface.metrics import roughness_nm
 from twin.case import Case
 from twin.io import json_bytes
+from twin.record import recording_bytes
+from twin.report import report_files
+from twin.run_report import run_blocks
 from twin.simulate import simulate
 from twin.summary import run_summary
 from twin.trajectory import Trajectory
@@ -37,7 +40,7 @@ def surface_files(name: str, surface: Heightmap, title: str) -> dict[str, bytes]
             f"surface_{name}.x3p": x3p_bytes(surface), f"surface_{name}.stl": mesh_bytes(surface, "stl")}
 
 
-def run_job(case: Case, with_surfaces: bool = True,
+def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             on_chunk: Callable[[int], None] | None = None) -> RunResult:
     began = time.perf_counter()
     trajectory = simulate(case, on_chunk=on_chunk)
@@ -55,4 +58,9 @@ def run_job(case: Case, with_surfaces: bool = True,
         summary["roughness"] = next(iter(by_patch.values()))["roughness"]
         summary["surfaces"] = by_patch
     files["summary.json"] = json_bytes(summary)
+    pngs = {name: files[f"surface_{name}.png"] for name in surfaces}
+    files.update(report_files(f"spindle-twin run: {case.name}",
+                              run_blocks(case, trajectory, surfaces, summary, pngs)))
+    if with_recording:
+        files["recording.rrd"] = recording_bytes(case, trajectory, surfaces)
     return RunResult(case=case, trajectory=trajectory, surfaces=surfaces, summary=summary, files=files)

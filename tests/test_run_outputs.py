@@ -1,0 +1,79 @@
+"""What a user meets first: the main job's folder, its recording and its report."""
+
+import base64
+import json
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+from rerun.chunk import RrdReader
+
+from twin.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def main_job(tmp_path_factory):
+    """`spindle-twin run` with no arguments, as the README has it, in a fresh folder."""
+    cwd = tmp_path_factory.mktemp("fresh")
+    result = subprocess.run(["spindle-twin", "run", "--quiet"], cwd=cwd, capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 0, result.stderr
+    (run_dir,) = (cwd / "runs").iterdir()
+    return run_dir
+
+
+def test_main_job_writes_the_promised_files(main_job):
+    assert main_job.name.startswith("updt-")
+    for name in ("summary.json", "trajectory.npz", "recording.rrd", "report.html", "report.md",
+                 "surface_r3mm.npz", "surface_r3mm.x3p", "surface_centre.png"):
+        assert (main_job / name).stat().st_size > 0, name
+    summary = json.loads((main_job / "summary.json").read_text())
+    assert set(summary["surfaces"]) == {"r3mm", "centre"}
+
+
+def test_recording_holds_every_entity_over_the_simulated_interval(main_job):
+    summary = json.loads((main_job / "summary.json").read_text())
+    spans, static = {}, set()
+    for chunk in RrdReader(main_job / "recording.rrd").stream():
+        batch = chunk.to_record_batch()
+        if "sim_time" in batch.schema.names:
+            times = batch.column("sim_time").cast("int64").to_numpy() / 1e9
+            lo, hi = spans.get(chunk.entity_path, (float("inf"), float("-inf")))
+            spans[chunk.entity_path] = (min(lo, times.min()), max(hi, times.max()))
+        else:
+            static.add(chunk.entity_path)
+    timed = ["/dof/radial_x_nm", "/dof/radial_y_nm", "/dof/axial_nm", "/dof/tilt_alpha_urad",
+             "/dof/tilt_beta_urad", "/spin/rate_rpm", "/force/Fx_N", "/force/Fz_N", "/rotor",
+             "/orbit/centre_nm", "/orbit/tilt_urad"]
+    for entity in timed:
+        lo, hi = spans[entity]
+        assert lo == 0.0 and hi == pytest.approx(summary["duration_s"], abs=2e-4), entity
+    for entity in ("/rotor/geometry/shaft", "/rotor/geometry/workpiece", "/workpiece/tool_tip_um",
+                   "/surface/r3mm/mesh_um_x1000", "/surface/r3mm/height_nm", "/surface/centre/height_nm"):
+        assert entity in static, entity
+
+
+def test_report_embeds_every_image_and_the_summary_frequencies(main_job):
+    html = (main_job / "report.html").read_text()
+    images = re.findall(r"src='data:image/png;base64,([^']+)'", html)
+    assert len(images) == 3 + 2 + 1  # histories, spectra, orbits; two surfaces; profile PSD
+    assert all(base64.b64decode(i).startswith(b"\x89PNG") and len(i) > 2000 for i in images)
+    summary = json.loads((main_job / "summary.json").read_text())
+    for mode, f in summary["natural_frequencies_Hz"].items():
+        assert f"<td>{mode}</td><td>{f:.6g}</td>" in html
+
+
+def test_readme_starts_with_the_two_commands_ci_runs():
+    readme = (ROOT / "README.md").read_text()
+    block = re.search(r"```\n(.*?)```", readme, re.S).group(1).strip().splitlines()
+    assert block == ["pip install . && spindle-twin run", "pip install '.[test]' && python -m pytest -q"]
+    assert block[1] in (ROOT / ".ci" / "run").read_text()
+
+
+def test_view_without_a_recording_exits_2(tmp_path):
+    result = CliRunner().invoke(main, ["view", str(tmp_path)])
+    assert result.exit_code == 2 and "no recording.rrd" in result.output

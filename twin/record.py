@@ -1,0 +1,129 @@
+"""Rerun recordings of a run, on the `sim_time` timeline.
+
+  rotor                 pose (displacements magnified by `magnification`, recorded in
+                        rotor/magnification), geometry meshes (trimesh) beneath it
+  orbit/centre_nm       rotor-centre orbit (x, y) and orbit/tilt_urad (β, −α)
+  dof/<dof>             the five DOF (nm, µrad); spin/rate_rpm; force/<axis>_N
+  workpiece/tool_tip_um the tool-tip path in the workpiece frame
+  surface/<patch>       the generated surface: coloured mesh and height image (nm)
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import rerun as rr
+import trimesh
+from scipy.spatial.transform import Rotation
+
+from surface.export import mesh as surface_mesh
+from surface.heightmap import Heightmap
+from twin.analytic.exact import rotations
+from twin.case import Case, Turning
+from twin.trajectory import DOFS, Trajectory
+
+MAX_FRAMES = 4000  # pose and path samples: enough to scrub, small enough to open fast
+DEFAULT_MAGNIFICATION = 1e5  # nm-scale motion made visible on a mm-scale rotor
+
+
+def _every(n: int) -> int:
+    return max(1, int(np.ceil(n / MAX_FRAMES)))
+
+
+def rotor_meshes(case: Case) -> dict[str, trimesh.Trimesh]:
+    """Shaft, thrust disk and workpiece or fly-cutter, rotor frame, metres."""
+    s = case.spindle
+    span = s.l1 + s.l2 + 0.04
+    meshes = {"shaft": trimesh.creation.cylinder(radius=s.radius, height=span, sections=48),
+              "thrust_disk": trimesh.creation.cylinder(radius=2 * s.radius, height=0.01, sections=48)}
+    meshes["thrust_disk"].apply_translation([0, 0, -span / 2])
+    p = case.process
+    if isinstance(p, Turning):
+        work = trimesh.creation.cylinder(radius=max(1.5 * p.d1, 0.01), height=0.01, sections=64)
+        work.apply_translation([0, 0, case.face_z - 0.005])
+        meshes["workpiece"] = work
+    else:
+        arm = trimesh.creation.box(extents=[p.d1, 0.008, 0.008])
+        arm.apply_translation([p.d1 / 2, 0, case.face_z])
+        tool = trimesh.creation.icosphere(radius=0.0015)
+        tool.apply_translation([p.d1, 0, case.face_z])
+        meshes["flycutter"] = trimesh.util.concatenate([arm, tool])
+    return meshes
+
+
+def _colours(values: np.ndarray) -> np.ndarray:
+    span = np.ptp(values) or 1.0
+    return (matplotlib.colormaps["viridis"]((values - values.min()) / span)[:, :3] * 255).astype(np.uint8)
+
+
+def _log_mesh(rec, path: str, mesh: trimesh.Trimesh, colours=None) -> None:
+    rec.log(path, rr.Mesh3D(vertex_positions=mesh.vertices, triangle_indices=mesh.faces,
+                            vertex_normals=mesh.vertex_normals, vertex_colors=colours), static=True)
+
+
+def _series(rec, path: str, t: np.ndarray, values: np.ndarray) -> None:
+    rec.send_columns(path, indexes=[rr.TimeColumn("sim_time", duration=t)],
+                     columns=rr.Scalars.columns(scalars=values))
+
+
+def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
+            magnification: float = DEFAULT_MAGNIFICATION) -> None:
+    t = traj.t_s
+    for i, dof in enumerate(DOFS):
+        unit, scale = ("urad", 1e6) if dof.startswith("tilt") else ("nm", 1e9)
+        _series(rec, f"dof/{dof}_{unit}", t, traj.dofs[:, i] * scale)
+    _series(rec, "spin/rate_rpm", t, traj.spin_rate_rad_per_s * 60 / (2 * np.pi))
+    for i, axis in enumerate("xyz"):
+        _series(rec, f"force/F{axis}_N", t, traj.force_N[:, i])
+
+    k = _every(len(t))
+    ts = t[::k]
+    rec.send_columns("orbit/centre_nm", indexes=[rr.TimeColumn("sim_time", duration=ts)],
+                     columns=rr.Points2D.columns(positions=traj.position_m[::k, :2] * 1e9))
+    tilt = np.column_stack([traj.tilt_rad[::k, 1], -traj.tilt_rad[::k, 0]]) * 1e6
+    rec.send_columns("orbit/tilt_urad", indexes=[rr.TimeColumn("sim_time", duration=ts)],
+                     columns=rr.Points2D.columns(positions=tilt))
+    rec.log("orbit/centre_nm/path", rr.LineStrips2D([traj.position_m[::k, :2] * 1e9]), static=True)
+    rec.log("orbit/tilt_urad/path", rr.LineStrips2D([tilt]), static=True)
+    rec.log("workpiece/tool_tip_um", rr.LineStrips3D([traj.tool_tip_wp_m[::k] * 1e6]), static=True)
+
+    # The rotor: translation and tilt magnified, spin as it is.
+    rot = rotations(traj.tilt_rad[::k, 0] * magnification, traj.tilt_rad[::k, 1] * magnification,
+                    traj.spin_angle_rad[::k])
+    quats = Rotation.from_matrix(rot).as_quat()  # x, y, z, w as Rerun takes them
+    rec.send_columns("rotor", indexes=[rr.TimeColumn("sim_time", duration=ts)],
+                     columns=rr.Transform3D.columns(translation=traj.position_m[::k] * magnification,
+                                                    quaternion=quats))
+    rec.log("rotor/magnification", rr.TextDocument(f"displacements and tilts × {magnification:g}"),
+            static=True)
+    for name, mesh in rotor_meshes(case).items():
+        _log_mesh(rec, f"rotor/geometry/{name}", mesh)
+
+    for name, surface in surfaces.items():
+        mesh = surface_mesh(surface)
+        shown = mesh.copy()
+        shown.vertices[:, 2] = (shown.vertices[:, 2] - shown.vertices[:, 2].mean()) * 1e3  # heights × 1000
+        _log_mesh(rec, f"surface/{name}/mesh_um_x1000", trimesh.Trimesh(shown.vertices * 1e6, shown.faces,
+                                                                        process=False),
+                  _colours(mesh.vertices[:, 2]))
+        rec.log(f"surface/{name}/height_nm", rr.DepthImage((surface.z_m * 1e9).astype(np.float32),
+                                                           meter=1.0), static=True)
+
+
+def recording_bytes(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap]) -> bytes:
+    """A .rrd of the run (Rerun writes to a path, so it goes through a temporary file)."""
+    handle, tmp = tempfile.mkstemp(suffix=".rrd")
+    os.close(handle)
+    try:
+        rec = rr.RecordingStream("spindle_twin", recording_id=f"{case.name}")
+        rec.save(tmp)
+        log_run(rec, case, traj, surfaces)
+        rec.flush()
+        rec.disconnect()
+        return Path(tmp).read_bytes()
+    finally:
+        Path(tmp).unlink(missing_ok=True)

@@ -1,0 +1,82 @@
+"""report.{md,html} of a run: the case, frequencies, vibration, surfaces, roughness."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from surface.heightmap import Heightmap
+from surface.metrics import feed_profile
+from surface.psd import psd
+from twin import plots
+from twin.analytic import thesis
+from twin.case import Case
+from twin.report import Figure, Heading, Paragraph, Table
+from twin.trajectory import Trajectory
+
+
+def case_rows(case: Case) -> list[list]:
+    data = case.model_dump(mode="json", exclude_none=True)
+    rows = []
+    for section in ("spindle", "process", "forces", "simulation"):
+        rows += [[f"{section}.{key}", value] for key, value in data[section].items()]
+    return rows
+
+
+def frequency_rows(summary: dict) -> list[list]:
+    """Mode, frequency in Hz: the rows of the report's frequency table, from summary.json."""
+    return [[mode, f] for mode, f in summary["natural_frequencies_Hz"].items()]
+
+
+def characteristic_marks(case: Case, summary: dict) -> dict[str, float]:
+    f = summary["natural_frequencies_Hz"]
+    high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, case.process.speed_rpm)
+    return {"SRF": case.process.speed_rpm / 60, "radial": f["radial"], "axial": f["axial"],
+            "tilt fwd": f["tilt_forward"], "tilt bwd": f["tilt_backward"],
+            "CTF θ": low, "CTF φ": high}
+
+
+def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
+    fig, ax = plots.plt.subplots(figsize=(9, 4))
+    for name, surface in surfaces.items():
+        x, z = feed_profile(surface)
+        f, p = psd(z * 1e9, (x[1] - x[0]) * 1e3)  # nm over mm: frequencies in mm⁻¹
+        ax.loglog(f[1:], p[1:], label=name)
+    ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction profile PSD")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    return plots.figure_png(fig)
+
+
+def run_blocks(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap], summary: dict,
+               surface_pngs: dict[str, bytes]) -> list:
+    marks = characteristic_marks(case, summary)
+    runs = {"twin": traj}
+    blocks = [
+        Paragraph(f"{case.description or case.name}. Simulated {summary['duration_s']:.4g} s at dt = "
+                  f"{summary['dt_s']:g} s ({summary['steps']} RK4 steps) in {summary['wall_time_s']:.2f} s "
+                  f"of wall time (real-time factor {summary['real_time_factor']:.3g}, surfaces included)."),
+        Heading("Case"), Table(["field", "value"], case_rows(case)),
+        Heading("Natural and whirl frequencies"),
+        Table(["mode", "frequency (Hz)"], frequency_rows(summary)),
+        Paragraph("Radial, axial and tilt at rest are √(k/m), √(k1/m), √(kθ/J_t); the tilt whirls "
+                  "are the gyroscopic forward/backward frequencies at the case speed, inertial frame."),
+        Heading("Vibration"),
+        Paragraph("Over the last half of the run; translations in nm, tilts in µrad."),
+        Table(["DOF", "mean", "amplitude (half p-p)", "rms"],
+              [[dof, *values.values()] for dof, values in summary["vibration_steady"].items()]),
+        Figure("time_histories.png", "Rotor DOF over the run", plots.time_histories(runs, case.name)),
+        Figure("spectra.png", "PSD with the SRF, natural, whirl and the thesis's CTF frequencies",
+               plots.spectra(runs, marks, case.name)),
+        Figure("orbits.png", "Rotor-centre and spin-axis orbits", plots.orbits(runs, case.name)),
+    ]
+    if surfaces:
+        blocks += [Heading("Surfaces"),
+                   Table(["patch", *next(iter(summary["surfaces"].values()))["roughness"]],
+                         [[name, *entry["roughness"].values()] for name, entry in summary["surfaces"].items()])]
+        blocks += [Figure(f"surface_{name}.png", f"surface {name} (levelled, nm)", surface_pngs[name])
+                   for name in surfaces]
+        blocks.append(Figure("profile_psd.png", "Feed-direction profile PSD (Hamming-smoothed periodogram)",
+                             profile_psd_png(surfaces)))
+    return blocks
+
+
