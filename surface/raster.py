@@ -3,8 +3,8 @@
 Workpiece frame (twin.trajectory): x = height, y = swing (cutting) direction, z = spindle
 axis. Each contact cuts the surface x = (d1 − d0) − √(d1² − (y − y_c)²) + R_r − √(R_r² −
 (z − z_c)²) + δx, where (y_c, z_c) is where the arc bottoms out and δ = the tool tip's
-vibration during that contact, read from the trajectory (tip minus its ideal path, so
-the ~100 µm the tip travels per time step does not blur the arc).
+vibration during that contact, read from the trajectory around each arc bottom (tip minus
+its ideal path, so the ~100 µm the tip travels per time step does not blur the arc).
 
 Horizontal: feed along y (pitch f, arc cusps), raster lines stepped along z (pitch s_r,
 nose cusps). Vertical: feed along z (nose cusps), lines stepped along y (arc cusps).
@@ -61,13 +61,6 @@ def raster_run_overrides(case: Case, patch: Patch) -> dict:
     return {"simulation": {"duration_s": revolutions * 60 / case.process.speed_rpm}}
 
 
-def tip_vibration(case: Case, traj: Trajectory) -> np.ndarray:
-    """δ(t): the tool tip minus its undisturbed path, workpiece frame."""
-    zeros = np.zeros((len(traj.t_s), 5))
-    ideal = dof_trajectory(case, traj.t_s, zeros, traj.force_N, traj.moment_N_m, {})
-    return traj.tool_tip_wp_m - ideal.tool_tip_wp_m
-
-
 def _directions(p: RasterMilling) -> tuple[float, float]:
     """Signs of the tool's feed and of the line steps on the workpiece.
 
@@ -87,25 +80,32 @@ def contact_times(case: Case, count: int) -> np.ndarray:
 
 
 def contact_vibration(case: Case, traj: Trajectory, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Tip vibration δ and its rate at the first `count` arc bottoms, (count, 3) each.
+    """Tip vibration δ (tip minus its undisturbed path) and its rate at the first `count`
+    arc bottoms, (count, 3) each, from the four samples around each bottom.
 
     Over one contact (~τ) the vibration is a straight line in time to ~1e-3 of itself."""
     bottoms = contact_times(case, count)
-    if bottoms[-1] + case.process.contact_time > traj.t_s[-1]:
+    t = traj.t_s
+    if bottoms[-1] + case.process.contact_time > t[-1]:
         raise SurfaceError(
             f"trajectory: {count} contacts need {bottoms[-1] + case.process.contact_time:.4g} s of "
-            f"cutting, it has {traj.t_s[-1]:.4g} s")
-    delta = tip_vibration(case, traj)
-    slope = np.gradient(delta, traj.t_s, axis=0)
-    at_bottom = np.column_stack([np.interp(bottoms, traj.t_s, delta[:, i]) for i in range(3)])
-    rate = np.column_stack([np.interp(bottoms, traj.t_s, slope[:, i]) for i in range(3)])
+            f"cutting, it has {t[-1]:.4g} s")
+    before = np.clip(np.searchsorted(t, bottoms) - 1, 1, len(t) - 3)
+    samples = (before[:, None] + np.arange(-1, 3)[None, :]).ravel()
+    zeros = np.zeros((len(samples), 3))
+    ideal = dof_trajectory(case, t[samples], np.zeros((len(samples), 5)), zeros, zeros, {})
+    delta = (traj.tool_tip_wp_m[samples] - ideal.tool_tip_wp_m).reshape(count, 4, 3)
+    dt = (t[before + 1] - t[before])[:, None]
+    w = ((bottoms - t[before])[:, None]) / dt
+    at_bottom = delta[:, 1] * (1 - w) + delta[:, 2] * w
+    # central differences at the two bracketing samples, interpolated to the bottom
+    rate = ((delta[:, 2] - delta[:, 0]) * (1 - w) + (delta[:, 3] - delta[:, 1]) * w) / (2 * dt)
     return at_bottom, rate
 
 
 def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
-    plan = layout(case, patch, float(np.ptp(tip_vibration(case, traj)[:, 0])))
-    at_bottom, rate = contact_vibration(case, traj, plan.contacts_per_line * plan.lines)
-    surface = raster_surface(case, patch, at_bottom, rate)
+    plan = layout(case, patch)
+    surface = raster_surface(case, patch, *contact_vibration(case, traj, plan.contacts_per_line * plan.lines))
     return Heightmap(surface.x_m, surface.y_m, surface.z_m, {**surface.meta, "engine": traj.meta.get("engine")})
 
 

@@ -302,6 +302,26 @@ def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, o
 
 
 @main.command()
+@click.option("--quick", is_flag=True, help="Shorter runs: under a minute.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder (default runs/bench-<UTC time>).")
+def bench(quick, out_dir) -> None:
+    """Benchmark twin, exact and an RK45 baseline side by side: bench.json and a table.
+
+    \b
+    Example:
+      spindle-twin bench --quick --out runs/bench
+    """
+    from twin.bench import run_bench, table
+
+    out_dir = _prepare_out(out_dir, "bench")
+    result = run_bench(quick)
+    write_run_dir(out_dir, {"bench.json": json_bytes(result)})
+    click.echo(table(result))
+    click.echo(f"wrote {out_dir}/bench.json")
+
+
+@main.command()
 @click.argument("run_dir", type=click.Path(path_type=Path))
 def view(run_dir) -> None:
     """Open RUN_DIR/recording.rrd in the Rerun viewer.

@@ -53,23 +53,35 @@ class LinearRotor:
     def static(self, force: np.ndarray) -> np.ndarray:
         return np.linalg.solve(self.stiffness, force)
 
+    def modes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """One of each conjugate pair: eigenvalues λ, the eigenvectors scaled by their
+        weight in x = Σ w·Re(v·η) (2 for a pair, 1 for a real mode), and the rows of V⁻¹
+        that give η from x (and from the input, through B)."""
+        a = self.state_matrix
+        lam, vec = np.linalg.eig(a)
+        vec_inv = np.linalg.inv(vec)
+        keep = lam.imag >= 0
+        weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
+        return lam[keep], vec[:, keep] * weight, vec_inv[keep], vec_inv[keep] @ self.input_matrix
+
     def harmonic_state(self, harmonic: Harmonic, t: np.ndarray) -> np.ndarray:
         """Steady response state (N, 2n) to one harmonic force."""
         a, b = self.state_matrix, self.input_matrix
         phasor = np.linalg.solve(1j * harmonic.omega * np.eye(len(a)) - a, b @ harmonic.amplitude)
-        return np.real(np.exp(1j * harmonic.omega * t)[:, None] * phasor[None, :])
+        # Re(e^{iωt}·p) in real arithmetic: BLAS-fast for long records
+        w = harmonic.omega * t
+        return np.outer(np.cos(w), phasor.real) - np.outer(np.sin(w), phasor.imag)
 
     def response(self, t: np.ndarray, x0: np.ndarray, zoh_force: np.ndarray | None = None,
                  harmonics: tuple[Harmonic, ...] = ()) -> np.ndarray:
         """State (N, 2n) at the uniform grid t (t[0] = 0), exactly.
 
         zoh_force (N-1, n): force held constant over [t_k, t_k+1]."""
-        a, b = self.state_matrix, self.input_matrix
-        lam, vec = np.linalg.eig(a)
-        vec_inv = np.linalg.inv(vec)
-        particular = sum((self.harmonic_state(h, t) for h in harmonics), np.zeros((len(t), len(a))))
+        lam, vec, vec_inv, modal_input = self.modes()
+        size = len(x0)
+        particular = sum((self.harmonic_state(h, t) for h in harmonics), np.zeros((len(t), size)))
         eta0 = vec_inv @ (x0 - particular[0])
-        modal = np.empty((len(t), len(a)), dtype=complex)
+        modal = np.empty((len(t), len(lam)), dtype=complex)
         if zoh_force is None:
             modal[:] = np.exp(np.outer(t, lam)) * eta0
         else:
@@ -77,26 +89,25 @@ class LinearRotor:
             z = np.exp(lam * dt)
             # ∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt
             gain = np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
-            drive = (zoh_force @ (vec_inv @ b).T) * gain  # (N-1, 2n)
+            drive = (zoh_force @ modal_input.real.T + 1j * (zoh_force @ modal_input.imag.T)) * gain
             modal[0] = eta0
-            for j in range(len(a)):
+            for j in range(len(lam)):
                 # η[k+1] = z·η[k] + drive[k]; the filter state z·η[0] carries the start.
                 modal[1:, j], _ = lfilter([1.0], [1.0, -z[j]], drive[:, j], zi=[z[j] * eta0[j]])
-        return np.real(modal @ vec.T) + particular
+        return modal.real @ vec.real.T - modal.imag @ vec.imag.T + particular
 
     def periodic_state(self, dt: float, zoh_force: np.ndarray,
                        harmonics: tuple[Harmonic, ...] = ()) -> np.ndarray:
         """State at t = 0 of the periodic steady response when zoh_force (one period of
         step-held forces) repeats forever, plus the harmonics (periodic with it)."""
-        a, b = self.state_matrix, self.input_matrix
-        lam, vec = np.linalg.eig(a)
+        lam, vec, _, modal_input = self.modes()
         z = np.exp(lam * dt)
         gain = np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
-        drive = (zoh_force @ (np.linalg.inv(vec) @ b).T) * gain
+        drive = (zoh_force @ modal_input.T) * gain
         steps = len(zoh_force)
         # η* = Σ_k z^(N−1−k)·drive_k / (1 − z^N): the fixed point of one period's map.
         powers = z[None, :] ** np.arange(steps - 1, -1, -1)[:, None]
         eta = (powers * drive).sum(axis=0) / (1 - z**steps)
         zero = np.zeros(1)
-        particular = sum((self.harmonic_state(h, zero)[0] for h in harmonics), np.zeros(len(a)))
+        particular = sum((self.harmonic_state(h, zero)[0] for h in harmonics), np.zeros(len(vec)))
         return np.real(vec @ eta) + particular

@@ -1,0 +1,19 @@
+"""The benchmark's baseline is a fair one: RK45 on the same equations and input reaches the
+exact solution as its tolerance tightens (timings themselves live in scripts/bench.py)."""
+
+import numpy as np
+
+from twin.analytic.exact import exact_rotor, unbalance, wrench_to_dof
+from twin.bench import bench_forces, max_rel_error, rk45
+from twin.case import load_case
+
+
+def test_rk45_baseline_converges_to_the_exact_solution():
+    case = load_case("uprm", {"simulation": {"duration_s": 0.02}, "spindle": {"unbalance_um": 0.5}})
+    forces = bench_forces(case)
+    n = case.n_steps
+    exact = exact_rotor(case).response(case.dt * np.arange(n + 1), np.zeros(10),
+                                       wrench_to_dof(forces.force[:n], forces.moment[:n]), unbalance(case))[:, :5]
+    loose = max_rel_error(rk45(case, forces, 1e-6), exact)
+    tight = max_rel_error(rk45(case, forces, 1e-9), exact)
+    assert tight < 1e-6 < loose < 1e-2
