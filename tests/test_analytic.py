@@ -10,7 +10,7 @@ from scipy.linalg import expm
 
 from conftest import free_case
 from twin.analytic import thesis
-from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact
+from twin.analytic.exact import classify_modes, exact_rotor
 from twin.analytic.linear import Harmonic
 from twin.case import load_case
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import warnings
 
 import matplotlib
 
@@ -60,14 +61,18 @@ def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str)
         label, unit, scale = _UNITS[dof]
         for name, traj in runs.items():
             f, p = psd(traj.dofs[:, i] * scale, traj.t_s[1] - traj.t_s[0])
-            ax.semilogy(f[1:], p[1:], label=name, **_STYLES.get(name, {}))
+            if np.any(p[1:] > 0):  # a DOF that never moved has no spectrum to draw on a log axis
+                ax.semilogy(f[1:], p[1:], label=name, **_STYLES.get(name, {}))
         for mark, freq in marks_Hz.items():
-            ax.axvline(freq, color="0.5", lw=0.6, ls="--")
+            with warnings.catch_warnings():  # a log axis that got no curve warns about its limits
+                warnings.simplefilter("ignore", UserWarning)
+                ax.axvline(freq, color="0.5", lw=0.6, ls="--")
             ax.text(freq, 1, mark, rotation=90, fontsize=6, va="bottom", transform=ax.get_xaxis_transform())
         ax.set_ylabel(f"PSD {label} ({unit}²/Hz)")
         ax.set_xlim(0, 2.5 * max(marks_Hz.values()) if marks_Hz else None)
         ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right")
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(loc="upper right")
     axes[0].set_title(title)
     axes[-1].set_xlabel("f (Hz)")
     return figure_png(fig)
