@@ -50,6 +50,13 @@ def test_thesis_formulas_reproduce_table_6_2(optoform):
         assert value == pytest.approx(table, abs=25)
 
 
+def test_damped_frequency_eq_4_4_equals_the_eigenvalues(optoform):
+    rotor = thesis.thesis_rotor(optoform, 3000)
+    translational = sorted(v.imag / (2 * math.pi) for v in rotor.eigenvalues() if v.imag > 0)[:3]
+    f = thesis.natural_frequencies_Hz(optoform)
+    assert translational == pytest.approx([f["radial_damped"], f["radial_damped"], f["axial_damped"]], rel=1e-12)
+
+
 def test_ctf_formula_equals_eigenvalues_of_the_thesis_equations():
     spindle = free_case(spindle={"angular_damping_ratio": 0.0}).spindle
     rotor = thesis.thesis_rotor(spindle, 5000)

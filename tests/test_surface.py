@@ -63,6 +63,15 @@ def test_raster_zero_shift_rt_is_eq_5_17(overrides):
     assert areal_roughness(surface)["St"] == pytest.approx(eq_5_17, rel=0.02)
 
 
+def test_raster_vertical_cutting_swaps_the_cusps():
+    """Vertical: feed cusps from the nose (pitch f), raster cusps from the arc (pitch s_r)."""
+    cut, surface = _raster({"process": {"strategy": "vertical"}}, Patch(name="p", feed_mm=0.06, cross_mm=0.06))
+    p = cut.process
+    d1, f, r, s = p.d1, p.feed_per_rev, p.nose_radius, p.step
+    expected = d1 - math.sqrt(d1**2 - (s / 2) ** 2) + r - math.sqrt(r**2 - (f / 2) ** 2)
+    assert areal_roughness(surface)["St"] == pytest.approx(expected, rel=0.02)
+
+
 def test_raster_half_shift_cusp_height_rederived():
     cut, surface = _raster(TABLE_6_3, Patch(name="p", feed_mm=0.08, cross_mm=0.04), shift_um=10.0,
                            spacing_um=0.1)

@@ -128,7 +128,7 @@ def engine_figures(preset: str, duration: float) -> dict:
                          wrench_to_dof(forces.force[:n], forces.moment[:n]), unbalance(case))[:, :5]
     for rtol in (1e-6, 1e-9):
         took, q = _timed(rk45, case, forces, rtol)
-        figures[f"rk45.rtol_{rtol:.0e}".replace("e-0", "e-")] = {
+        figures.setdefault("rk45", {})[f"rtol_{rtol:.0e}".replace("e-0", "e-")] = {
             "rtf": simulated / took, "wall_s": took, "max_rel_error": max_rel_error(q, lti)}
     # The modal solution's own error, against RK45 run far tighter than either baseline.
     figures["exact"]["max_rel_error"] = max_rel_error(lti, rk45(case, forces, 1e-12))
@@ -142,7 +142,7 @@ def engine_figures(preset: str, duration: float) -> dict:
 
 def _ratios(figures: dict) -> dict:
     """Speed-ups over the cheapest RK45 run that is at least as accurate."""
-    runs = [figures[k] for k in ("rk45.rtol_1e-6", "rk45.rtol_1e-9")]
+    runs = [figures["rk45"][k] for k in ("rtol_1e-6", "rtol_1e-9")]
 
     def over(product):
         # Where no RK45 run is as accurate, the tightest one stands in (and flatters RK45).
@@ -202,7 +202,7 @@ def run_bench(quick: bool = False) -> dict:
     result["updt"] = engine_figures("updt", duration)
     result["uprm"] = engine_figures("uprm", duration)
     # Headline keys (the UPDT preset) as the issue names them.
-    for key in ("twin", "exact", "rk45.rtol_1e-6", "rk45.rtol_1e-9", "ratios"):
+    for key in ("twin", "exact", "rk45", "ratios"):
         result[key] = result["updt"][key]
     result["surface"] = surface_figures(quick)
     result["surface"]["points_per_s"] = min(result["surface"].values())
@@ -222,7 +222,7 @@ def table(result: dict) -> str:
         if "contact_map_rtf" in f["exact"]:
             lines.append(f"{'exact (contact map)':<22}{preset:<7}{f['exact']['contact_map_rtf']:>10.3g}")
         for tol in ("1e-6", "1e-9"):
-            r = f[f"rk45.rtol_{tol}"]
+            r = f["rk45"][f"rtol_{tol}"]
             lines.append(f"{'RK45 rtol ' + tol:<22}{preset:<7}{r['rtf']:>10.3g}{'':>10}{r['max_rel_error']:>13.2e}")
         lines.append(f"  speed-up at equal or better accuracy: twin {f['ratios']['twin_over_rk45']:.3g}x, "
                      f"exact {f['ratios']['exact_over_rk45']:.3g}x")

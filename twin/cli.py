@@ -224,8 +224,12 @@ SCHEDULER_OPTION = click.option("--scheduler", default=None,
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder; rerunning into it resumes (default runs/<case>-sweep-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@click.option("--pile-up-feed-nm", type=float, default=0.0, help="Thesis 'modified' prediction: 1–2 nm.")
+@click.option("--pile-up-raster-nm", type=float, default=0.0, help="Thesis 'modified' prediction: 12–15 nm.")
+@click.option("--swelling-nm", type=float, default=0.0, help="Thesis 'modified' prediction: ~20 nm.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, quiet) -> None:
+def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
+          pile_up_raster_nm, swelling_nm, quiet) -> None:
     """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
 
     \b
@@ -233,6 +237,7 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
       spindle-twin sweep uprm --speeds 4000:4900:20 --depths-um 5,10,20 --engine exact --out runs/s
     """
     from twin.campbell import parse_speeds
+    from twin.predict import MaterialOffsets
     from twin.sweep import run_sweep, sweep_plot, table_files
 
     try:
@@ -244,8 +249,9 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
     out_dir = _prepare_out(out_dir, f"{spec.name}-sweep")
     with tqdm(total=len(speed_list) * len(depth_list), unit="point", disable=quiet, file=sys.stderr) as bar:
         try:
+            offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
             rows, computed = run_sweep(spec, speed_list, depth_list, engine, out_dir, workers, scheduler,
-                                       on_row=lambda _: bar.update())
+                                       on_row=lambda _: bar.update(), offsets=offsets)
         except (CaseError, SurfaceError) as exc:
             _fail(str(exc), EXIT_BAD_INPUT)
     files = table_files(rows, "sweep")

@@ -68,8 +68,9 @@ class Prediction:
     extra: dict = field(default_factory=dict)
 
     def row(self) -> dict:
+        modified = {k: v for k, v in self.roughness.items() if k.endswith("_modified_nm")}
         return {"speed_rpm": self.speed_rpm, "depth_um": self.depth_um, "engine": self.engine,
-                "start": self.start, **{k: self.roughness[k] for k in ROW_ROUGHNESS},
+                "start": self.start, **{k: self.roughness[k] for k in ROW_ROUGHNESS}, **modified,
                 "normal_at_contact_nm": self.normal_at_contact_nm,
                 **{f"peak_{dof}_{'urad' if dof.startswith('tilt') else 'nm'}": v
                    for dof, v in self.vibration_at_contact.items()}, **self.extra}
@@ -158,8 +159,8 @@ def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None
     runner = _raster_prediction if isinstance(point.process, RasterMilling) else _turning_prediction
     roughness, q, normal = runner(point, engine, patch)
     if offsets.total_nm:
-        roughness = {**roughness, "Rt_modified_nm": roughness["Rt_nm"] + offsets.total_nm,
-                     "Rz_modified_nm": roughness["Rz_nm"] + offsets.total_nm}
+        roughness = {**roughness, **{f"{k}_modified_nm": roughness[f"{k}_nm"] + offsets.total_nm
+                                     for k in ("Rt", "Rz", "St")}}
     peaks = {dof: float(np.abs(q[:, i]).max() * _scale(dof)) for i, dof in enumerate(DOFS)}
     return Prediction(speed_rpm=point.process.speed_rpm, depth_um=point.process.depth_um, engine=engine,
                       start=point.simulation.start, roughness=roughness, vibration_at_contact=peaks,

@@ -23,15 +23,16 @@ import numpy as np
 from twin import plots
 from twin.analytic.exact import MODES, classify_modes, exact_rotor
 from twin.case import Case, CaseError, parse_case
-from twin.predict import ENGINES, predict
+from twin.predict import ENGINES, MaterialOffsets, predict
 
 ROW_FILE = "sweep.jsonl"
 METRICS = ("Ra_nm", "Rq_nm", "Rz_nm", "Rt_nm")
 
 
-def evaluate(case_data: dict, engine: str, speed_rpm: float, depth_um: float) -> dict:
+def evaluate(case_data: dict, engine: str, speed_rpm: float, depth_um: float,
+             offsets: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> dict:
     """One sweep row; module-level and fed plain data so that it pickles to any worker."""
-    return predict(parse_case(case_data), engine, speed_rpm, depth_um).row()
+    return predict(parse_case(case_data), engine, speed_rpm, depth_um, MaterialOffsets(*offsets)).row()
 
 
 def _key(row: dict) -> tuple:
@@ -58,29 +59,30 @@ def _append(out_dir: Path, row: dict) -> None:
         os.fsync(handle.fileno())
 
 
-def _futures(pending, case_data, engine, workers: int, scheduler: str | None):
+def _futures(pending, case_data, engine, workers: int, scheduler: str | None, offsets: tuple):
     """Yield finished rows, by whichever executor was asked for."""
     if scheduler:
         # Imported on demand: Dask's import alone costs a second to every other command.
         from distributed import Client, as_completed as dask_completed
 
         with Client(scheduler) as client:
-            futures = [client.submit(evaluate, case_data, engine, s, d, pure=True) for s, d in pending]
+            futures = [client.submit(evaluate, case_data, engine, s, d, offsets, pure=True) for s, d in pending]
             for future in dask_completed(futures):
                 yield future.result()
     elif workers > 1:
         with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-            futures = [pool.submit(evaluate, case_data, engine, s, d) for s, d in pending]
+            futures = [pool.submit(evaluate, case_data, engine, s, d, offsets) for s, d in pending]
             for future in as_completed(futures):
                 yield future.result()
     else:
         for s, d in pending:
-            yield evaluate(case_data, engine, s, d)
+            yield evaluate(case_data, engine, s, d, offsets)
 
 
 def run_sweep(case: Case, speeds: list[float], depths: list[float], engine: str, out_dir: Path,
               workers: int = 1, scheduler: str | None = None,
-              on_row: Callable[[dict], None] | None = None) -> tuple[list[dict], int]:
+              on_row: Callable[[dict], None] | None = None,
+              offsets: MaterialOffsets = MaterialOffsets()) -> tuple[list[dict], int]:
     """All rows (finished earlier or now), sorted by depth then speed, and how many were
     computed now."""
     if engine not in ENGINES:
@@ -94,7 +96,8 @@ def run_sweep(case: Case, speeds: list[float], depths: list[float], engine: str,
     pending = [(s, d) for s, d in wanted if (s, d, engine) not in done]
     case_data = case.model_dump(mode="json", exclude_none=True)
     computed = 0
-    for row in _futures(pending, case_data, engine, workers, scheduler):
+    offset_values = (offsets.pile_up_feed_nm, offsets.pile_up_raster_nm, offsets.swelling_nm)
+    for row in _futures(pending, case_data, engine, workers, scheduler, offset_values):
         _append(out_dir, row)
         done[_key(row)] = row
         computed += 1

@@ -83,6 +83,7 @@ class Validation:
     checks: list[Check]
     thesis_checks: list[Check]
     frequencies: list[dict]
+    thesis_speeds: list[dict]
     runs: dict[str, Trajectory]
     steady: dict[str, Trajectory]
 
@@ -94,7 +95,7 @@ class Validation:
         return {"case": self.case.name, "passed": self.passed,
                 "checks": [c.as_dict() for c in self.checks],
                 "thesis_checks": [c.as_dict() for c in self.thesis_checks],
-                "frequencies": self.frequencies}
+                "frequencies": self.frequencies, "thesis_speeds": self.thesis_speeds}
 
 
 # --- checks --------------------------------------------------------------------------
@@ -229,13 +230,33 @@ def frequency_table(case: Case, twin: dict[str, float], exact: dict[str, float])
     return rows
 
 
+def thesis_speed_table(case: Case) -> list[dict]:
+    """At the speeds of Table 5.4: the thesis's CTFs beside the twin's and the exact whirls,
+    inertial and rotating (workpiece) frame."""
+    rows = []
+    for rpm, table in TABLE_5_4.items():
+        srf = rpm / 60
+        twin = twin_modes_Hz(case, rpm)
+        exact = classify_modes(exact_rotor(case, rpm))
+        high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, rpm)
+        rows.append({"speed_rpm": rpm, "thesis_ctf_low_Hz": low, "thesis_ctf_high_Hz": high,
+                     "thesis_table_Hz": list(table),
+                     "twin_forward_inertial_Hz": twin["tilt_forward"], "twin_backward_inertial_Hz": twin["tilt_backward"],
+                     "exact_forward_inertial_Hz": exact["tilt_forward"][0],
+                     "exact_backward_inertial_Hz": exact["tilt_backward"][0],
+                     "twin_forward_rotating_Hz": twin["tilt_forward"] - srf,
+                     "twin_backward_rotating_Hz": twin["tilt_backward"] + srf})
+    return rows
+
+
 def validate(case: Case) -> Validation:
     frequency, twin_f, exact_f = frequency_checks(case)
     history, runs = history_checks(case)
     steady, steady_runs = steady_checks(case)
     thesis_checks = thesis_table_checks(case) if isinstance(case.process, Turning) else []
     return Validation(case=case, checks=frequency + history + steady, thesis_checks=thesis_checks,
-                      frequencies=frequency_table(case, twin_f, exact_f), runs=runs, steady=steady_runs)
+                      frequencies=frequency_table(case, twin_f, exact_f), thesis_speeds=thesis_speed_table(case),
+                      runs=runs, steady=steady_runs)
 
 
 # --- report ------------------------------------------------------------------------------
@@ -279,6 +300,15 @@ def report_blocks(result: Validation) -> list:
         Paragraph("Twin frequencies are identified (matrix pencil) from the MuJoCo rotor's free response; "
                   "exact ones are eigenvalues of the linearized rigid-body model; the thesis columns are "
                   "its CTFs (Eq. 4-12/4-13; listed as forward = higher, backward = lower) and damped natural frequencies (Eq. 4-4)."),
+        Heading("At the thesis's speeds (Table 5.4)"),
+        Table(["rpm", "thesis CTFs (Hz)", "Table 5.4 (Hz)", "twin fwd / bwd, inertial (Hz)",
+               "exact fwd / bwd, inertial (Hz)", "twin fwd / bwd, rotating (Hz)"],
+              [[r["speed_rpm"], f"{r['thesis_ctf_low_Hz']:.1f} / {r['thesis_ctf_high_Hz']:.1f}",
+                " / ".join(str(v) for v in r["thesis_table_Hz"]),
+                f"{r['twin_forward_inertial_Hz']:.2f} / {r['twin_backward_inertial_Hz']:.2f}",
+                f"{r['exact_forward_inertial_Hz']:.2f} / {r['exact_backward_inertial_Hz']:.2f}",
+                f"{r['twin_forward_rotating_Hz']:.2f} / {r['twin_backward_rotating_Hz']:.2f}"]
+               for r in result.thesis_speeds]),
         Heading("Where the thesis model and the physics differ"),
         Paragraph(_explanation(case, rows)),
         Heading("Checks"),
