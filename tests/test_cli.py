@@ -21,7 +21,8 @@ def test_run_writes_trajectory_and_summary(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["case"]["name"] == "updt" and summary["speed_rpm"] == 3000
     assert summary["duration_s"] == 0.01 and summary["dt_s"] == 1e-5 and summary["steps"] == 1000
-    assert {"wall_time_s", "real_time_factor", "natural_frequencies_Hz"} <= set(summary)
+    promised = {"wall_time_s", "real_time_factor", "natural_frequencies_Hz"}
+    assert promised <= set(summary)
     vibration = summary["vibration_steady"]
     assert set(vibration) == {"radial_x", "radial_y", "axial", "tilt_alpha", "tilt_beta"}
     assert "amplitude_nm" in vibration["radial_x"] and "amplitude_urad" in vibration["tilt_beta"]

@@ -142,6 +142,7 @@ def validate(case, out_dir, assignments) -> None:
     Example:
       spindle-twin validate uprm --out runs/uprm-validate
     """
+    # Subcommands import their machinery when used, so `--help` and `run` stay quick.
     from twin.report import report_files
     from twin.validate import report_blocks, validate as run_validation
 
