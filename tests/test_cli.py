@@ -23,6 +23,9 @@ def test_run_writes_trajectory_and_summary(tmp_path):
     assert summary["duration_s"] == 0.01 and summary["dt_s"] == 1e-5 and summary["steps"] == 1000
     promised = {"wall_time_s", "real_time_factor", "natural_frequencies_Hz"}
     assert promised <= set(summary)
+    # Eq. 5-6 for the axial mode: √(k1/m)/2π = 1125.40 Hz over a 50 Hz SRF = 22.508
+    axial = summary["surface_patterns"]["axial"]
+    assert axial["per_revolution"] == 22 and abs(axial["phase_shift"] - 0.50791) < 1e-4
     vibration = summary["vibration_steady"]
     assert set(vibration) == {"radial_x", "radial_y", "axial", "tilt_alpha", "tilt_beta"}
     assert "amplitude_nm" in vibration["radial_x"] and "amplitude_urad" in vibration["tilt_beta"]

@@ -55,13 +55,14 @@ def _load(case: str, assignments: tuple[str, ...], **simulation) -> Case:
     return load_case(case, overrides)
 
 
-CASE_HELP = f"A preset ({', '.join(PRESETS)}) or a case TOML file."
 SET_HELP = "Override a case field: section.key=value (repeatable)."
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 def main() -> None:
     """Digital twin of an aerostatic-bearing UPM spindle and the surfaces it cuts.
+
+    CASE, wherever a command takes one, is a preset (updt, uprm) or a case TOML file.
 
     \b
     Example:

@@ -14,7 +14,7 @@ cusps and elastic swelling to the heights: Rt + pile-up_feed + pile-up_raster + 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -65,7 +65,6 @@ class Prediction:
     roughness: dict
     vibration_at_contact: dict  # per DOF, nm or µrad: peak |q| at the contacts
     normal_at_contact_nm: float  # peak surface-normal tool-tip displacement at contact
-    extra: dict = field(default_factory=dict)
 
     def row(self) -> dict:
         modified = {k: v for k, v in self.roughness.items() if k.endswith("_modified_nm")}
@@ -73,7 +72,7 @@ class Prediction:
                 "start": self.start, **{k: self.roughness[k] for k in ROW_ROUGHNESS}, **modified,
                 "normal_at_contact_nm": self.normal_at_contact_nm,
                 **{f"peak_{dof}_{'urad' if dof.startswith('tilt') else 'nm'}": v
-                   for dof, v in self.vibration_at_contact.items()}, **self.extra}
+                   for dof, v in self.vibration_at_contact.items()}}
 
 
 def _scale(dof: str) -> float:

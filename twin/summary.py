@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 
+from surface.metrics import phase_shift
 from twin.case import Case, RasterMilling
 from twin.forces import mean_magnitudes_N
 from twin.trajectory import Trajectory
@@ -16,6 +17,10 @@ def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
     forces = {"model": case.forces.model, "main_N": fm, "thrust_N": ft, "feed_N": fr}
     if isinstance(case.process, RasterMilling):
         forces["contact_time_s"] = case.process.contact_time
+    frequencies = case.spindle.natural_frequencies_Hz(case.process.speed_rpm)
+    # Eq. 5-6: a mode at f_i leaves α radial patterns per revolution, shifted by ε each turn.
+    patterns = {mode: dict(zip(("per_revolution", "phase_shift"), phase_shift(f, case.process.speed_rpm)))
+                for mode, f in frequencies.items() if mode != "tilt"}
     return {
         "case": case.model_dump(mode="json"),
         "engine": meta["engine"],
@@ -27,7 +32,8 @@ def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
         "steps": meta["steps"],
         "wall_time_s": wall_time_s,
         "real_time_factor": simulated / max(wall_time_s, 1e-12),
-        "natural_frequencies_Hz": case.spindle.natural_frequencies_Hz(case.process.speed_rpm),
+        "natural_frequencies_Hz": frequencies,
+        "surface_patterns": patterns,
         "forces": forces,
         "vibration_steady": trajectory.vibration_summary(),
         "mujoco_version": mujoco.__version__,
