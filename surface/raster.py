@@ -20,12 +20,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from surface.heightmap import Heightmap, SurfaceError, grid
-from surface.turning import nearby_passes
+from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, nearby_passes
 from twin.analytic.exact import dof_trajectory
 from twin.case import Case, Patch, RasterMilling
 from twin.trajectory import Trajectory
 
-CHUNK_POINTS = 131072  # grid points per vectorised block: big enough to amortise Python
 
 
 @dataclass(frozen=True)
@@ -115,11 +114,16 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     p: RasterMilling = case.process
     spacing = case.surface.spacing_um * 1e-6
     plan = layout(case, patch, float(np.ptp(at_bottom[:, 0])))
+    # Which contacts can still be lowest depends on how far the vibration spreads the cuts
+    # (not on the planning margin): fewer candidates, same envelope.
+    feed_pitch, feed_radius, line_pitch, line_radius = _pitches(p)
+    spread = float(np.ptp(at_bottom[:, 0])) + ENVELOPE_SLACK_M
+    feed_neighbours = min(plan.feed_neighbours, nearby_passes(feed_radius, feed_pitch, spread))
+    line_neighbours = min(plan.line_neighbours, nearby_passes(line_radius, line_pitch, spread))
     if len(at_bottom) < plan.contacts_per_line * plan.lines:
         raise SurfaceError(f"surface.patches[{patch.name}]: needs {plan.contacts_per_line * plan.lines} "
                            f"contacts, got {len(at_bottom)}")
     omega = case.omega
-    feed_pitch, _, line_pitch, _ = _pitches(p)
     horizontal = p.strategy == "horizontal"
     feed_sign, line_sign = _directions(p)
     half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
@@ -133,12 +137,12 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     def heights_at(feed, cross):
         best = np.full(feed.shape, np.inf)
         line_centre = np.round(cross / (line_sign * line_pitch)) + first
-        for dj in range(-plan.line_neighbours, plan.line_neighbours + 1):
+        for dj in range(-line_neighbours, line_neighbours + 1):
             j = np.clip(line_centre + dj, 0, plan.lines - 1)
             line_offset = (j - first) * line_sign * line_pitch
             shift = (j - first) * p.shift_um * 1e-6
             k_centre = np.round((feed - shift) / (feed_sign * feed_pitch)) + centre_k
-            for dk in range(-plan.feed_neighbours, plan.feed_neighbours + 1):
+            for dk in range(-feed_neighbours, feed_neighbours + 1):
                 k = np.clip(k_centre + dk, 0, plan.contacts_per_line - 1)
                 c = (j * plan.contacts_per_line + k).astype(int)
                 feed_c = (k - centre_k) * feed_sign * feed_pitch + shift

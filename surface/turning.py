@@ -18,6 +18,7 @@ from surface.heightmap import Heightmap, SurfaceError, grid
 from twin.case import Case, Patch, Turning
 from twin.trajectory import Trajectory
 
+ENVELOPE_SLACK_M = 1e-10  # candidates beyond the heights' spread: rounding and the step in between
 CHUNK_POINTS = 131072  # grid points per vectorised block: big enough to amortise Python
 
 
@@ -63,7 +64,9 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
         raise SurfaceError("trajectory: the spindle must turn forward throughout the cut")
     psi0 = float(np.arctan2(tip[0, 1], tip[0, 0]))
     tip_z = tip[:, 2]
-    K = nearby_passes(nose, pitch, max(float(np.ptp(tip_z)), case.surface.nose_margin_nm * 1e-9))
+    # Passes that can still be lowest are set by the heights' actual spread; the planning
+    # margin only decides how far beyond the patch the run starts and ends.
+    K = nearby_passes(nose, pitch, float(np.ptp(tip_z)) + ENVELOPE_SLACK_M)
     rho_start, rho_end = float(tip_r[0]), float(tip_r[-1])
     reached_centre = rho_end < pitch / 2
 
