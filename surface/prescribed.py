@@ -9,7 +9,7 @@ import numpy as np
 
 from twin.analytic.exact import dof_trajectory
 from twin.case import Case, Turning
-from twin.trajectory import Trajectory
+from twin.trajectory import Trajectory, trajectory_meta
 
 
 @dataclass(frozen=True)
@@ -29,9 +29,7 @@ def prescribed_trajectory(case: Case, components: list[Vibration]) -> Trajectory
     = shallower cut): z in turning, x in raster milling."""
     t = case.dt * np.arange(case.n_steps + 1)
     zeros3 = np.zeros((len(t), 3))
-    meta = {"engine": "prescribed", "case": case.name, "process": case.process.kind,
-            "speed_rpm": case.process.speed_rpm, "dt_s": case.dt, "steps": case.n_steps,
-            "vibration": [vars(v) for v in components]}
+    meta = trajectory_meta(case, "prescribed", "closed_form", vibration=[vars(v) for v in components])
     ideal = dof_trajectory(case, t, np.zeros((len(t), 5)), zeros3, zeros3, meta)
     normal = 2 if isinstance(case.process, Turning) else 0
     tip = ideal.tool_tip_wp_m.copy()

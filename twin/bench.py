@@ -27,7 +27,8 @@ from twin.case import Case, Patch, load_case, load_case_like
 from twin.forces import StepForces, step_forces
 from twin.mjcf import ROTOR_BODY, build_model
 from twin.predict import contact_states
-from twin.simulate import initial_state, motor_command, simulate
+from twin.simulate import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
+                           simulate)
 
 
 def _timed(fn, *args, repeat: int = 1, **kwargs):
@@ -89,17 +90,11 @@ def rollout_batch(case: Case, batch: int, threads: int, steps: int) -> float:
     start = initial_state(case, forces)
     data = datas[0]
     data.qpos[:], data.qvel[:] = start.qpos, start.qvel
-    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    state = np.empty(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, data, state, spec)
     wrench = forces.wrench[:steps]
-    control = np.zeros((batch, steps, model.nu + 6 * model.nbody))
-    control[:, :, 0] = motor_command(case, start, wrench)
-    rotor = model.body(ROTOR_BODY).id
-    control[:, :, model.nu + 6 * rotor: model.nu + 6 * rotor + 6] = wrench
-    control_spec = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+    control = rollout_control(model, model.body(ROTOR_BODY).id, wrench, motor_command(case, start, wrench))
     began = time.perf_counter()
-    rollout.rollout(model, datas, np.tile(state, (batch, 1)), control, control_spec=control_spec)
+    rollout.rollout(model, datas, np.tile(full_state(model, data), (batch, 1)),
+                    np.tile(control, (batch, 1, 1)), control_spec=ROLLOUT_CONTROL)
     return time.perf_counter() - began
 
 

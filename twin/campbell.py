@@ -31,10 +31,7 @@ def campbell_rows(case: Case, speeds: list[float]) -> list[dict]:
     for speed in speeds:
         exact = classify_modes(exact_rotor(case, speed))
         twin = twin_modes_Hz(case, speed)
-        f = thesis.natural_frequencies_Hz(case.spindle)
-        high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, speed)
-        thesis_hz = {"radial_x": f["radial_damped"], "radial_y": f["radial_damped"],
-                     "axial": f["axial_damped"], "tilt_forward": high, "tilt_backward": low}
+        thesis_hz = thesis.mode_frequencies_Hz(case.spindle, speed)
         rows += [{"speed_rpm": speed, "mode": mode, "twin_hz": twin[mode], "exact_hz": exact[mode][0],
                   "thesis_hz": thesis_hz[mode]} for mode in MODES]
     return rows

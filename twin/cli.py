@@ -15,7 +15,7 @@ from pathlib import Path
 import click
 from tqdm import tqdm
 
-from twin.case import PRESETS, Case, CaseError, load_case
+from twin.case import Case, CaseError, load_case
 from twin.io import atomic_write_bytes, check_writable, json_bytes, write_run_dir
 from twin.mjcf import to_xml
 from surface.heightmap import SurfaceError

@@ -88,10 +88,7 @@ def tip_jacobian(case: Case) -> np.ndarray:
 
 def _pulse(case: Case, engine: Engine) -> tuple[LinearRotor, np.ndarray]:
     if engine == "thesis":
-        fm, ft, fr = mean_magnitudes_N(case)
-        p = case.process
-        rotor = thesis.thesis_rotor(case.spindle, p.speed_rpm)
-        return rotor, np.array([-ft, -fm, -fr, fm * p.d2, fr * p.d1 - ft * p.d2])
+        return thesis.thesis_rotor(case.spindle, case.process.speed_rpm), thesis.pulse_load(case)
     force = mean_magnitudes_N(case) @ RASTER_AXES
     moment = np.cross(np.array([-case.process.d1, 0.0, case.face_z]), force)
     return exact_rotor(case), np.concatenate([force, moment[:2]])

@@ -20,7 +20,7 @@ from twin.analytic.exact import free_joint_state, steady_state
 from twin.case import Case
 from twin.forces import StepForces, step_forces
 from twin.mjcf import ROTOR_BODY, build_model, motor_gain
-from twin.trajectory import DOFS, Trajectory, trajectory_from_states
+from twin.trajectory import DOFS, Trajectory, trajectory_from_states, trajectory_meta
 
 CHUNK_STEPS = 2000
 Method = Literal["loop", "rollout"]
@@ -86,22 +86,35 @@ def _loop_chunk(model, data, rotor: int, wrench: np.ndarray, ctrl: np.ndarray,
         qvel[k] = data.qvel
 
 
-def _rollout_chunk(model, data, rotor: int, wrench: np.ndarray, ctrl: np.ndarray,
-                   qpos: np.ndarray, qvel: np.ndarray) -> None:
+ROLLOUT_CONTROL = int(mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED)
+
+
+def full_state(model, data) -> np.ndarray:
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
-    start = np.empty(mujoco.mj_stateSize(model, spec))
-    mujoco.mj_getState(model, data, start, spec)
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    return state
+
+
+def rollout_control(model, rotor: int, wrench: np.ndarray, ctrl: np.ndarray) -> np.ndarray:
+    """Per-step controls for mujoco.rollout under ROLLOUT_CONTROL: the motor set-point,
+    then xfrc_applied of every body (only the rotor's is non-zero)."""
     control = np.zeros((len(wrench), model.nu + 6 * model.nbody))
     control[:, 0] = ctrl
     control[:, model.nu + 6 * rotor: model.nu + 6 * rotor + 6] = wrench
-    control_spec = mujoco.mjtState.mjSTATE_CTRL | mujoco.mjtState.mjSTATE_XFRC_APPLIED
-    states, _ = rollout.rollout(model, data, start[None, :], control[None, :, :],
-                                control_spec=int(control_spec))
+    return control
+
+
+def _rollout_chunk(model, data, rotor: int, wrench: np.ndarray, ctrl: np.ndarray,
+                   qpos: np.ndarray, qvel: np.ndarray) -> None:
+    control = rollout_control(model, rotor, wrench, ctrl)
+    states, _ = rollout.rollout(model, data, full_state(model, data)[None, :], control[None, :, :],
+                                control_spec=ROLLOUT_CONTROL)
     states = states[0]
     # FULLPHYSICS layout: time, qpos, qvel, ...
     qpos[:] = states[:, 1: 1 + model.nq]
     qvel[:] = states[:, 1 + model.nq: 1 + model.nq + model.nv]
-    mujoco.mj_setState(model, data, states[-1], spec)
+    mujoco.mj_setState(model, data, states[-1], mujoco.mjtState.mjSTATE_FULLPHYSICS)
 
 
 _CHUNK_RUNNERS = {"loop": _loop_chunk, "rollout": _rollout_chunk}
@@ -160,17 +173,7 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
     qpos, qvel = run_states(case, model, forces.wrench[:n], start, method, on_chunk)
     every = case.simulation.output_every
     t = t_edges[: n + 1]
-    meta = {
-        "engine": "twin",
-        "method": method,
-        "case": case.name,
-        "process": case.process.kind,
-        "speed_rpm": case.process.speed_rpm,
-        "dt_s": dt,
-        "steps": n,
-        "output_every": every,
-        "mujoco_version": mujoco.__version__,
-    }
+    meta = trajectory_meta(case, "twin", method, mujoco_version=mujoco.__version__)
     return trajectory_from_states(case, t[::every], qpos[::every], qvel[::every],
                                   forces.force[::every], forces.moment[::every], meta)
 

@@ -86,6 +86,13 @@ class Trajectory:
         return cls(**arrays, meta=meta)
 
 
+def trajectory_meta(case: Case, engine: str, method: str, **extra) -> dict:
+    """What every engine records about a run, whichever made it."""
+    return {"engine": engine, "method": method, "case": case.name, "process": case.process.kind,
+            "speed_rpm": case.process.speed_rpm, "dt_s": case.dt, "steps": case.n_steps,
+            "output_every": case.simulation.output_every, **extra}
+
+
 # --- kinematics from MuJoCo states -----------------------------------------------------
 
 def rotation_matrices(quat: np.ndarray) -> np.ndarray:

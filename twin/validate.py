@@ -213,13 +213,10 @@ def frequency_table(case: Case, twin: dict[str, float], exact: dict[str, float])
     """Rows per mode: inertial and rotating (workpiece) frame, twin / exact / thesis."""
     speed = case.process.speed_rpm
     srf = speed / 60
-    f = thesis.natural_frequencies_Hz(case.spindle)
-    high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, speed)
     table_low, table_high = TABLE_5_4.get(int(speed), (None, None)) if float(speed).is_integer() else (None, None)
     # Seen from the rotor a forward whirl slows by the SRF, a backward one speeds up.
     to_rotating = {"tilt_forward": -srf, "tilt_backward": +srf}
-    thesis_rot = {"radial_x": f["radial_damped"], "radial_y": f["radial_damped"], "axial": f["axial_damped"],
-                  "tilt_forward": high, "tilt_backward": low}
+    thesis_rot = thesis.mode_frequencies_Hz(case.spindle, speed)
     tables = {"tilt_forward": table_high, "tilt_backward": table_low}
     rows = []
     for mode in exact:

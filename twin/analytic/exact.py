@@ -22,7 +22,7 @@ from twin.analytic.linear import Harmonic, LinearRotor
 from twin.case import Case, CaseError
 from twin.forces import StepForces, nominal_spin_angle, step_forces
 from twin.mjcf import bearing_tendons
-from twin.trajectory import Trajectory, workpiece_tool_tip
+from twin.trajectory import Trajectory, trajectory_meta, workpiece_tool_tip
 
 MODES = ("radial_x", "radial_y", "axial", "tilt_forward", "tilt_backward")
 
@@ -90,12 +90,25 @@ def classify_modes(rotor: LinearRotor) -> dict[str, tuple[float, float]]:
     return {name: found[name] for name in MODES}
 
 
-def _one_revolution(case: Case, forces: StepForces) -> np.ndarray:
+def revolution_steps(case: Case, available: int) -> int:
+    """Time steps in one revolution: the period a steady start repeats."""
     steps = max(1, round(2 * math.pi / case.omega / case.dt))
-    if len(forces.force) < steps:
+    if available < steps:
         raise CaseError(
             f"simulation.duration_s = {case.simulation.duration_s}: the steady start needs at "
             f"least one revolution ({steps * case.dt:.4g} s)")
+    return steps
+
+
+def require_constant_speed(case: Case) -> None:
+    """The linear models hold Ω constant: they cannot spin the rotor up."""
+    if case.simulation.start == "standstill":
+        raise CaseError("simulation.start = 'standstill': the linear models hold the speed "
+                        "constant; use 'at_speed' or 'steady'")
+
+
+def _one_revolution(case: Case, forces: StepForces) -> np.ndarray:
+    steps = revolution_steps(case, len(forces.force))
     return wrench_to_dof(forces.force[:steps], forces.moment[:steps])
 
 
@@ -179,17 +192,9 @@ def dof_trajectory(case: Case, t: np.ndarray, q: np.ndarray, force: np.ndarray,
     )
 
 
-def _meta(case: Case, engine: str) -> dict:
-    return {"engine": engine, "method": "modal", "case": case.name, "process": case.process.kind,
-            "speed_rpm": case.process.speed_rpm, "dt_s": case.dt, "steps": case.n_steps,
-            "output_every": case.simulation.output_every}
-
-
 def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:
     """The exact linear response on the twin's time grid, to the twin's step forces."""
-    if case.simulation.start == "standstill":
-        raise CaseError("simulation.start = 'standstill': the exact model holds the speed "
-                        "constant; use 'at_speed' or 'steady'")
+    require_constant_speed(case)
     n = case.n_steps
     t = case.dt * np.arange(n + 1)
     forces = forces or step_forces(case, case.dt * np.arange(n + 2))
@@ -201,4 +206,4 @@ def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:
         state = state + rotor.response(t, np.zeros(10), _offset_coupling(case, rotor, t, state, drive))
     every = case.simulation.output_every
     return dof_trajectory(case, t[::every], state[::every, :5], forces.force[: n + 1: every],
-                          forces.moment[: n + 1: every], _meta(case, "exact"))
+                          forces.moment[: n + 1: every], trajectory_meta(case, "exact", "modal"))

@@ -26,10 +26,11 @@ import math
 
 import numpy as np
 
-from twin.analytic.exact import dof_trajectory
+from twin.analytic.exact import dof_trajectory, require_constant_speed, revolution_steps
 from twin.analytic.linear import Harmonic, LinearRotor
-from twin.case import Case, CaseError, Spindle, Turning
+from twin.case import Case, Spindle, Turning
 from twin.forces import engagement, mean_magnitudes_N
+from twin.trajectory import trajectory_meta
 
 TWO_PI = 2 * math.pi
 
@@ -141,30 +142,41 @@ def thesis_loads(case: Case, t_edges: np.ndarray) -> tuple[np.ndarray, tuple[Har
         torques[3], torques[4] = s1 + 1j * s2, s2 - 1j * s1
         harmonics = [Harmonic(omega, unbalance), Harmonic(omega, torques)]
     else:
-        # Eq. 3-26 in the twin's axes: thrust −Ft on x, main −Fm on y, raster −Fr on z;
-        # torques Fm·d2 (θ) and Fr·d1 − Ft·d2 (φ) during contact.
-        pulse = np.array([-ft, -fm, -fr, fm * p.d2, fr * p.d1 - ft * p.d2])
-        held = engagement(case, t_edges)[:, None] * pulse[None, :]
+        held = engagement(case, t_edges)[:, None] * pulse_load(case)[None, :]
     return held, tuple(harmonics)
+
+
+def pulse_load(case: Case) -> np.ndarray:
+    """Eq. 3-26 during a contact, in the twin's axes: thrust −Ft on x, main −Fm on y,
+    raster −Fr on z; torques Fm·d2 (θ) and Fr·d1 − Ft·d2 (φ)."""
+    fm, ft, fr = mean_magnitudes_N(case)
+    p = case.process
+    return np.array([-ft, -fm, -fr, fm * p.d2, fr * p.d1 - ft * p.d2])
+
+
+def mode_frequencies_Hz(spindle: Spindle, speed_rpm: float) -> dict[str, float]:
+    """The thesis's frequency for each of the twin's modes: damped natural frequencies
+    (Eq. 4-4) and its CTFs listed as forward = higher, backward = lower."""
+    f = natural_frequencies_Hz(spindle)
+    high, low = coupled_tilting_frequencies_Hz(spindle, speed_rpm)
+    return {"radial_x": f["radial_damped"], "radial_y": f["radial_damped"], "axial": f["axial_damped"],
+            "tilt_forward": high, "tilt_backward": low}
 
 
 def simulate_thesis(case: Case):
     """The thesis's equations solved exactly on the twin's time grid -> Trajectory."""
-    if case.simulation.start == "standstill":
-        raise CaseError("simulation.start = 'standstill': the thesis model holds the speed "
-                        "constant; use 'at_speed' or 'steady'")
+    require_constant_speed(case)
     n = case.n_steps
     t = case.dt * np.arange(n + 1)
     held, harmonics = thesis_loads(case, case.dt * np.arange(n + 2))
     rotor = thesis_rotor(case.spindle, case.process.speed_rpm)
     x0 = np.zeros(10)
     if case.simulation.start == "steady":
-        steps = max(1, round(TWO_PI / case.omega / case.dt))
+        steps = revolution_steps(case, n)
         x0 = rotor.periodic_state(case.dt, held[:steps], harmonics)
     state = rotor.response(t, x0, held[:n], harmonics)
     every = case.simulation.output_every
     force = held[: n + 1: every, :3]
     moment = np.column_stack([held[: n + 1: every, 3:5], np.zeros(len(force))])
-    meta = {"engine": "thesis", "method": "modal", "case": case.name, "process": case.process.kind,
-            "speed_rpm": case.process.speed_rpm, "dt_s": case.dt, "steps": n, "output_every": every}
-    return dof_trajectory(case, t[::every], state[::every, :5], force, moment, meta)
+    return dof_trajectory(case, t[::every], state[::every, :5], force, moment,
+                          trajectory_meta(case, "thesis", "modal"))
