@@ -27,38 +27,39 @@ def figure_png(fig) -> bytes:
     return buffer.getvalue()
 
 
-def time_histories(runs: dict[str, Trajectory], title: str) -> bytes:
+def _per_dof(title: str, xlabel: str, draw) -> bytes:
+    """One panel per DOF; draw(ax, i, symbol, unit, scale) plots it and returns its y label."""
     fig, axes = plt.subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
     for ax, (i, dof) in zip(axes, enumerate(DOFS)):
-        label, unit, scale = _UNITS[dof]
+        ax.set_ylabel(draw(ax, i, *_UNITS[dof]))
+        ax.grid(alpha=0.3)
+    if axes[0].get_legend_handles_labels()[0]:
+        axes[0].legend(loc="upper right")
+    axes[0].set_title(title)
+    axes[-1].set_xlabel(xlabel)
+    return figure_png(fig)
+
+
+def time_histories(runs: dict[str, Trajectory], title: str) -> bytes:
+    def draw(ax, i, label, unit, scale):
         for name, traj in runs.items():
             ax.plot(traj.t_s, traj.dofs[:, i] * scale, label=name, **_STYLES.get(name, {}))
-        ax.set_ylabel(f"{label} ({unit})")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right", ncol=len(runs))
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("t (s)")
-    return figure_png(fig)
+        return f"{label} ({unit})"
+
+    return _per_dof(title, "t (s)", draw)
 
 
 def differences(reference: Trajectory, others: dict[str, Trajectory], title: str) -> bytes:
-    fig, axes = plt.subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
-    for ax, (i, dof) in zip(axes, enumerate(DOFS)):
-        label, unit, scale = _UNITS[dof]
+    def draw(ax, i, label, unit, scale):
         for name, traj in others.items():
             ax.plot(reference.t_s, (traj.dofs[:, i] - reference.dofs[:, i]) * scale, label=name, lw=0.8)
-        ax.set_ylabel(f"Δ{label} ({unit})")
-        ax.grid(alpha=0.3)
-    axes[0].legend(loc="upper right")
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("t (s)")
-    return figure_png(fig)
+        return f"Δ{label} ({unit})"
+
+    return _per_dof(title, "t (s)", draw)
 
 
 def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str) -> bytes:
-    fig, axes = plt.subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
-    for ax, (i, dof) in zip(axes, enumerate(DOFS)):
-        label, unit, scale = _UNITS[dof]
+    def draw(ax, i, label, unit, scale):
         for name, traj in runs.items():
             f, p = psd(traj.dofs[:, i] * scale, traj.t_s[1] - traj.t_s[0])
             if np.any(p[1:] > 0):  # a DOF that never moved has no spectrum to draw on a log axis
@@ -68,14 +69,10 @@ def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str)
                 warnings.simplefilter("ignore", UserWarning)
                 ax.axvline(freq, color="0.5", lw=0.6, ls="--")
             ax.text(freq, 1, mark, rotation=90, fontsize=6, va="bottom", transform=ax.get_xaxis_transform())
-        ax.set_ylabel(f"PSD {label} ({unit}²/Hz)")
         ax.set_xlim(0, 2.5 * max(marks_Hz.values()) if marks_Hz else None)
-        ax.grid(alpha=0.3)
-    if axes[0].get_legend_handles_labels()[0]:
-        axes[0].legend(loc="upper right")
-    axes[0].set_title(title)
-    axes[-1].set_xlabel("f (Hz)")
-    return figure_png(fig)
+        return f"PSD {label} ({unit}²/Hz)"
+
+    return _per_dof(title, "f (Hz)", draw)
 
 
 def orbits(runs: dict[str, Trajectory], title: str) -> bytes:

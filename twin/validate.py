@@ -115,9 +115,13 @@ def frequency_checks(case: Case) -> tuple[list[Check], dict[str, float], dict[st
     return checks, twin, exact
 
 
+def _history_case(case: Case, dt: float) -> Case:
+    return load_case_like(case, {"simulation": {"duration_s": HISTORY_S, "dt_s": dt, "start": "at_speed",
+                                                "output_every": 1}})
+
+
 def _history_runs(case: Case, dt: float) -> tuple[Trajectory, Trajectory]:
-    run = load_case_like(case, {"simulation": {"duration_s": HISTORY_S, "dt_s": dt, "start": "at_speed",
-                                               "output_every": 1}})
+    run = _history_case(case, dt)
     return simulate(run), simulate_exact(run)
 
 
@@ -141,9 +145,8 @@ def history_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
                 name=f"halving_{dof}", quantity=f"error(dt) / error(dt/2), {dof} (RK4: 16)",
                 twin=float(error / error_half), reference=RK4_HALVING_GAIN, reference_kind="rk4_order",
                 tolerance=RK4_HALVING_GAIN, rule="at_least"))
-    runs_case = load_case_like(case, {"simulation": {"duration_s": HISTORY_S, "start": "at_speed",
-                                                     "output_every": 1}})
-    return checks, {"twin": twin, "exact": exact, "thesis": thesis.simulate_thesis(runs_case)}
+    thesis_run = thesis.simulate_thesis(_history_case(case, case.dt))
+    return checks, {"twin": twin, "exact": exact, "thesis": thesis_run}
 
 
 def steady_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
