@@ -71,7 +71,7 @@ def rk45(case: Case, forces: StepForces, rtol: float) -> np.ndarray:
     scale = 1e-12  # absolute tolerance floor: pm and prad, below every DOF's motion here
 
     def rhs(time_s, state, force):
-        total = force + sum((np.real(h.amplitude * np.exp(1j * h.omega * time_s)) for h in harmonics), 0.0)
+        total = force + sum((h.at(time_s)[0] for h in harmonics), 0.0)
         return a @ state + b @ total
 
     for lo, hi in zip(bounds[:-1], bounds[1:]):

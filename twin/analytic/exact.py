@@ -133,8 +133,7 @@ def _offset_coupling(case: Case, rotor: LinearRotor, t: np.ndarray, state: np.nd
     −m·e·d²/dt²(α sin φ − β cos φ); Euler about the CoM adds −e·u × F_axial."""
     s = case.spindle
     q, qd = state[:, :5], state[:, 5:]
-    applied = np.vstack([drive, drive[-1:]]) + sum(
-        (np.real(np.exp(1j * h.omega * t)[:, None] * h.amplitude[None, :]) for h in unbalance(case)), 0.0)
+    applied = np.vstack([drive, drive[-1:]]) + sum((h.at(t) for h in unbalance(case)), 0.0)
     qdd = np.linalg.solve(rotor.mass, (applied - qd @ rotor.damping.T - q @ rotor.stiffness.T).T).T
     w = case.omega
     sin, cos = np.sin(w * t), np.cos(w * t)

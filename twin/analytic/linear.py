@@ -23,6 +23,11 @@ class Harmonic:
     omega: float  # rad/s
     amplitude: np.ndarray  # (n_dof,) complex
 
+    def at(self, t: np.ndarray) -> np.ndarray:
+        """The force at times t, (N, n_dof), in real arithmetic."""
+        w = self.omega * np.atleast_1d(t)
+        return np.outer(np.cos(w), self.amplitude.real) - np.outer(np.sin(w), self.amplitude.imag)
+
 
 @dataclass(frozen=True)
 class LinearRotor:
