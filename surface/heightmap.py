@@ -4,15 +4,15 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 from scipy.interpolate import RegularGridInterpolator
 
+from twin.errors import SurfaceError
 from twin.io import npz_bytes
 
 
-class SurfaceError(ValueError):
-    """A surface that cannot be generated; the message names the input and its range."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -21,6 +21,9 @@ class Heightmap:
     y_m: np.ndarray  # (ny,) row coordinates
     z_m: np.ndarray  # (ny, nx) heights
     meta: dict = field(default_factory=dict)
+    # The generator's height function z(x, y) at any points of the patch, where the
+    # surface was generated rather than measured: peak metrics refine extremes with it.
+    sampler: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = field(default=None, repr=False)
 
     @property
     def spacing(self) -> tuple[float, float]:
@@ -31,7 +34,15 @@ class Heightmap:
         xx, yy = np.meshgrid(self.x_m - self.x_m.mean(), self.y_m - self.y_m.mean())
         design = np.column_stack([np.ones(xx.size), xx.ravel(), yy.ravel()])
         coef, *_ = np.linalg.lstsq(design, self.z_m.ravel(), rcond=None)
-        return Heightmap(self.x_m, self.y_m, self.z_m - (design @ coef).reshape(self.z_m.shape), self.meta)
+        x0, y0 = self.x_m.mean(), self.y_m.mean()
+        sampler = None
+        if self.sampler is not None:
+            base = self.sampler
+
+            def sampler(x, y):
+                return base(x, y) - (coef[0] + coef[1] * (x - x0) + coef[2] * (y - y0))
+        return Heightmap(self.x_m, self.y_m, self.z_m - (design @ coef).reshape(self.z_m.shape), self.meta,
+                         sampler)
 
     def row(self, y: float) -> tuple[np.ndarray, np.ndarray]:
         """Profile along x at the row nearest y: (positions, heights)."""

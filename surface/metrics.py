@@ -1,12 +1,22 @@
 """Roughness the way a metrology lab reports it.
 
-Profile (ISO 4287, after least-squares line levelling): Ra, Rq, Rp, Rv, Rt (max peak to
+Profile (ISO 4287, after least-squares line levelling of a measured profile): Ra, Rq, Rp, Rv, Rt (max peak to
 valley over the evaluation length), Rz (ISO: mean over five sampling lengths of the
 highest peak plus the deepest valley), and the thesis's ten-point height Rz_JIS (mean of
 the five highest peaks and five deepest valleys).
-Areal (ISO 25178, after least-squares plane levelling): Sa, Sq, Sp, Sv, Sz = Sp + Sv;
+Areal (ISO 25178, after least-squares plane levelling of a measured surface): Sa, Sq, Sp, Sv, Sz = Sp + Sv;
 the thesis's St (its maximum peak-to-valley, numerically ISO's Sz) and its five-point
 height S10z (five highest local peaks and five deepest local pits).
+
+Peak metrics and sampling. A grid misses the cusps of a machined surface (the lower
+envelope peaks between two cuts): on a 0.5 µm grid an ideal 4.10 nm turning scallop reads
+3.3–4.1 nm, depending on where the grid falls. Where the surface carries its generator's
+height function, every sampled local extreme is refined by golden-section search within
+±1 grid spacing of it (the envelope is unimodal there: one cusp or one cut bottom), so
+Rp, Rv, Rt, Rz, Rz_JIS, Sp, Sv, Sz, St and S10z are the surface's own. `peak_sampling_bound`
+states what is left: the position tolerance times the steepest slope on the grid (refined),
+or half the largest neighbour step (a measured surface, not refined). Ra, Rq, Sa, Sq are
+grid means, whose sampling error is second order in the spacing.
 """
 
 from __future__ import annotations
@@ -20,6 +30,10 @@ from surface.heightmap import Heightmap, SurfaceError
 
 SAMPLING_LENGTHS = 5
 TEN_POINT = 5
+GOLDEN = (math.sqrt(5) - 1) / 2
+REFINE_ITERATIONS = 20  # ±1 spacing shrinks to 2·0.618^20 ≈ 1.3e-4 spacing
+COORDINATE_ROUNDS = 2  # areal: x then y, twice (the cusp ridges run along the grid axes)
+AREAL_CANDIDATES = 64
 
 
 def level_profile(z: np.ndarray) -> np.ndarray:
@@ -27,10 +41,32 @@ def level_profile(z: np.ndarray) -> np.ndarray:
     return z - np.polyval(np.polyfit(x, z, 1), x)
 
 
-def _local_extrema(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def golden_extreme(f, lo: np.ndarray, hi: np.ndarray, maximize: bool) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised golden-section search of a unimodal f on each [lo, hi]: (position, value)."""
+    sign = -1.0 if maximize else 1.0
+    a, b = np.asarray(lo, dtype=float).copy(), np.asarray(hi, dtype=float).copy()
+    c, d = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
+    fc, fd = sign * f(c), sign * f(d)
+    for _ in range(REFINE_ITERATIONS):
+        left = fc < fd  # the extreme lies in [a, d]
+        a, b = np.where(left, a, c), np.where(left, d, b)
+        new = np.where(left, b - GOLDEN * (b - a), a + GOLDEN * (b - a))
+        fnew = sign * f(new)
+        c, d, fc, fd = (np.where(left, new, d), np.where(left, c, new),
+                        np.where(left, fnew, fd), np.where(left, fc, fnew))
+    better = fc <= fd
+    return np.where(better, c, d), sign * np.where(better, fc, fd)
+
+
+def _steepest(z: np.ndarray, spacing: float) -> float:
+    steps = [np.abs(np.diff(z, axis=axis)).max() for axis in range(z.ndim) if z.shape[axis] > 1]
+    return float(max(steps)) / spacing
+
+
+def _local_extrema_index(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     inner = z[1:-1]
-    peaks = inner[(inner > z[:-2]) & (inner >= z[2:])]
-    valleys = inner[(inner < z[:-2]) & (inner <= z[2:])]
+    peaks = np.flatnonzero((inner > z[:-2]) & (inner >= z[2:])) + 1
+    valleys = np.flatnonzero((inner < z[:-2]) & (inner <= z[2:])) + 1
     return peaks, valleys
 
 
@@ -41,55 +77,130 @@ def _ten_point(peaks: np.ndarray, valleys: np.ndarray) -> float | None:
     return float(np.mean(np.sort(peaks)[-TEN_POINT:]) - np.mean(np.sort(valleys)[:TEN_POINT]))
 
 
-def profile_roughness(z: np.ndarray) -> dict[str, float | None]:
-    """Profile parameters in metres."""
+def profile_roughness(z: np.ndarray, x: np.ndarray | None = None, sampler=None,
+                      level: bool = True) -> dict[str, float | None]:
+    """Profile parameters in metres; with positions x and the height function sampler(x),
+    the extremes are refined between the samples (see the module docstring). level=False
+    measures from the mean height instead of the least-squares line."""
+    z = np.asarray(z, dtype=float)
     if len(z) < 2 * SAMPLING_LENGTHS:
         raise SurfaceError(f"profile: {len(z)} points, need at least {2 * SAMPLING_LENGTHS}")
-    r = level_profile(np.asarray(z, dtype=float))
-    segments = np.array_split(r, SAMPLING_LENGTHS)
+    x = np.arange(len(z), dtype=float) if x is None else np.asarray(x, dtype=float)
+    spacing = float(x[1] - x[0])
+    coef = np.polyfit(x, z, 1) if level else np.array([0.0, float(np.mean(z))])
+    r = z - np.polyval(coef, x)
+    peak_i, valley_i = _local_extrema_index(r)
+    peaks, valleys = r[peak_i], r[valley_i]
+    if sampler is not None:
+        def levelled(u):
+            return sampler(u) - np.polyval(coef, u)
+
+        _, refined = golden_extreme(levelled, x[peak_i - 1], x[peak_i + 1], maximize=True)
+        peaks = np.maximum(peaks, refined)
+        _, refined = golden_extreme(levelled, x[valley_i - 1], x[valley_i + 1], maximize=False)
+        valleys = np.minimum(valleys, refined)
+        bound = _steepest(r, spacing) * 2 * spacing * GOLDEN**REFINE_ITERATIONS
+    else:
+        bound = 0.5 * _steepest(r, spacing) * spacing
+    top = max(float(r.max()), float(peaks.max(initial=-np.inf)))
+    bottom = min(float(r.min()), float(valleys.min(initial=np.inf)))
+    segments = np.array_split(np.arange(len(r)), SAMPLING_LENGTHS)
+
+    def segment_range(index: np.ndarray) -> float:
+        lo, hi = index[0], index[-1]
+        seg_peaks = peaks[(peak_i >= lo) & (peak_i <= hi)]
+        seg_valleys = valleys[(valley_i >= lo) & (valley_i <= hi)]
+        return max(r[index].max(), seg_peaks.max(initial=-np.inf)) - min(r[index].min(), seg_valleys.min(initial=np.inf))
+
     return {
         "Ra": float(np.mean(np.abs(r))),
         "Rq": float(np.sqrt(np.mean(r**2))),
-        "Rp": float(r.max()),
-        "Rv": float(-r.min()),
-        "Rt": float(np.ptp(r)),
-        "Rz": float(np.mean([s.max() - s.min() for s in segments])),
-        "Rz_JIS": _ten_point(*_local_extrema(r)),
+        "Rp": top,
+        "Rv": -bottom,
+        "Rt": top - bottom,
+        "Rz": float(np.mean([segment_range(index) for index in segments])),
+        "Rz_JIS": _ten_point(peaks, valleys),
+        "R_peak_sampling_bound": bound,
     }
+
+
+def _areal_extremes(surface: Heightmap, z: np.ndarray, offset: float, maximize: bool) -> np.ndarray:
+    """The 3×3 local extremes of z; where the surface has its height function, the most
+    extreme AREAL_CANDIDATES of them refined (heights less offset)."""
+    filt = maximum_filter if maximize else minimum_filter
+    values = z[z == filt(z, size=3, mode="nearest")]
+    if surface.sampler is None:
+        return values
+    rows, cols = np.nonzero(z == filt(z, size=3, mode="nearest"))
+    # The true extreme lies within a grid step of a sample no more than one steepest
+    # step (in x plus in y) below the sampled extreme; only those can hold it.
+    reach = 2 * _steepest(z, min(surface.spacing)) * max(surface.spacing)
+    extreme = values.max() if maximize else values.min()
+    within = np.flatnonzero(values >= extreme - reach) if maximize else np.flatnonzero(values <= extreme + reach)
+    order = within[np.argsort(-values[within] if maximize else values[within], kind="stable")][:AREAL_CANDIDATES]
+    dx, dy = surface.spacing
+    px, py = surface.x_m[cols[order]], surface.y_m[rows[order]]
+    for _ in range(COORDINATE_ROUNDS):
+        px, _ = golden_extreme(lambda u: surface.sampler(u, py) - offset, px - dx, px + dx, maximize)
+        py, refined = golden_extreme(lambda v: surface.sampler(px, v) - offset, py - dy, py + dy, maximize)
+    values = values.copy()
+    values[order] = np.maximum(values[order], refined) if maximize else np.minimum(values[order], refined)
+    return values
 
 
 def areal_roughness(surface: Heightmap, level: bool = True) -> dict[str, float | None]:
     """Areal parameters in metres. level=False keeps the heights as generated: a simulated
     patch is already measured from the nominal plane, which a least-squares plane over a
     patch holding a fraction of a vibration cycle would tilt."""
-    z = surface.levelled().z_m if level else surface.z_m - surface.z_m.mean()
-    sp, sv = float(z.max()), float(-z.min())
-    peaks = z[(z == maximum_filter(z, size=3, mode="nearest"))]
-    pits = z[(z == minimum_filter(z, size=3, mode="nearest"))]
+    source = surface.levelled() if level else surface
+    offset = 0.0 if level else float(surface.z_m.mean())
+    z = source.z_m - offset
+    peaks = _areal_extremes(source, z, offset, True)
+    pits = _areal_extremes(source, z, offset, False)
+    spacing = min(surface.spacing)
+    steepest = _steepest(z, spacing)
+    bound = (steepest * 2 * spacing * GOLDEN**REFINE_ITERATIONS if source.sampler is not None
+             else 0.5 * steepest * spacing)
+    sp, sv = max(float(z.max()), float(peaks.max())), -min(float(z.min()), float(pits.min()))
     return {
         "Sa": float(np.mean(np.abs(z))),
         "Sq": float(np.sqrt(np.mean(z**2))),
         "Sp": sp,
         "Sv": sv,
         "Sz": sp + sv,
-        "St": float(np.ptp(z)),
+        "St": sp + sv,
         "S10z": _ten_point(peaks, pits),
+        "S_peak_sampling_bound": bound,
     }
 
 
-def roughness_nm(surface: Heightmap) -> dict[str, float | None]:
+def roughness_nm(surface: Heightmap, level: bool | None = None) -> dict[str, float | None]:
     """summary.json's roughness: the feed-direction profile through the patch centre and
-    the areal parameters, in nm."""
-    _, profile = feed_profile(surface)
-    values = {**profile_roughness(profile), **areal_roughness(surface)}
+    the areal parameters, in nm.
+
+    level (default: only a surface without its generator, i.e. a measured one): remove the
+    least-squares line/plane. A generated patch is measured from its nominal plane, as the
+    thesis does: it has no form or set-up tilt to remove, and a least-squares line through
+    a whole number of cusps plus a part of one tilts by a grid-dependent amount (+0.7 % on
+    Rt, +1.5 % on St for the default UPDT scallop)."""
+    level = surface.sampler is None if level is None else level
+    positions, profile, sampler = feed_profile(surface)
+    values = {**profile_roughness(profile, positions, sampler, level), **areal_roughness(surface, level)}
     return {f"{name}_nm": None if value is None else value * 1e9 for name, value in values.items()}
 
 
-def feed_profile(surface: Heightmap) -> tuple[np.ndarray, np.ndarray]:
-    """The profile along the feed direction through the middle of the patch."""
+def feed_profile(surface: Heightmap):
+    """The profile along the feed direction through the middle of the patch: positions,
+    heights and, for a generated surface, the height function along it."""
     if surface.meta.get("process") == "turning":
-        return surface.column(float(np.median(surface.x_m)))
-    return surface.row(float(np.median(surface.y_m)))
+        x0 = float(surface.x_m[int(np.argmin(np.abs(surface.x_m - np.median(surface.x_m))))])
+        positions, heights = surface.column(x0)
+        along = None if surface.sampler is None else (lambda u: surface.sampler(np.full_like(u, x0), u))
+    else:
+        y0 = float(surface.y_m[int(np.argmin(np.abs(surface.y_m - np.median(surface.y_m))))])
+        positions, heights = surface.row(y0)
+        along = None if surface.sampler is None else (lambda u: surface.sampler(u, np.full_like(u, y0)))
+    return positions, heights, along
 
 
 def phase_shift(frequency_Hz: float, speed_rpm: float) -> tuple[int, float]:

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from surface.heightmap import Heightmap, SurfaceError, grid
-from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, nearby_passes
+from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, half_chord, nearby_passes
 from twin.analytic.exact import dof_trajectory
 from twin.case import Case, Patch, RasterMilling
 from twin.trajectory import Trajectory
@@ -29,10 +29,17 @@ from twin.trajectory import Trajectory
 
 @dataclass(frozen=True)
 class RasterLayout:
+    """Which contacts cut the patch, in cutting order: `lines` raster lines of
+    `contacts_per_line` contacts each; contact k of line j bottoms out at (k − centre_k)
+    feed pitches along the tool's travel (plus the line's shift) and line j lies
+    (j − centre_line) line pitches from the patch centre."""
+
     contacts_per_line: int
     lines: int
-    feed_neighbours: int
-    line_neighbours: int
+    centre_k: int
+    centre_line: int
+    feed_reach: int  # contacts each side whose cut can reach a point
+    line_reach: int  # lines each side whose cut can reach a point
 
 
 def _pitches(p: RasterMilling) -> tuple[float, float, float, float]:
@@ -42,15 +49,25 @@ def _pitches(p: RasterMilling) -> tuple[float, float, float, float]:
     return p.feed_per_rev, p.nose_radius, p.step, p.d1
 
 
-def layout(case: Case, patch: Patch, height_range: float = 0.0) -> RasterLayout:
+def layout(case: Case, patch: Patch) -> RasterLayout:
+    """The contacts of the physical cut: each raster line starts with the first contact
+    that engages the workpiece (whose edge lies patch.lead_in_mm before the patch along
+    the feed) and ends with the last one that reaches the patch; the first line is the
+    first that engages the workpiece (patch.cross_lead_in_mm before the patch across the
+    lines). Only the case decides this, so the start-of-cut transient a patch sees is a
+    property of the case, not of a numerical margin. The cut is modelled as one contact
+    per revolution throughout, so each line's start is placed to within one revolution."""
     p: RasterMilling = case.process
     feed_pitch, feed_radius, line_pitch, line_radius = _pitches(p)
-    heights = max(height_range, case.surface.nose_margin_nm * 1e-9)
-    kf = nearby_passes(feed_radius, feed_pitch, heights)
-    kl = nearby_passes(line_radius, line_pitch, heights)
-    per_line = math.ceil(patch.feed_mm * 1e-3 / feed_pitch) + 2 * kf + 2
-    lines = math.ceil(patch.cross_mm * 1e-3 / line_pitch) + 2 * kl + 2
-    return RasterLayout(per_line, lines, kf, kl)
+    feed_reach = half_chord(feed_radius, p.depth)
+    line_reach = half_chord(line_radius, p.depth)
+    half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
+    centre_k = math.ceil((half_feed + patch.lead_in_mm * 1e-3 + feed_reach) / feed_pitch)
+    per_line = centre_k + math.ceil((half_feed + feed_reach) / feed_pitch) + 1
+    centre_line = math.ceil((half_cross + patch.cross_lead_in_mm * 1e-3 + line_reach) / line_pitch)
+    lines = centre_line + math.ceil((half_cross + line_reach) / line_pitch) + 1
+    return RasterLayout(per_line, lines, centre_k, centre_line,
+                        math.ceil(feed_reach / feed_pitch) + 1, math.ceil(line_reach / line_pitch) + 1)
 
 
 def raster_run_overrides(case: Case, patch: Patch) -> dict:
@@ -105,7 +122,8 @@ def contact_vibration(case: Case, traj: Trajectory, count: int) -> tuple[np.ndar
 def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     plan = layout(case, patch)
     surface = raster_surface(case, patch, *contact_vibration(case, traj, plan.contacts_per_line * plan.lines))
-    return Heightmap(surface.x_m, surface.y_m, surface.z_m, {**surface.meta, "engine": traj.meta.get("engine")})
+    return Heightmap(surface.x_m, surface.y_m, surface.z_m, {**surface.meta, "engine": traj.meta.get("engine")},
+                     surface.sampler)
 
 
 def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.ndarray) -> Heightmap:
@@ -113,26 +131,27 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     given, in cutting order: line by line, plan.contacts_per_line contacts each."""
     p: RasterMilling = case.process
     spacing = case.surface.spacing_um * 1e-6
-    plan = layout(case, patch, float(np.ptp(at_bottom[:, 0])))
-    # Which contacts can still be lowest depends on how far the vibration spreads the cuts
-    # (not on the planning margin): fewer candidates, same envelope.
+    plan = layout(case, patch)
+    # Which contacts can still be lowest depends on how far the vibration spreads the cuts:
+    # fewer candidates than can reach, same envelope.
     feed_pitch, feed_radius, line_pitch, line_radius = _pitches(p)
-    spread = float(np.ptp(at_bottom[:, 0])) + ENVELOPE_SLACK_M
-    feed_neighbours = min(plan.feed_neighbours, nearby_passes(feed_radius, feed_pitch, spread))
-    line_neighbours = min(plan.line_neighbours, nearby_passes(line_radius, line_pitch, spread))
-    if len(at_bottom) < plan.contacts_per_line * plan.lines:
-        raise SurfaceError(f"surface.patches[{patch.name}]: needs {plan.contacts_per_line * plan.lines} "
-                           f"contacts, got {len(at_bottom)}")
+    spread = max(float(np.ptp(at_bottom[:, 0])), case.surface.nose_margin_nm * 1e-9) + ENVELOPE_SLACK_M
+    feed_neighbours = min(plan.feed_reach, nearby_passes(feed_radius, feed_pitch, spread))
+    line_neighbours = min(plan.line_reach, nearby_passes(line_radius, line_pitch, spread))
+    if len(at_bottom) != plan.contacts_per_line * plan.lines:
+        raise SurfaceError(f"surface.patches[{patch.name}]: the layout has {plan.contacts_per_line * plan.lines} "
+                           f"contacts, the vibration was given for {len(at_bottom)}")
     omega = case.omega
     horizontal = p.strategy == "horizontal"
     feed_sign, line_sign = _directions(p)
     half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
     feed_axis = grid(-half_feed, half_feed, spacing)
     cross_axis = grid(-half_cross, half_cross, spacing)
-    # Contact (line j, k-th of the line) bottoms out at feed k·f + j·shift, line j·s_r, both
-    # measured from the first line's centre contact, which sits at the patch origin.
-    first = plan.line_neighbours + 1
-    centre_k = plan.contacts_per_line // 2
+    # Contact (line j, k-th of the line) bottoms out at feed (k − centre_k)·f + shift_j,
+    # line (j − centre_line)·s_r from the patch origin; shift_j = j·shift taken modulo the
+    # feed pitch, since each line starts anew at the workpiece edge.
+    first = plan.centre_line
+    centre_k = plan.centre_k
 
     def heights_at(feed, cross):
         best = np.full(feed.shape, np.inf)
@@ -140,7 +159,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         for dj in range(-line_neighbours, line_neighbours + 1):
             j = np.clip(line_centre + dj, 0, plan.lines - 1)
             line_offset = (j - first) * line_sign * line_pitch
-            shift = (j - first) * p.shift_um * 1e-6
+            shift = np.mod((j - first) * p.shift_um * 1e-6, feed_pitch)
             k_centre = np.round((feed - shift) / (feed_sign * feed_pitch)) + centre_k
             for dk in range(-feed_neighbours, feed_neighbours + 1):
                 k = np.clip(k_centre + dk, 0, plan.contacts_per_line - 1)
@@ -170,7 +189,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
             "patch": patch.model_dump(),
             "x_axis": "feed", "y_axis": "raster (line steps)",
             "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}
-    return Heightmap(x_m=feed_axis, y_m=cross_axis, z_m=z, meta=meta)
+    return Heightmap(x_m=feed_axis, y_m=cross_axis, z_m=z, meta=meta, sampler=heights_at)
 
 
 def raster_cusp_height(d1: float, feed: float, nose_radius: float, step: float, half_shift: bool) -> float:

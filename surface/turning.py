@@ -63,17 +63,17 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     if not np.all(np.diff(rev) > 0):
         raise SurfaceError("trajectory: the spindle must turn forward throughout the cut")
     psi0 = float(np.arctan2(tip[0, 1], tip[0, 0]))
-    tip_z = tip[:, 2]
-    # Passes that can still be lowest are set by the heights' actual spread; the planning
-    # margin only decides how far beyond the patch the run starts and ends.
-    K = nearby_passes(nose, pitch, float(np.ptp(tip_z)) + ENVELOPE_SLACK_M)
+    tip_z = np.ascontiguousarray(tip[:, 2])  # np.interp copies a strided array on every call
+    # Passes that can still be lowest are set by the heights' actual spread, and none
+    # beyond the nose's reach at this depth can cut at all.
+    reach = half_chord(nose, process.depth)
+    K = min(nearby_passes(nose, pitch, max(float(np.ptp(tip_z)), case.surface.nose_margin_nm * 1e-9)
+                          + ENVELOPE_SLACK_M), math.ceil(reach / pitch) + 1)
+    span = min(K * pitch, reach)
     rho_start, rho_end = float(tip_r[0]), float(tip_r[-1])
     reached_centre = rho_end < pitch / 2
 
-    heights = np.empty((len(y), len(x)))
-    rows = max(1, CHUNK_POINTS // len(x))
-    for start in range(0, len(y), rows):
-        xx, yy = np.meshgrid(x, y[start: start + rows])
+    def heights_at(xx: np.ndarray, yy: np.ndarray) -> np.ndarray:
         r = np.hypot(xx, yy)
         phi = np.arctan2(yy, xx)
         # Same side: the passes around the one at radius r.
@@ -83,28 +83,42 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
         # Across the centre: the last passes, nearest the axis.
         across = _envelope(r, phi + math.pi, -r, rev, tip_r, tip_z, psi0, nose,
                            lambda frac: (np.floor(rev[-1] - frac) - dk for dk in range(0, K + 1)))
-        covered = (rho_start >= r + K * pitch) & (reached_centre | (rho_end <= r - K * pitch))
-        heights[start: start + rows] = np.where(covered, np.minimum(near, across), np.nan)
+        covered = (rho_start >= r + span) & (reached_centre | (rho_end <= r - span))
+        return np.where(covered, np.minimum(near, across), np.nan)
+
+    heights = np.empty((len(y), len(x)))
+    rows = max(1, CHUNK_POINTS // len(x))
+    for start in range(0, len(y), rows):
+        heights[start: start + rows] = heights_at(*np.meshgrid(x, y[start: start + rows]))
     if np.isnan(heights).any():
         raise SurfaceError(
             f"surface.patches[{patch.name}]: not covered by the trajectory, whose tool radius runs "
             f"{rho_start * 1e3:.4g} -> {rho_end * 1e3:.4g} mm; the patch needs "
-            f"{(patch.radius_mm + patch.feed_mm / 2) + K * pitch * 1e3:.4g} -> "
-            f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - K * pitch * 1e3:.4g} mm (tool heights span "
-            f"{np.ptp(tip_z) * 1e9:.3g} nm: a surface.nose_margin_nm above that plans longer runs)")
+            f"{(patch.radius_mm + patch.feed_mm / 2) + span * 1e3:.4g} -> "
+            f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - span * 1e3:.4g} mm (tool heights span "
+            f"{np.ptp(tip_z) * 1e9:.3g} nm)")
     meta = {"process": "turning", "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
             "passes_each_side": K, "x_axis": "cutting (tangential)", "y_axis": "feed (radial)"}
-    return Heightmap(x_m=x, y_m=y, z_m=heights, meta=meta)
+    return Heightmap(x_m=x, y_m=y, z_m=heights, meta=meta, sampler=heights_at)
 
 
 def turning_run_overrides(case: Case, patch: Patch) -> dict:
-    """Start radius and duration that make the tool sweep the whole patch once."""
+    """Start radius and duration of the physical cut over the patch: the tool starts where
+    its nose first engages the workpiece, whose edge lies patch.lead_in_mm outside the
+    patch's outer corner, and stops once no pass can reach the patch any more (its nose
+    half-chord inside the patch's inner edge, or at the centre)."""
     p: Turning = case.process
-    K = nearby_passes(p.nose_radius, p.feed_per_rev, case.surface.nose_margin_nm * 1e-9) + 1
+    reach = half_chord(p.nose_radius, p.depth)
     outer = math.hypot(patch.radius_mm + patch.feed_mm / 2, patch.cross_mm / 2) * 1e-3
     inner = max(patch.radius_mm - patch.feed_mm / 2, 0.0) * 1e-3
-    start = outer + K * p.feed_per_rev
-    end = max(inner - K * p.feed_per_rev, 0.0)
+    start = outer + patch.lead_in_mm * 1e-3 + reach
+    end = max(inner - reach - p.feed_per_rev, 0.0)
     revolutions = (start - end) / p.feed_per_rev
     return {"process": {"tool_radius_mm": start * 1e3},
             "simulation": {"duration_s": revolutions * 60 / p.speed_rpm}}
+
+
+def half_chord(radius: float, depth: float) -> float:
+    """How far from its bottom a cut of this profile radius still reaches below the
+    uncut surface at this depth of cut: √(2ρd0 − d0²)."""
+    return math.sqrt(max(2 * radius * depth - depth * depth, 0.0))

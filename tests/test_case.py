@@ -121,5 +121,8 @@ def test_recorded_force_file_is_resolved_next_to_the_case(tmp_path):
     text = (resources.files("twin.presets").joinpath("updt.toml").read_text()
             .replace('model = "constant"', 'model = "recorded"\nrecord_file = "dyno.csv"'))
     (tmp_path / "case.toml").write_text(text)
+    with pytest.raises(CaseError, match="no such file"):
+        load_case(tmp_path / "case.toml")
+    (tmp_path / "dyno.csv").write_text("t_s,Fx_N,Fy_N,Fz_N\n0,0,0,0\n1,0,0,0\n")
     case = load_case(tmp_path / "case.toml")
     assert case.forces.record_file == str((tmp_path / "dyno.csv").resolve())

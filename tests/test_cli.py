@@ -48,12 +48,10 @@ def test_run_cuts_the_case_patches_and_reports_roughness(tmp_path):
         assert (out / f"surface_p.{suffix}").stat().st_size > 1000
     with np.load(out / "surface_p.npz") as data:
         assert data["z_m"].shape == (len(data["y_m"]), len(data["x_m"]))
-        # Sa of the written heights (levelled) is the summary's.
+        # Sa of the written heights, measured from their mean (a generated patch has its
+        # nominal plane; no levelling), is the summary's.
         z = data["z_m"]
-        xx, yy = np.meshgrid(data["x_m"], data["y_m"])
-        design = np.column_stack([np.ones(z.size), xx.ravel(), yy.ravel()])
-        residual = z.ravel() - design @ np.linalg.lstsq(design, z.ravel(), rcond=None)[0]
-        assert summary["roughness"]["Sa_nm"] == pytest.approx(np.mean(np.abs(residual)) * 1e9, rel=1e-9)
+        assert summary["roughness"]["Sa_nm"] == pytest.approx(np.mean(np.abs(z - z.mean())) * 1e9, rel=1e-9)
 
 
 def test_json_flag_prints_the_summary(tmp_path):
@@ -78,11 +76,11 @@ def test_bad_set_syntax_and_unknown_preset_exit_2(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_unwritable_output_exits_2(tmp_path):
+def test_unwritable_output_exits_4_before_any_work(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
     result = _run("run", "updt", "--duration", "0.001", "--out", str(blocker / "run"))
-    assert result.exit_code == 2 and "cannot write there" in result.output
+    assert result.exit_code == 4 and "cannot write there" in result.output
 
 
 def test_simulation_failure_exits_3_without_output(tmp_path):

@@ -10,7 +10,8 @@ from twin.case import load_case
 from twin.forces import chip_area
 from twin.optimize import optimize
 from twin.predict import predict
-from twin.sweep import local_maxima, local_minima, mode_frequencies_Hz, read_rows, resonance_speeds, run_sweep
+from twin.sweep import (connect, local_maxima, local_minima, mode_frequencies_Hz, read_rows, resonance_speeds,
+                        run_sweep)
 
 TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
                          "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}
@@ -49,15 +50,18 @@ def test_vibration_at_contact_peaks_at_tilt_resonances(steady_uprm_sweep):
         assert normal[i] < 0.1 * normal.max()
 
 
-def test_steady_state_st_departs_from_ideal_only_at_resonances(steady_uprm_sweep):
+def test_steady_state_st_is_the_ideal_cusp_at_every_speed(steady_uprm_sweep):
+    """In the periodic steady state one pulse per revolution leaves the same vibration at
+    every contact: the vibration shifts the whole surface and St stays Eq. 5-17's cusp,
+    resonance or not (the refined peaks leave no grid-dependent spread)."""
     case, rows = steady_uprm_sweep
     p = case.process
     ideal = (p.d1 - math.sqrt(p.d1**2 - p.feed_per_rev**2 / 4)
              + p.nose_radius - math.sqrt(p.nose_radius**2 - p.step**2 / 4)) * 1e9
     st = np.array([r["St_nm"] for r in rows])
-    departed = [SPEEDS[i] for i in np.flatnonzero(np.abs(st / ideal - 1) > 5e-4)]
-    tilt = [r["speed_rpm"] for r in resonance_speeds(case, SPEEDS[0], SPEEDS[-1]) if r["mode"].startswith("tilt")]
-    assert departed and all(min(abs(s - t) for t in tilt) <= 20 for s in departed)
+    np.testing.assert_allclose(st, ideal, rtol=5e-4)
+    normal = np.array([r["normal_at_contact_nm"] for r in rows])
+    assert normal.max() > 10 * normal.min()  # while the contact vibration itself varies a lot
 
 
 def _updt(depth, start, engine, **forces):
@@ -107,8 +111,8 @@ def test_dask_local_cluster_matches_serial_bit_for_bit(tmp_path):
 
     serial, _ = run_sweep(_small_case(), SMALL, [5.0], "exact", tmp_path / "serial")
     with LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None) as cluster:
-        dask, computed = run_sweep(_small_case(), SMALL, [5.0], "exact", tmp_path / "dask",
-                                   scheduler=cluster.scheduler_address)
+        with connect(cluster.scheduler_address) as client:
+            dask, computed = run_sweep(_small_case(), SMALL, [5.0], "exact", tmp_path / "dask", client=client)
     assert computed == len(SMALL) and dask == serial
 
 
@@ -129,8 +133,8 @@ def test_interrupted_sweep_resumes_without_repeating_rows(tmp_path):
 
     with pytest.raises(KeyboardInterrupt):
         run_sweep(_small_case(), SMALL, [3.0, 5.0], "exact", out, on_row=stop_after_two)
-    assert len(read_rows(out)) == 2
+    assert len(read_rows(out)[0]) == 2
     rows, computed = run_sweep(_small_case(), SMALL, [3.0, 5.0], "exact", out)
-    assert computed == 4 and len(read_rows(out)) == 6
+    assert computed == 4 and len(read_rows(out)[0]) == 6
     fresh, _ = run_sweep(_small_case(), SMALL, [3.0, 5.0], "exact", tmp_path / "fresh")
     assert rows == fresh

@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import difflib
 import math
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from twin.errors import CaseError
 
 PRESETS = ("updt", "uprm")
 
@@ -26,39 +29,72 @@ MAX_SPEED_RPM = 10000.0
 # give results that look plausible and are wrong, so they are refused.
 MIN_STEPS_PER_PERIOD = 20.0
 DEFAULT_STEPS_PER_PERIOD = 50.0
+MAX_STEPS = 20_000_000
+LARGE_STEPS = 5_000_000
+MIN_STEPS = 10
+MIN_SAMPLES = 4
+# Outside these a value is legal but unlike any real aerostatic spindle or diamond cut
+# (thesis Tables 4.3, 4.5 and the spindles of SPEC §12 sit well inside): warn, do not refuse.
+PLAUSIBLE = {
+    ("spindle", "mass_kg"): (0.2, 200.0),
+    ("spindle", "radial_stiffness_N_per_um"): (1.0, 2000.0),
+    ("spindle", "axial_stiffness_N_per_um"): (1.0, 5000.0),
+    ("spindle", "bearing_l1_mm"): (5.0, 1000.0),
+    ("spindle", "bearing_l2_mm"): (5.0, 1000.0),
+    ("spindle", "rotor_radius_mm"): (5.0, 300.0),
+    ("spindle", "polar_inertia_g_m2"): (0.01, 1e5),
+    ("spindle", "transverse_inertia_g_m2"): (0.01, 1e5),
+    ("spindle", "unbalance_um"): (0.0, 50.0),
+    ("spindle", "bearing_clearance_um"): (1.0, 50.0),
+    ("process", "nose_radius_mm"): (0.01, 10.0),
+    ("process", "depth_um"): (0.01, 200.0),
+    ("process", "feed_um_per_rev"): (0.05, 500.0),
+    ("process", "tool_axial_offset_mm"): (1.0, 1000.0),
+    ("process", "swing_radius_mm"): (1.0, 500.0),
+    ("process", "step_um"): (0.1, 500.0),
+    ("forces", "main_N"): (0.0, 100.0),
+    ("forces", "thrust_N"): (0.0, 100.0),
+    ("forces", "feed_N"): (0.0, 100.0),
+}
 # Integer multiples of these make readable, reproducible default time steps.
 NICE_MANTISSAS = (1.0, 2.0, 5.0)
 
 
-class CaseError(ValueError):
-    """A case that cannot be run; the message names each field, value and allowed range."""
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: a boolean or a quoted string is not a number; no inf/nan anywhere.
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
-Positive = Annotated[float, Field(gt=0)]
-NonNegative = Annotated[float, Field(ge=0)]
+def Span(lo: float, hi: float, *, open_lo: bool = False) -> type:
+    """A finite float in [lo, hi] ((lo, hi] with open_lo). Every field has an upper bound:
+    beyond it the SI products overflow or the model means nothing."""
+    return Annotated[float, Field(gt=lo, le=hi) if open_lo else Field(ge=lo, le=hi)]
+
+
 Ratio = Annotated[float, Field(ge=0, lt=1)]
+Length_mm = Span(1e-3, 1e4)
+Length_um = Span(1e-3, 1e4)
+Force_N = Span(0, 1e4)
 
 
 class Spindle(_Section):
     name: str = ""
-    mass_kg: Positive
-    radial_stiffness_N_per_um: Positive
-    axial_stiffness_N_per_um: Positive
-    tilt_stiffness_N_m_per_rad: Positive | None = None
-    bearing_l1_mm: Positive
-    bearing_l2_mm: Positive
-    rotor_radius_mm: Positive
-    polar_inertia_g_m2: Positive
-    transverse_inertia_g_m2: Positive
+    mass_kg: Span(1e-3, 1e4)
+    radial_stiffness_N_per_um: Span(1e-3, 1e6)
+    axial_stiffness_N_per_um: Span(1e-3, 1e6)
+    tilt_stiffness_N_m_per_rad: Span(1e-3, 1e12) | None = None
+    bearing_l1_mm: Length_mm
+    bearing_l2_mm: Length_mm
+    rotor_radius_mm: Length_mm
+    polar_inertia_g_m2: Span(1e-6, 1e7)
+    transverse_inertia_g_m2: Span(1e-6, 1e7)
     linear_damping_ratio: Ratio
     angular_damping_ratio: Ratio
-    unbalance_um: NonNegative = 0.0
-    bearing_clearance_um: Positive = 5.0
-    motor_bandwidth_Hz: Annotated[float, Field(gt=0, le=20000)] = 1000.0
+    unbalance_um: Span(0, 1e4) = 0.0
+    bearing_clearance_um: Length_um = 5.0
+    motor_bandwidth_Hz: Span(1e-3, 20000) = 1000.0
 
     @model_validator(mode="after")
     def _rigid_body(self) -> "Spindle":
@@ -69,7 +105,21 @@ class Spindle(_Section):
                 f"2 x transverse_inertia_g_m2 = {2 * self.transverse_inertia_g_m2} "
                 "(triangle inequality of a rigid body's inertia)"
             )
+        # The tilt damping is carried by the radial dampers at the tilt arm a = √(kθ/k),
+        # so it cannot exceed what the linear damping ratio provides there.
+        needed = self.d_tilt / self.tilt_arm**2
+        if needed > self.c_radial:
+            raise ValueError(
+                f"spindle.angular_damping_ratio = {self.angular_damping_ratio}: the tilt damping it "
+                f"implies needs {needed:.4g} N·s/m of radial damping, more than "
+                f"linear_damping_ratio = {self.linear_damping_ratio} gives ({self.c_radial:.4g} N·s/m)"
+            )
         return self
+
+    @property
+    def tilt_arm(self) -> float:
+        """a = √(kθ/k): where a radial pair of stiffness k carries the tilt stiffness kθ."""
+        return math.sqrt(self.k_tilt / self.k_radial)
 
     # --- SI view -----------------------------------------------------------------
     @property
@@ -182,12 +232,12 @@ class Turning(_Section):
     """UPDT face turning: workpiece on the rotor, tool fixed in space, feeding inward."""
 
     kind: Literal["turning"]
-    speed_rpm: Annotated[float, Field(gt=0, le=MAX_SPEED_RPM)]
-    feed_um_per_rev: Positive
-    depth_um: Positive
-    nose_radius_mm: Positive
-    tool_radius_mm: Positive = 3.0
-    tool_axial_offset_mm: Positive
+    speed_rpm: Span(1, MAX_SPEED_RPM)
+    feed_um_per_rev: Length_um
+    depth_um: Span(1e-3, 1e7)
+    nose_radius_mm: Span(1e-3, 100)
+    tool_radius_mm: Length_mm = 3.0
+    tool_axial_offset_mm: Length_mm
     rake_deg: Annotated[float, Field(ge=-45, le=45)] = 0.0
     clearance_deg: Annotated[float, Field(gt=0, lt=90)] = 15.0
 
@@ -227,17 +277,17 @@ class RasterMilling(_Section):
     """UPRM raster fly-cutting: tool on the rotor at swing radius d1, workpiece on slides."""
 
     kind: Literal["raster_milling"]
-    speed_rpm: Annotated[float, Field(gt=0, le=MAX_SPEED_RPM)]
-    feed_um_per_rev: Positive | None = None
-    feed_mm_per_min: Positive | None = None
-    depth_um: Positive
-    swing_radius_mm: Positive
-    tool_axial_offset_mm: Positive
-    step_um: Positive
-    nose_radius_mm: Positive
+    speed_rpm: Span(1, MAX_SPEED_RPM)
+    feed_um_per_rev: Length_um | None = None
+    feed_mm_per_min: Span(1e-6, 1e5) | None = None
+    depth_um: Span(1e-3, 1e7)
+    swing_radius_mm: Length_mm
+    tool_axial_offset_mm: Length_mm
+    step_um: Length_um
+    nose_radius_mm: Span(1e-3, 100)
     strategy: Literal["horizontal", "vertical"] = "horizontal"
     direction: Literal["up", "down"] = "up"
-    shift_um: NonNegative = 0.0
+    shift_um: Span(0, 1e4) = 0.0
 
     @model_validator(mode="after")
     def _geometry(self) -> "RasterMilling":
@@ -311,16 +361,16 @@ class Forces(_Section):
     """Cutting-force magnitudes (main Fm, thrust Ft, feed/raster Fr) and how they vary."""
 
     model: Literal["constant", "chip_area", "recorded", "none"] = "constant"
-    main_N: NonNegative = 0.05
-    thrust_N: NonNegative = 0.05
-    feed_N: NonNegative = 0.003
-    specific_main_N_per_mm2: Positive | None = None
-    specific_thrust_N_per_mm2: Positive | None = None
-    specific_feed_N_per_mm2: Positive | None = None
+    main_N: Force_N = 0.05
+    thrust_N: Force_N = 0.05
+    feed_N: Force_N = 0.003
+    specific_main_N_per_mm2: Span(1e-6, 1e7) | None = None
+    specific_thrust_N_per_mm2: Span(1e-6, 1e7) | None = None
+    specific_feed_N_per_mm2: Span(1e-6, 1e7) | None = None
     record_file: str | None = None
     fluctuation_rms_percent: Annotated[float, Field(ge=0, le=50)] = 0.0
-    fluctuation_bandwidth_Hz: Positive = 2000.0
-    fluctuation_seed: Annotated[int, Field(ge=0)] = 0
+    fluctuation_bandwidth_Hz: Span(1, 1e7) = 2000.0
+    fluctuation_seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
 
     @model_validator(mode="after")
     def _consistent(self) -> "Forces":
@@ -342,8 +392,8 @@ class Forces(_Section):
 
 
 class Simulation(_Section):
-    duration_s: Annotated[float, Field(gt=0, le=60)] = 0.05
-    dt_s: Positive | None = None
+    duration_s: Span(0, 60, open_lo=True) = 0.05
+    dt_s: Span(1e-9, 1e-2) | None = None
     start: Literal["at_speed", "standstill", "steady"] = "at_speed"
     output_every: Annotated[int, Field(ge=1, le=1000)] = 1
     method: Literal["loop", "rollout"] = "loop"
@@ -354,10 +404,16 @@ class Patch(_Section):
     the tool's radial line, feed_mm along the feed (radial), cross_mm along the cut.
     Raster milling: feed_mm along the feed, cross_mm along the raster steps."""
 
-    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]+$")]
-    radius_mm: NonNegative = 0.0
-    feed_mm: Positive
-    cross_mm: Positive
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{1,64}$")]
+    radius_mm: Span(0, 1e4) = 0.0
+    feed_mm: Span(0, 1e3, open_lo=True)
+    cross_mm: Span(0, 1e3, open_lo=True)
+    # Where the patch lies on the part: uncut material before it along the feed (turning:
+    # outside its outer radius) and, raster milling only, across the raster lines. The cut
+    # starts where the tool first engages that material, which sets the start-of-cut
+    # transient the patch sees.
+    lead_in_mm: Span(0, 1e3) = 0.0
+    cross_lead_in_mm: Span(0, 1e3) = 0.0
 
 
 class SurfaceSpec(_Section):
@@ -399,12 +455,54 @@ class Case(_Section):
                 f"{0.5 / (2 * math.pi * self.dt):.4g} Hz at dt = {self.dt:.4g} s "
                 "(the speed servo must be resolved by the time step)"
             )
-        if self.simulation.duration_s / self.dt > 20_000_000:
+        steps = self.simulation.duration_s / self.dt
+        if steps > MAX_STEPS:
             raise ValueError(
                 f"simulation.duration_s = {self.simulation.duration_s}: at dt = {self.dt:.4g} s "
-                "that is more than 2e7 steps; shorten it or coarsen dt_s"
+                f"that is {steps:.3g} steps, more than {MAX_STEPS:.0e}; shorten it or coarsen dt_s"
             )
+        samples = self.n_steps // self.simulation.output_every + 1
+        if self.n_steps < MIN_STEPS or samples < MIN_SAMPLES:
+            raise ValueError(
+                f"simulation.duration_s = {self.simulation.duration_s}: gives {self.n_steps} steps at "
+                f"dt = {self.dt:.4g} s and {samples} samples with output_every = "
+                f"{self.simulation.output_every}; need >= {MIN_STEPS} steps and >= {MIN_SAMPLES} samples "
+                f"(duration_s >= {max(MIN_STEPS, (MIN_SAMPLES - 1) * self.simulation.output_every) * self.dt:.4g} s)"
+            )
+        f = self.forces
+        if f.fluctuation_rms_percent > 0 and f.fluctuation_bandwidth_Hz * self.simulation.duration_s < 1:
+            raise ValueError(
+                f"forces.fluctuation_bandwidth_Hz = {f.fluctuation_bandwidth_Hz}: must be >= "
+                f"1/simulation.duration_s = {1 / self.simulation.duration_s:.4g} Hz (a shorter record "
+                "holds no fluctuation inside the band)"
+            )
+        if self.process.kind == "turning":
+            for patch in self.surface.patches:
+                if patch.cross_lead_in_mm:
+                    raise ValueError(f"surface.patches[{patch.name}].cross_lead_in_mm = {patch.cross_lead_in_mm}: "
+                                     "only for raster milling (a turned face has no raster lines)")
+        if f.record_file is not None and not Path(f.record_file).is_file():
+            raise ValueError(f"forces.record_file = {f.record_file!r}: no such file")
         return self
+
+    def plausibility_warnings(self) -> list[str]:
+        """Values a real aerostatic spindle or diamond cut does not have: usually a unit slip."""
+        found = []
+        for (section, key), (lo, hi) in PLAUSIBLE.items():
+            model = self.process if section == "process" else getattr(self, section)
+            value = getattr(model, key, None)
+            if value is not None and not lo <= value <= hi:
+                found.append(f"{section}.{key} = {value:g} is outside {lo:g}..{hi:g}, the range of "
+                             "real aerostatic spindles and diamond cuts; check the unit in the key name")
+        if self.n_steps > LARGE_STEPS:
+            found.append(f"simulation: {self.n_steps:.3g} time steps at dt = {self.dt:.3g} s; this run "
+                         "will take minutes")
+        return found
+
+    @property
+    def slug(self) -> str:
+        """The case name as one safe path component (for default output folders)."""
+        return safe_name(self.name)
 
     @property
     def dt(self) -> float:
@@ -427,6 +525,14 @@ class Case(_Section):
     def face_z(self) -> float:
         """Axial position (rotor frame) of the machining plane: d2 beyond the CoM."""
         return self.spindle.com_axial_offset + self.process.d2
+
+
+def safe_name(text: str) -> str:
+    """Letters, digits, '-', '_' and inner '.' only: never a path separator, '..' or a
+    leading dot, so a name cannot place files outside the folder it is joined to."""
+    cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._")
+    cleaned = re.sub(r"\.{2,}", ".", cleaned)[:80]
+    return cleaned or "case"
 
 
 def nice_floor(x: float) -> float:
@@ -518,10 +624,27 @@ def load_case_like(case: Case, overrides: dict) -> Case:
     return parse_case(_merged(case.model_dump(mode="json", exclude_none=True), overrides))
 
 
+# Keys that give one quantity in alternative units: setting one unsets the others.
+ALTERNATIVES = {"process": (("feed_um_per_rev", "feed_mm_per_min"),)}
+
+
 def _merged(data: dict, overrides: dict) -> dict:
     merged = dict(data)
     for section, values in overrides.items():
-        merged[section] = {**merged.get(section, {}), **values} if isinstance(values, dict) else values
+        base = merged.get(section, {})
+        if not isinstance(values, dict):
+            merged[section] = values
+            continue
+        if not isinstance(base, dict):
+            raise CaseError(f"{section} = {base!r}: is a value, not a table, so "
+                            f"{section}.{next(iter(values), '?')} cannot be set")
+        base = dict(base)
+        for group in ALTERNATIVES.get(section, ()):
+            if any(key in values for key in group):
+                for key in group:
+                    if key not in values:
+                        base.pop(key, None)
+        merged[section] = {**base, **values}
     return merged
 
 
@@ -531,6 +654,8 @@ def read_case_toml(name_or_path: str | Path) -> dict:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(f"case {str(name_or_path)!r}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise CaseError(f"case {str(name_or_path)!r}: nested too deeply to be a case file") from None
 
 
 def _case_text(name_or_path: str | Path) -> str:
@@ -541,4 +666,10 @@ def _case_text(name_or_path: str | Path) -> str:
         raise CaseError(
             f"case {str(name_or_path)!r}: no such file, and not a preset (presets: {', '.join(PRESETS)})"
         )
-    return path.read_text()
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise CaseError(f"case {str(name_or_path)!r}: not UTF-8 text (byte {exc.start}); "
+                        "case files are TOML, which is UTF-8") from None
+    except OSError as exc:
+        raise CaseError(f"case {str(name_or_path)!r}: cannot be read ({exc.strerror or exc})") from None

@@ -1,34 +1,73 @@
 """The spindle-twin command.
 
-Exit codes: 0 done, 2 bad input (case, option or output folder; nothing written),
-3 the simulation left the modelled physics (non-finite state, rotor beyond clearance).
+Exit codes: 0 done; 1 validate ran and a check failed; 2 bad input (case, option or
+file; nothing written); 3 the simulation left the modelled physics (non-finite state,
+rotor beyond clearance); 4 an output folder could not be written (unwritable, full,
+locked by another run); 70 an internal error (one line here, the traceback in a log file).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
+import tempfile
+import time
 import tomllib
+import traceback
 from datetime import datetime, timezone
 from pathlib import Path
 
 import click
-from tqdm import tqdm
 
-from twin.case import Case, CaseError, load_case
-from twin.io import atomic_write_bytes, check_writable, json_bytes, write_run_dir
-from twin.mjcf import to_xml
-from surface.heightmap import SurfaceError
-from twin.job import planned_steps, run_job
-from twin.simulate import SimulationError
+from twin.case import Case, load_case
+from twin.errors import CaseError, OutputError, SimulationError, SurfaceError
+from twin.io import OutputFolder, json_bytes
 
+EXIT_CHECK_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_SIMULATION = 3
+EXIT_OUTPUT = 4
+EXIT_INTERNAL = 70
 
 
 def _fail(message: str, code: int) -> None:
     click.echo(f"spindle-twin: error: {message}", err=True)
     sys.exit(code)
+
+
+def _crash_log() -> Path:
+    folder = Path(os.environ.get("SPINDLE_TWIN_LOG_DIR", Path(tempfile.gettempdir()) / "spindle-twin"))
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"crash-{datetime.now(timezone.utc):%Y%m%dT%H%M%S}-{os.getpid()}.log"
+    path.write_text(f"spindle-twin {' '.join(sys.argv[1:])}\n\n{traceback.format_exc()}")
+    return path
+
+
+class _Cli(click.Group):
+    """Maps the library's errors to exit codes, once for every command."""
+
+    def invoke(self, ctx):
+        try:
+            return super().invoke(ctx)
+        except (click.exceptions.Exit, click.ClickException, click.exceptions.Abort):
+            raise
+        except (CaseError, SurfaceError) as exc:
+            _fail(str(exc), EXIT_BAD_INPUT)
+        except SimulationError as exc:
+            _fail(str(exc), EXIT_SIMULATION)
+        except OutputError as exc:
+            _fail(str(exc), EXIT_OUTPUT)
+        except OSError as exc:
+            _fail(f"{exc.filename or 'output'}: {exc.strerror or exc}", EXIT_OUTPUT)
+        except MemoryError:
+            _fail("out of memory; coarsen surface.spacing_um or shorten the run", EXIT_BAD_INPUT)
+        except Exception:  # noqa: BLE001 - the last line of defence: never a bare traceback
+            try:
+                where = f"the traceback is in {_crash_log()}"
+            except OSError:
+                where = "no log could be written"
+            _fail(f"internal error, please report it ({where})", EXIT_INTERNAL)
 
 
 def _parse_set(assignments: tuple[str, ...]) -> dict:
@@ -37,12 +76,14 @@ def _parse_set(assignments: tuple[str, ...]) -> dict:
     for item in assignments:
         key, sep, raw = item.partition("=")
         section, dot, name = key.partition(".")
-        if not sep or not dot or not name:
+        if not sep or not dot or not name or not section:
             raise CaseError(f"--set {item!r}: expected section.key=value, e.g. process.speed_rpm=5000")
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw
+        except RecursionError:
+            raise CaseError(f"--set {item!r}: the value is nested too deeply") from None
         overrides.setdefault(section, {})[name] = value
     return overrides
 
@@ -51,14 +92,43 @@ def _load(case: str, assignments: tuple[str, ...], **simulation) -> Case:
     overrides = _parse_set(assignments)
     extra = {k: v for k, v in simulation.items() if v is not None}
     if extra:
+        if not isinstance(overrides.get("simulation", {}), dict):
+            raise CaseError("--set simulation=...: simulation is a table")
         overrides["simulation"] = {**overrides.get("simulation", {}), **extra}
-    return load_case(case, overrides)
+    loaded = load_case(case, overrides)
+    for warning in loaded.plausibility_warnings():
+        click.echo(f"spindle-twin: warning: {warning}", err=True)
+    return loaded
+
+
+def _out_path(out_dir: Path | None, case: Case | None, suffix: str = "") -> Path:
+    """--out as given, or runs/<safe case name><suffix>-<UTC time>."""
+    if out_dir is not None:
+        return Path(out_dir)
+    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
+    return Path("runs") / f"{case.slug if case else 'bench'}{suffix}-{stamp}"
+
+
+def _progress(total: int, quiet: bool, **options):
+    from tqdm import tqdm
+
+    return tqdm(total=total, disable=quiet, file=sys.stderr, **options)
 
 
 SET_HELP = "Override a case field: section.key=value (repeatable)."
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("spindle-twin")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+@click.group(cls=_Cli, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(_version(), "--version", prog_name="spindle-twin")
 def main() -> None:
     """Digital twin of an aerostatic-bearing UPM spindle and the surfaces it cuts.
 
@@ -85,48 +155,38 @@ def main() -> None:
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 @click.option("--no-surface", is_flag=True, help="Skip the [surface] patches.")
 @click.option("--no-rrd", is_flag=True, help="Skip the Rerun recording.")
+@click.option("--max-memory-gb", type=click.FloatRange(min=0.01), default=4.0, show_default=True,
+              help="Refuse a run whose estimated memory exceeds this.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--json", "as_json", is_flag=True, help="Print summary.json to stdout.")
-def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface, no_rrd, quiet,
-        as_json) -> None:
+def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface, no_rrd, max_memory_gb,
+        quiet, as_json) -> None:
     """Simulate CASE; write trajectory.npz, summary.json, report.{html,md}, recording.rrd
     and, for every patch of the case's [surface] section, surface_<patch>.{npz,png,x3p,stl}
-    (each patch is cut by a run of its own, started where the tool must enter the patch).
+    (each patch is cut by a run of its own, started where the tool first engages the part).
 
     \b
     Example:
       spindle-twin run updt --duration 0.1 --set process.speed_rpm=5000 --out runs/u5000
     """
-    try:
-        spec = _load(case, assignments, duration_s=duration_s, dt_s=dt_s, start=start, method=method)
-    except CaseError as exc:
-        _fail(str(exc), EXIT_BAD_INPUT)
-    out_dir = _prepare_out(out_dir, spec.name)
+    from twin.job import run_job
+    from twin.preflight import check_budget, plan_run
+
+    began = time.perf_counter()
+    spec = _load(case, assignments, duration_s=duration_s, dt_s=dt_s, start=start, method=method)
     with_surfaces = not no_surface
-    with tqdm(total=planned_steps(spec, with_surfaces), unit="step", disable=quiet, desc=spec.name,
-              file=sys.stderr) as bar:
-        try:
-            result = run_job(spec, with_surfaces, not no_rrd, on_chunk=bar.update)
-        except (CaseError, SurfaceError) as exc:
-            _fail(str(exc), EXIT_BAD_INPUT)
-        except SimulationError as exc:
-            _fail(str(exc), EXIT_SIMULATION)
-    write_run_dir(out_dir, result.files)
+    plan = plan_run(spec, with_surfaces)
+    out_dir = _out_path(out_dir, spec)
+    check_budget(plan, out_dir, max_memory_gb)
+    with OutputFolder(out_dir) as folder:
+        with _progress(plan.steps, quiet, unit="step", desc=spec.name) as bar:
+            result = run_job(spec, with_surfaces, not no_rrd, on_chunk=bar.update, plan=plan)
+        folder.commit(result.files)
     if as_json:
         click.echo(json.dumps(result.summary, indent=2, sort_keys=True))
     elif not quiet:
-        click.echo(f"wrote {out_dir}/ ({', '.join(sorted(result.files))}) in "
-                   f"{result.summary['wall_time_s']:.1f} s")
-
-
-def _prepare_out(out_dir: Path | None, default_name: str) -> Path:
-    stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
-    out_dir = out_dir or Path("runs") / f"{default_name}-{stamp}"
-    try:
-        check_writable(out_dir)
-    except OSError as exc:
-        _fail(f"--out {str(out_dir)!r}: cannot write there ({exc.strerror or exc})", EXIT_BAD_INPUT)
-    return out_dir
+        click.echo(f"wrote {out_dir}/ ({len(result.files)} files) in {time.perf_counter() - began:.1f} s; "
+                   f"open {out_dir / 'report.html'}")
 
 
 @main.command()
@@ -147,23 +207,18 @@ def validate(case, out_dir, assignments) -> None:
     from twin.report import report_files
     from twin.validate import report_blocks, validate as run_validation
 
-    try:
-        spec = _load(case, assignments)
-    except CaseError as exc:
-        _fail(str(exc), EXIT_BAD_INPUT)
-    out_dir = _prepare_out(out_dir, f"{spec.name}-validate")
-    try:
+    spec = _load(case, assignments)
+    out_dir = _out_path(out_dir, spec, "-validate")
+    with OutputFolder(out_dir) as folder:
         result = run_validation(spec)
-    except SimulationError as exc:
-        _fail(str(exc), EXIT_SIMULATION)
-    files = report_files(f"spindle-twin validation: {spec.name}", report_blocks(result))
-    files["validate.json"] = json_bytes(result.as_dict())
-    write_run_dir(out_dir, files)
+        files = report_files(f"spindle-twin validation: {spec.name}", report_blocks(result))
+        files["validate.json"] = json_bytes(result.as_dict())
+        folder.commit(files)
     failed = [c.name for c in result.checks if not c.passed]
     click.echo(f"{'PASSED' if result.passed else 'FAILED'}: {len(result.checks) - len(failed)} of "
                f"{len(result.checks)} twin-vs-exact checks; wrote {out_dir}/"
                + (f"\nfailed: {', '.join(failed)}" if failed else ""))
-    sys.exit(0 if result.passed else 1)
+    sys.exit(0 if result.passed else EXIT_CHECK_FAILED)
 
 
 @main.command()
@@ -185,35 +240,47 @@ def campbell(case, speeds, out_dir, assignments) -> None:
     from twin.campbell import campbell_rows, parse_speeds, table_points
     from twin.plots import campbell as campbell_png
 
-    try:
-        spec = _load(case, assignments)
-        rows = campbell_rows(spec, parse_speeds(speeds))
-    except CaseError as exc:
-        _fail(str(exc), EXIT_BAD_INPUT)
-    out_dir = _prepare_out(out_dir, f"{spec.name}-campbell")
-    table = io.StringIO()
-    writer = csv.DictWriter(table, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    writer.writerows(rows)
-    png = campbell_png(rows, table_points(), f"Campbell diagram, {spec.name} (inertial frame)")
-    write_run_dir(out_dir, {"campbell.json": json_bytes(rows), "campbell.csv": table.getvalue().encode(),
-                            "campbell.png": png})
+    spec = _load(case, assignments)
+    speed_list = parse_speeds(speeds)
+    out_dir = _out_path(out_dir, spec, "-campbell")
+    with OutputFolder(out_dir) as folder:
+        rows = campbell_rows(spec, speed_list)
+        table = io.StringIO()
+        writer = csv.DictWriter(table, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        png = campbell_png(rows, table_points(spec), f"Campbell diagram, {spec.name} (inertial frame)")
+        folder.commit({"campbell.json": json_bytes(rows), "campbell.csv": table.getvalue().encode(),
+                       "campbell.png": png})
     click.echo(f"wrote {out_dir}/ (campbell.json, campbell.csv, campbell.png)")
 
 
-def _number_list(text: str, option: str) -> list[float]:
+def _number_list(text: str, option: str, lo: float, hi: float) -> list[float]:
     try:
-        return [float(v) for v in text.split(",") if v.strip()]
+        values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise CaseError(f"{option} {text!r}: expected a comma list of numbers") from None
+        values = []
+    if not values or not all(lo < v <= hi for v in values):
+        raise CaseError(f"{option} {text!r}: expected a comma list of numbers, each in ({lo:g}, {hi:g}]")
+    return values
 
 
 ENGINE_OPTION = click.option("--engine", type=click.Choice(["exact", "twin", "thesis"]), default="exact",
                              show_default=True, help="Vibration model behind the prediction.")
-WORKERS_OPTION = click.option("--workers", type=int, default=1, show_default=True,
+WORKERS_OPTION = click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True,
                               help="Local worker processes.")
 SCHEDULER_OPTION = click.option("--scheduler", default=None,
                                 help="Dask distributed scheduler address (tcp://host:8786) to run on.")
+FRESH_OPTION = click.option("--fresh", is_flag=True,
+                            help="Discard rows already in --out (another case or options) and start over.")
+
+
+def _client(scheduler: str | None):
+    if scheduler is None:
+        return None
+    from twin.sweep import connect
+
+    return connect(scheduler)
 
 
 @main.command()
@@ -226,13 +293,18 @@ SCHEDULER_OPTION = click.option("--scheduler", default=None,
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder; rerunning into it resumes (default runs/<case>-sweep-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-@click.option("--pile-up-feed-nm", type=float, default=0.0, help="Thesis 'modified' prediction: 1–2 nm.")
-@click.option("--pile-up-raster-nm", type=float, default=0.0, help="Thesis 'modified' prediction: 12–15 nm.")
-@click.option("--swelling-nm", type=float, default=0.0, help="Thesis 'modified' prediction: ~20 nm.")
+@click.option("--pile-up-feed-nm", type=click.FloatRange(0, 1000), default=0.0,
+              help="Thesis 'modified' prediction: 1–2 nm.")
+@click.option("--pile-up-raster-nm", type=click.FloatRange(0, 1000), default=0.0,
+              help="Thesis 'modified' prediction: 12–15 nm.")
+@click.option("--swelling-nm", type=click.FloatRange(0, 1000), default=0.0, help="Thesis 'modified' prediction: ~20 nm.")
+@FRESH_OPTION
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
-          pile_up_raster_nm, swelling_nm, quiet) -> None:
+          pile_up_raster_nm, swelling_nm, fresh, quiet) -> None:
     """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
+
+    A point the models cannot compute gets a row whose `error` says why; the sweep goes on.
 
     \b
     Example:
@@ -242,30 +314,33 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
     from twin.predict import MaterialOffsets
     from twin.sweep import run_sweep, sweep_plot, table_files
 
+    spec = _load(case, assignments)
+    speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [spec.process.speed_rpm]
+    depth_list = _number_list(depths_um, "--depths-um", 0, 1e4) if depths_um else [spec.process.depth_um]
+    offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
+    out_dir = _out_path(out_dir, spec, "-sweep")
+    client = _client(scheduler)
     try:
-        spec = _load(case, assignments)
-        speed_list = parse_speeds(speeds) if speeds else [spec.process.speed_rpm]
-        depth_list = _number_list(depths_um, "--depths-um") if depths_um else [spec.process.depth_um]
-    except CaseError as exc:
-        _fail(str(exc), EXIT_BAD_INPUT)
-    out_dir = _prepare_out(out_dir, f"{spec.name}-sweep")
-    with tqdm(total=len(speed_list) * len(depth_list), unit="point", disable=quiet, file=sys.stderr) as bar:
-        try:
-            offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
-            rows, computed = run_sweep(spec, speed_list, depth_list, engine, out_dir, workers, scheduler,
-                                       on_row=lambda _: bar.update(), offsets=offsets)
-        except (CaseError, SurfaceError) as exc:
-            _fail(str(exc), EXIT_BAD_INPUT)
-    files = table_files(rows, "sweep")
-    files["sweep.png"] = sweep_plot(rows, f"{spec.name}: predicted roughness ({engine}, {spec.simulation.start})")
-    write_run_dir(out_dir, files)
-    click.echo(f"{len(rows)} rows ({computed} computed now); wrote {out_dir}/")
+        with OutputFolder(out_dir) as folder, _progress(len(speed_list) * len(depth_list), quiet,
+                                                         unit="point") as bar:
+            rows, computed = run_sweep(spec, speed_list, depth_list, engine, out_dir, workers, client,
+                                       on_row=lambda _: bar.update(), offsets=offsets, fresh=fresh)
+            files = table_files(rows, "sweep")
+            files["sweep.png"] = sweep_plot(rows, f"{spec.name}: predicted roughness ({engine}, {spec.simulation.start})")
+            folder.update(files)
+    finally:
+        if client is not None:
+            client.close()
+    failed = sum(1 for r in rows if r.get("error"))
+    click.echo(f"{len(rows)} rows ({computed} computed now" + (f", {failed} failed: see the error column"
+                                                               if failed else "") + f"); wrote {out_dir}/")
 
 
 @main.command()
 @click.argument("case", default="uprm")
 @click.option("--speed-range", default=None, help="rpm lo:hi (default ±10 % of the case speed).")
-@click.option("--step", "step_rpm", type=float, default=20.0, show_default=True, help="Sweep step, rpm.")
+@click.option("--step", "step_rpm", type=click.FloatRange(min=0.01, max=10000), default=20.0, show_default=True,
+              help="Sweep step, rpm.")
 @ENGINE_OPTION
 @WORKERS_OPTION
 @SCHEDULER_OPTION
@@ -273,38 +348,42 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-optimize-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@FRESH_OPTION
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments, quiet) -> None:
+def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments, fresh,
+             quiet) -> None:
     """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.
 
     \b
     Example:
       spindle-twin optimize uprm --speed-range 4000:4900 --out runs/opt
     """
+    from twin.campbell import MAX_SPEEDS
+    from twin.case import MAX_SPEED_RPM
     from twin.optimize import optimize as run_optimize
     from twin.sweep import sweep_plot
 
+    spec = _load(case, assignments)
+    if speed_range:
+        bounds = speed_range.replace(":", ",").split(",")
+        lo, hi = _number_list(speed_range.replace(":", ","), "--speed-range", 0, MAX_SPEED_RPM) \
+            if len(bounds) == 2 else (0.0, 0.0)
+    else:
+        lo, hi = 0.9 * spec.process.speed_rpm, min(1.1 * spec.process.speed_rpm, MAX_SPEED_RPM)
+    if not 1 <= lo < hi or (hi - lo) / step_rpm + 1 > MAX_SPEEDS:
+        raise CaseError(f"--speed-range {lo:g}:{hi:g} --step {step_rpm:g}: need 1 <= lo < hi <= "
+                        f"{MAX_SPEED_RPM:g} rpm and at most {MAX_SPEEDS} speeds")
+    out_dir = _out_path(out_dir, spec, "-optimize")
+    client = _client(scheduler)
     try:
-        spec = _load(case, assignments)
-        if speed_range:
-            lo, hi = _number_list(speed_range.replace(":", ","), "--speed-range")
-        else:
-            lo, hi = 0.9 * spec.process.speed_rpm, 1.1 * spec.process.speed_rpm
-        if not 0 < lo < hi or step_rpm <= 0:
-            raise CaseError(f"--speed-range {lo:g}:{hi:g} --step {step_rpm:g}: need 0 < lo < hi and step > 0")
-    except (CaseError, ValueError) as exc:
-        _fail(str(exc), EXIT_BAD_INPUT)
-    out_dir = _prepare_out(out_dir, f"{spec.name}-optimize")
-    with tqdm(total=int((hi - lo) / step_rpm) + 1, unit="point", disable=quiet, file=sys.stderr) as bar:
-        try:
-            result, rows = run_optimize(spec, lo, hi, step_rpm, engine, out_dir, workers, scheduler,
-                                        confirm_with_twin=not no_twin, on_row=lambda _: bar.update())
-        except (CaseError, SurfaceError) as exc:
-            _fail(str(exc), EXIT_BAD_INPUT)
-        except SimulationError as exc:
-            _fail(str(exc), EXIT_SIMULATION)
-    write_run_dir(out_dir, {"optimize.json": json_bytes(result),
-                            "optimize.png": sweep_plot(rows, f"{spec.name}: speed optimization ({engine})")})
+        with OutputFolder(out_dir) as folder, _progress(int((hi - lo) / step_rpm) + 1, quiet, unit="point") as bar:
+            result, rows = run_optimize(spec, lo, hi, step_rpm, engine, out_dir, workers, client,
+                                        confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh)
+            folder.update({"optimize.json": json_bytes(result),
+                           "optimize.png": sweep_plot(rows, f"{spec.name}: speed optimization ({engine})")})
+    finally:
+        if client is not None:
+            client.close()
     best = result["recommended_rpm"][0]
     click.echo(f"recommended {best['speed_rpm']:g} rpm (St {best['St_nm']:.3f} nm); wrote {out_dir}/")
 
@@ -322,9 +401,10 @@ def bench(quick, out_dir) -> None:
     """
     from twin.bench import run_bench, table
 
-    out_dir = _prepare_out(out_dir, "bench")
-    result = run_bench(quick)
-    write_run_dir(out_dir, {"bench.json": json_bytes(result)})
+    out_dir = _out_path(out_dir, None)
+    with OutputFolder(out_dir) as folder:
+        result = run_bench(quick)
+        folder.commit({"bench.json": json_bytes(result)})
     click.echo(table(result))
     click.echo(f"wrote {out_dir}/bench.json")
 
@@ -345,7 +425,7 @@ def view(run_dir) -> None:
     if not recording.is_file():
         _fail(f"RUN_DIR {str(run_dir)!r}: no recording.rrd there (was the run made with --no-rrd?)",
               EXIT_BAD_INPUT)
-    viewer = shutil.which("rerun")
+    viewer = shutil.which("rerun") or shutil.which("rerun", path=str(Path(sys.executable).parent))
     if viewer is None:
         _fail(f"no Rerun viewer on PATH; open {recording} in one (pip install rerun-sdk provides `rerun`)",
               EXIT_BAD_INPUT)
@@ -355,7 +435,7 @@ def view(run_dir) -> None:
 @main.command()
 @click.argument("case")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
-              help="Where to write the MJCF XML.")
+              help="Where to write the MJCF XML ('-' for standard output).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 def mjcf(case, output, assignments) -> None:
     """Write the MuJoCo model (MJCF) of CASE.
@@ -364,30 +444,31 @@ def mjcf(case, output, assignments) -> None:
     Example:
       spindle-twin mjcf uprm -o uprm.xml && python -m mujoco.viewer --mjcf uprm.xml
     """
-    try:
-        xml = to_xml(_load(case, assignments))
-    except CaseError as exc:
-        _fail(str(exc), EXIT_BAD_INPUT)
-    try:
+    from twin.io import atomic_write_bytes
+    from twin.mjcf import to_xml
+
+    xml = to_xml(_load(case, assignments))
+    if str(output) == "-":
+        click.echo(xml, nl=False)
+    else:
         atomic_write_bytes(output, xml.encode())
-    except OSError as exc:
-        _fail(f"-o {str(output)!r}: cannot write there ({exc.strerror or exc})", EXIT_BAD_INPUT)
 
 
 @main.command()
 @click.argument("case", default="updt")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 def check(case, assignments) -> None:
-    """Validate CASE and print its SI parameters, time step and natural frequencies.
+    """Validate CASE and print its SI parameters, time step, natural frequencies and what
+    `run` will cost (every patch's run planned, a recorded force read).
 
     \b
     Example:
       spindle-twin check my_spindle.toml
     """
-    try:
-        spec = _load(case, assignments)
-    except CaseError as exc:
-        _fail(str(exc), EXIT_BAD_INPUT)
+    from twin.preflight import plan_run
+
+    spec = _load(case, assignments)
+    plan = plan_run(spec)
     s = spec.spindle
     report = {
         "case": spec.name,
@@ -399,6 +480,10 @@ def check(case, assignments) -> None:
         "axial_damping_N_s_per_m": s.c_axial,
         "tilt_damping_N_m_s_per_rad": s.d_tilt,
         "natural_frequencies_Hz": s.natural_frequencies_Hz(spec.process.speed_rpm),
+        "run_estimate": {"steps": plan.steps, "surface_points": plan.grid_points,
+                         "memory_GiB": plan.memory_bytes / 2**30, "disk_MiB": plan.disk_bytes / 2**20,
+                         "time_s": plan.seconds},
+        "warnings": spec.plausibility_warnings(),
     }
     click.echo(json.dumps(report, indent=2))
 

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import csv
 import math
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from twin.case import Case, CaseError, RasterMilling, Turning
+from twin.case import Case, RasterMilling, Turning
+from twin.errors import CaseError
 
 # Unit force vectors on the rotor for the (main, thrust, feed) components.
 TURNING_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]])
@@ -106,6 +108,8 @@ def specific_forces_N_per_m2(case: Case) -> np.ndarray:
 def mean_magnitudes_N(case: Case) -> np.ndarray:
     """(Fm, Ft, Fr) while cutting."""
     forces = case.forces
+    if forces.model == "recorded":
+        raise CaseError("forces.model = 'recorded': a recorded force has no constant magnitudes")
     if forces.model == "none":
         return np.zeros(3)
     if forces.model == "chip_area":
@@ -173,7 +177,11 @@ def fluctuation_factor(case: Case, n_steps: int, dt: float) -> np.ndarray:
     freqs = np.fft.rfftfreq(n_steps, dt)
     spectrum[(freqs > case.forces.fluctuation_bandwidth_Hz) | (freqs == 0)] = 0.0
     r = np.fft.irfft(spectrum, n_steps)
-    return 1.0 + r * (rms / np.sqrt(np.mean(r**2)))
+    power = np.mean(r**2)
+    if power == 0:
+        raise CaseError(f"forces.fluctuation_bandwidth_Hz = {case.forces.fluctuation_bandwidth_Hz}: below "
+                        f"1/{n_steps * dt:.4g} s, the lowest frequency this run can hold")
+    return 1.0 + r * (rms / np.sqrt(power))
 
 
 # --- recorded forces ----------------------------------------------------------------
@@ -191,12 +199,17 @@ def read_force_record(path: Path) -> tuple[np.ndarray, np.ndarray]:
             with path.open(newline="") as handle:
                 rows = list(csv.DictReader(handle))
             table = np.array([[float(row[c]) for c in columns] for row in rows])
-    except (KeyError, ValueError, TypeError) as exc:
+    except (KeyError, ValueError, TypeError, csv.Error) as exc:
         raise CaseError(
             f"forces.record_file = {str(path)!r}: needs numeric columns {', '.join(columns)} ({exc})"
         ) from None
+    except (OSError, EOFError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
+        raise CaseError(f"forces.record_file = {str(path)!r}: cannot be read ({exc})") from None
+    if table.ndim != 2 or table.shape[0] < 2 or table.shape[1] != len(columns):
+        raise CaseError(f"forces.record_file = {str(path)!r}: needs >= 2 rows of {', '.join(columns)}, "
+                        f"found {table.shape[0] if table.ndim == 2 else 0}")
     t, f = table[:, 0], table[:, 1:]
-    if len(t) < 2 or not np.all(np.diff(t) > 0) or not np.all(np.isfinite(table)):
+    if not np.all(np.diff(t) > 0) or not np.all(np.isfinite(table)):
         raise CaseError(
             f"forces.record_file = {str(path)!r}: t_s must be strictly increasing with >= 2 "
             "finite rows"

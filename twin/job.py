@@ -8,11 +8,12 @@ from dataclasses import dataclass
 from typing import Callable
 
 from surface.export import mesh_bytes, png_bytes, x3p_bytes
-from surface.generate import heightmap, patch_case
+from surface.generate import heightmap
 from surface.heightmap import Heightmap
 from surface.metrics import roughness_nm
 from twin.case import Case
 from twin.io import json_bytes
+from twin.preflight import RunPlan, plan_run
 from twin.record import recording_bytes
 from twin.report import report_files
 from twin.run_report import run_blocks
@@ -30,23 +31,19 @@ class RunResult:
     files: dict[str, bytes]
 
 
-def planned_steps(case: Case, with_surfaces: bool) -> int:
-    patches = case.surface.patches if with_surfaces else []
-    return case.n_steps + sum(patch_case(case, p).n_steps for p in patches)
-
-
 def surface_files(name: str, surface: Heightmap, title: str) -> dict[str, bytes]:
     return {f"surface_{name}.npz": surface.npz_payload(), f"surface_{name}.png": png_bytes(surface, title),
             f"surface_{name}.x3p": x3p_bytes(surface), f"surface_{name}.stl": mesh_bytes(surface, "stl")}
 
 
 def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
-            on_chunk: Callable[[int], None] | None = None) -> RunResult:
+            on_chunk: Callable[[int], None] | None = None, plan: RunPlan | None = None) -> RunResult:
     began = time.perf_counter()
+    plan = plan or plan_run(case, with_surfaces)
     trajectory = simulate(case, on_chunk=on_chunk)
     surfaces, runs, files = {}, {}, {"trajectory.npz": trajectory.npz_payload()}
     for patch in case.surface.patches if with_surfaces else []:
-        cut = patch_case(case, patch)
+        cut = plan.patch_cases[patch.name]
         surfaces[patch.name] = heightmap(cut, simulate(cut, on_chunk=on_chunk), patch)
         runs[patch.name] = {"tool_radius_start_mm": getattr(cut.process, "tool_radius_mm", None),
                             "duration_s": cut.simulation.duration_s}

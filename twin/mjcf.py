@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from twin.case import Case, CaseError, Turning
+from twin.case import Case, Turning
 
 ANCHOR_ARM_M = 1.0
 ROTOR_BODY = "rotor"
@@ -49,16 +49,11 @@ class BearingTendon:
 
 def bearing_tendons(case: Case) -> list[BearingTendon]:
     s = case.spindle
-    a = math.sqrt(s.k_tilt / s.k_radial)
+    a = s.tilt_arm
     z_c = s.com_axial_offset
     tilt_damper = s.d_tilt / (2 * a * a)
-    com_damper = s.c_radial - s.d_tilt / (a * a)
-    if com_damper < 0:
-        raise CaseError(
-            f"spindle.angular_damping_ratio = {s.angular_damping_ratio}: the tilt damping it "
-            f"implies needs {s.d_tilt / a**2:.4g} N·s/m of radial damping, more than "
-            f"linear_damping_ratio gives ({s.c_radial:.4g} N·s/m)"
-        )
+    # Non-negative: the case refuses a tilt damping the radial dampers cannot carry.
+    com_damper = max(s.c_radial - s.d_tilt / (a * a), 0.0)
     x, y, z = (1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)
     return [
         BearingTendon("radial_x_front", (0.0, 0.0, z_c + a), x, s.k_radial / 2, tilt_damper),

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.case import Case, load_case_like
+from twin.errors import CaseError
 from twin.predict import predict
 from twin.sweep import (half_period_speeds, local_minima, mode_frequencies_Hz, resonance_speeds,
                         run_sweep)
@@ -27,8 +28,9 @@ def strategy_cases(case: Case) -> dict[str, Case]:
     if f.model == "chip_area":
         weaker = {k: getattr(f, k) * 0.8 for k in ("specific_main_N_per_mm2", "specific_thrust_N_per_mm2",
                                                     "specific_feed_N_per_mm2") if getattr(f, k) is not None} or weaker
-    variants = {"stiffness_plus_20pct": {"spindle": stiffer}, "forces_minus_20pct": {"forces": weaker},
-                "balanced": {"spindle": {"unbalance_um": 0.0}}}
+    variants = {"stiffness_plus_20pct": {"spindle": stiffer}, "balanced": {"spindle": {"unbalance_um": 0.0}}}
+    if f.model != "recorded":  # a recorded force has no magnitude to scale
+        variants["forces_minus_20pct"] = {"forces": weaker}
     if case.process.kind == "raster_milling":
         # τ ∝ arccos(1 − d0/d1) ≈ √(2 d0/d1): 0.64 d0 shortens every contact by 20 %.
         variants["contact_minus_20pct"] = {"process": {"depth_um": case.process.depth_um * 0.64}}
@@ -39,23 +41,39 @@ OBJECTIVE = "St_nm"  # the thesis's Rt of a surface: its highest peak over its d
 
 
 def optimize(case: Case, lo: float, hi: float, step: float, engine: str, out_dir: Path,
-             workers: int = 1, scheduler: str | None = None, confirm_with_twin: bool = True,
-             on_row=None) -> tuple[dict, list[dict]]:
+             workers: int = 1, client=None, confirm_with_twin: bool = True,
+             on_row=None, fresh: bool = False) -> tuple[dict, list[dict]]:
     speeds = [float(v) for v in np.arange(lo, hi + step / 2, step)]
-    rows, _ = run_sweep(case, speeds, [case.process.depth_um], engine, out_dir, workers, scheduler, on_row)
+    swept, _ = run_sweep(case, speeds, [case.process.depth_um], engine, out_dir, workers, client, on_row,
+                         fresh=fresh)
+    failed = [r for r in swept if r.get("error")]
+    rows = [r for r in swept if not r.get("error")]
+    if not rows:
+        raise CaseError(f"optimize: no speed in {lo:g}..{hi:g} rpm could be predicted; first reason: "
+                        f"{failed[0]['error']}")
     rt = np.array([r[OBJECTIVE] for r in rows])
-    order = sorted(local_minima(rt), key=lambda i: rt[i])[:RECOMMENDED]
     modes = mode_frequencies_Hz(case)
+    avoid = [{"mode": r["mode"], "order": r["order"], "low_rpm": r["speed_rpm"] - step,
+              "high_rpm": r["speed_rpm"] + step}
+             for r in resonance_speeds(case, lo, hi, TILT_MODES)]
+
+    def avoided(i: int) -> bool:
+        return any(band["low_rpm"] <= rows[i]["speed_rpm"] <= band["high_rpm"] for band in avoid)
+
+    # A recommendation never sits in a band the same result says to avoid.
+    order = sorted((i for i in local_minima(rt) if not avoided(i)), key=lambda i: rt[i])[:RECOMMENDED]
+    if not order:
+        order = sorted((i for i in range(len(rows)) if not avoided(i)), key=lambda i: rt[i])[:1]
+    if not order:
+        raise CaseError(f"optimize: every speed in {lo:g}..{hi:g} rpm lies in a resonance band; "
+                        "widen --speed-range")
 
     def described(i):
         srf = rows[i]["speed_rpm"] / 60
         return {"speed_rpm": rows[i]["speed_rpm"], "St_nm": rows[i]["St_nm"], "Rt_nm": rows[i]["Rt_nm"],
                 "Rz_nm": rows[i]["Rz_nm"], "mode_ratios": {m: f / srf for m, f in modes.items()}}
 
-    best, worst = int(np.argmin(rt)), int(np.argmax(rt))
-    avoid = [{"mode": r["mode"], "order": r["order"], "low_rpm": r["speed_rpm"] - step,
-              "high_rpm": r["speed_rpm"] + step}
-             for r in resonance_speeds(case, lo, hi, TILT_MODES)]
+    best, worst = order[0], int(np.argmax(rt))
     result = {
         "engine": engine, "start": case.simulation.start, "depth_um": case.process.depth_um,
         "objective": OBJECTIVE,
@@ -65,6 +83,7 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str, out_dir
         "half_period_rule_rpm": half_period_speeds(case, lo, hi),
         "mode_frequencies_Hz": modes,
         "worst": described(worst),
+        "failed_rpm": [{"speed_rpm": r["speed_rpm"], "error": r["error"]} for r in failed],
     }
     if confirm_with_twin:
         result["twin_confirmation"] = [

@@ -121,12 +121,22 @@ def contact_states(case: Case, engine: Engine, count: int) -> np.ndarray:
     return states
 
 
+def pulse_map_applies(case: Case) -> bool:
+    """The contact-to-contact map holds for identical rectangular pulses on a rotor with no
+    other input: constant or chip-area forces without fluctuation, and no unbalance."""
+    f = case.forces
+    return f.model in ("constant", "chip_area", "none") and f.fluctuation_rms_percent == 0 and case.spindle.e == 0
+
+
 def _raster_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, np.ndarray, np.ndarray]:
     plan = layout(case, patch)
     count = plan.contacts_per_line * plan.lines
-    if engine == "twin":
+    if engine == "thesis":
+        thesis.require_supported(case)
+    if engine == "twin" or not pulse_map_applies(case):
+        # Recorded or fluctuating forces and unbalance: integrate the whole cut instead.
         cut = patch_case(case, patch)
-        traj = simulate(cut)
+        traj = (simulate if engine == "twin" else simulate_exact)(cut)
         at_bottom, rate = contact_vibration(cut, traj, count)
         q = np.column_stack([np.interp(contact_times(case, count), traj.t_s, traj.dofs[:, i])
                              for i in range(5)])

@@ -37,7 +37,7 @@ def characteristic_marks(case: Case, summary: dict) -> dict[str, float]:
 def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
     fig, ax = plots.plt.subplots(figsize=(9, 4))
     for name, surface in surfaces.items():
-        x, z = feed_profile(surface)
+        x, z, _ = feed_profile(surface)
         f, p = psd(z * 1e9, (x[1] - x[0]) * 1e3)  # nm over mm: frequencies in mm⁻¹
         ax.loglog(f[1:], p[1:], label=name)
     ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction profile PSD")

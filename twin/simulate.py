@@ -18,6 +18,7 @@ from mujoco import rollout
 
 from twin.analytic.exact import free_joint_state, steady_state
 from twin.case import Case
+from twin.errors import SimulationError
 from twin.forces import StepForces, step_forces
 from twin.mjcf import ROTOR_BODY, build_model, motor_gain
 from twin.trajectory import DOFS, Trajectory, trajectory_from_states, trajectory_meta
@@ -26,8 +27,6 @@ CHUNK_STEPS = 2000
 Method = Literal["loop", "rollout"]
 
 
-class SimulationError(RuntimeError):
-    """The run left the physics the twin models; the message says when and where."""
 
 
 @dataclass(frozen=True)

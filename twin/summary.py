@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
+import numpy as np
 
 from surface.metrics import phase_shift
 from twin.case import Case, RasterMilling
@@ -13,8 +16,15 @@ from twin.trajectory import Trajectory
 def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
     meta = trajectory.meta
     simulated = meta["steps"] * meta["dt_s"]
-    fm, ft, fr = mean_magnitudes_N(case)
-    forces = {"model": case.forces.model, "main_N": fm, "thrust_N": ft, "feed_N": fr}
+    forces = {"model": case.forces.model}
+    if case.forces.model == "recorded":
+        # What acted on the rotor, from the record: there are no constant magnitudes.
+        forces["record_file"] = Path(case.forces.record_file).name
+        forces["mean_force_N"] = dict(zip("xyz", np.mean(trajectory.force_N, axis=0).tolist()))
+        forces["peak_force_N"] = dict(zip("xyz", np.abs(trajectory.force_N).max(axis=0).tolist()))
+    else:
+        fm, ft, fr = mean_magnitudes_N(case)
+        forces.update({"main_N": fm, "thrust_N": ft, "feed_N": fr})
     if isinstance(case.process, RasterMilling):
         forces["contact_time_s"] = case.process.contact_time
     frequencies = case.spindle.natural_frequencies_Hz(case.process.speed_rpm)

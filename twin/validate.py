@@ -15,8 +15,9 @@ import numpy as np
 
 from twin import plots
 from twin.analytic import thesis
+from twin.analytic.references import TABLE_4_2, TABLE_5_4, ctf_table, is_optoform_30
 from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact
-from twin.case import Case, Turning, load_case_like
+from twin.case import Case, load_case_like
 from twin.identify import twin_modes_Hz
 from twin.mjcf import ANCHOR_ARM_M
 from twin.report import Figure, Heading, Paragraph, Table
@@ -27,10 +28,13 @@ HISTORY_S = 0.5
 STEADY_S = 0.1
 MAX_ERROR_OF_PEAK_TO_PEAK = 0.02
 RK4_HALVING_GAIN = 16.0
-# Below 1e-6 of the peak-to-peak, or below the round-off of the 1 m tendon lengths
-# (10 ulp ≈ 2e-15 m, per tilt-arm a for the tilts), the twin–exact difference is not
-# integration error and halving the step cannot show.
-HALVING_FLOOR = 1e-6
+# The twin–exact difference is RK4 truncation C·dt⁴ plus a round-off floor F that halving
+# the step does not shrink: error(dt)/error(dt/2) = (e)/(e/16 + F) at worst. F is bounded
+# by 1e-7 of the peak-to-peak (the presets' differences at dt/2 at 3000–5000 rpm sit at or
+# above 2e-8) or by the round-off of the 1 m tendon lengths (10 ulp ≈ 2e-15 m, per tilt
+# arm a for the tilts), whichever is larger. Where e < 16·F the difference is round-off
+# and halving cannot show.
+ROUNDOFF_OF_PEAK_TO_PEAK = 1e-7
 TENDON_ROUNDOFF_M = 10 * np.finfo(float).eps * ANCHOR_ARM_M
 # A DOF whose vibration is under 1e-4 of its static offset is static (sub-pm here);
 # its steady-start drift is judged against the offset.
@@ -40,9 +44,8 @@ WHIRL_ABS_TOL_HZ = 0.05
 AMPLITUDE_REL_TOL = 1e-3
 STEADY_DRIFT = 0.01
 
-TABLE_4_2 = {"axial": 1125.0, "radial": 1006.0, "ctf_centre": 1975.0, "ctf_half_split": 41.0}
-TABLE_5_4 = {2000: (1961, 1993), 3000: (1953, 2001), 4000: (1945, 2009), 5000: (1937, 2017),
-             6000: (1929, 2025), 7000: (1921, 2033), 8000: (1913, 2041)}
+# The speeds of the thesis's Table 5.4, where every case's whirls are tabulated.
+THESIS_SPEEDS_RPM = tuple(TABLE_5_4)
 
 
 @dataclass(frozen=True)
@@ -129,22 +132,27 @@ def history_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
     """0.5 s from rest (spinning, no vibration yet) with the case's forces and unbalance."""
     twin, exact = _history_runs(case, case.dt)
     twin_half, exact_half = _history_runs(case, case.dt / 2)
-    tilt_arm = math.sqrt(case.spindle.k_tilt / case.spindle.k_radial)
+    tilt_arm = case.spindle.tilt_arm
     checks = []
     for i, dof in enumerate(DOFS):
-        scale = np.ptp(exact.dofs[:, i])
-        roundoff = TENDON_ROUNDOFF_M / (tilt_arm if dof.startswith("tilt") else 1.0)
+        floor = TENDON_ROUNDOFF_M / (tilt_arm if dof.startswith("tilt") else 1.0)
+        # A DOF the exact solution leaves still is judged against the round-off floor.
+        scale = max(np.ptp(exact.dofs[:, i]), floor)
+        roundoff = max(ROUNDOFF_OF_PEAK_TO_PEAK, floor / scale)
         error = np.abs(twin.dofs[:, i] - exact.dofs[:, i]).max() / scale
-        error_half = np.abs(twin_half.dofs[:, i] - exact_half.dofs[:, i]).max() / np.ptp(exact_half.dofs[:, i])
+        error_half = (np.abs(twin_half.dofs[:, i] - exact_half.dofs[:, i]).max()
+                      / max(np.ptp(exact_half.dofs[:, i]), floor))
         checks.append(Check(
             name=f"history_{dof}", quantity=f"max |twin − exact| / peak-to-peak, {dof}, {HISTORY_S} s at dt",
             twin=float(error), reference=0.0, reference_kind="exact_solution",
             tolerance=MAX_ERROR_OF_PEAK_TO_PEAK, rule="at_most"))
-        if error > max(HALVING_FLOOR, roundoff / scale):
+        if error > RK4_HALVING_GAIN * roundoff:
             checks.append(Check(
-                name=f"halving_{dof}", quantity=f"error(dt) / error(dt/2), {dof} (RK4: 16)",
-                twin=float(error / error_half), reference=RK4_HALVING_GAIN, reference_kind="rk4_order",
-                tolerance=RK4_HALVING_GAIN, rule="at_least"))
+                name=f"halving_{dof}",
+                quantity=f"error(dt) / error(dt/2), {dof} (RK4: 16, less the round-off floor's share)",
+                twin=float(error / max(error_half, np.finfo(float).tiny)), reference=RK4_HALVING_GAIN,
+                reference_kind="rk4_order", tolerance=float(error / (error / RK4_HALVING_GAIN + roundoff)),
+                rule="at_least"))
     thesis_run = thesis.simulate_thesis(_history_case(case, case.dt))
     return checks, {"twin": twin, "exact": exact, "thesis": thesis_run}
 
@@ -154,11 +162,13 @@ def steady_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
     run = load_case_like(case, {"simulation": {"duration_s": STEADY_S, "start": "steady", "output_every": 1}})
     twin, exact = simulate(run), simulate_exact(run)
     checks = []
+    tilt_arm = case.spindle.tilt_arm
     for i, dof in enumerate(DOFS):
+        floor = TENDON_ROUNDOFF_M / (tilt_arm if dof.startswith("tilt") else 1.0)
         amplitude = np.ptp(exact.dofs[:, i]) / 2
         offset = np.abs(exact.dofs[:, i]).max()
-        vibrates = amplitude > STATIC_VIBRATION * offset
-        yardstick = amplitude if vibrates else offset
+        vibrates = amplitude > max(STATIC_VIBRATION * offset, floor)
+        yardstick = amplitude if vibrates else max(offset, floor)
         drift = np.abs(twin.dofs[:, i] - exact.dofs[:, i]).max() / yardstick
         checks.append(Check(
             name=f"steady_drift_{dof}",
@@ -216,7 +226,8 @@ def frequency_table(case: Case, twin: dict[str, float], exact: dict[str, float])
     """Rows per mode: inertial and rotating (workpiece) frame, twin / exact / thesis."""
     speed = case.process.speed_rpm
     srf = speed / 60
-    table_low, table_high = TABLE_5_4.get(int(speed), (None, None)) if float(speed).is_integer() else (None, None)
+    table = ctf_table(case.spindle)
+    table_low, table_high = table.get(int(speed), (None, None)) if float(speed).is_integer() else (None, None)
     # Seen from the rotor a forward whirl slows by the SRF, a backward one speeds up.
     to_rotating = {"tilt_forward": -srf, "tilt_backward": +srf}
     thesis_rot = thesis.mode_frequencies_Hz(case.spindle, speed)
@@ -234,13 +245,15 @@ def thesis_speed_table(case: Case) -> list[dict]:
     """At the speeds of Table 5.4: the thesis's CTFs beside the twin's and the exact whirls,
     inertial and rotating (workpiece) frame."""
     rows = []
-    for rpm, table in TABLE_5_4.items():
+    tables = ctf_table(case.spindle)
+    for rpm in THESIS_SPEEDS_RPM:
         srf = rpm / 60
+        table = tables.get(rpm)
         twin = twin_modes_Hz(case, rpm)
         exact = classify_modes(exact_rotor(case, rpm))
         high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, rpm)
         rows.append({"speed_rpm": rpm, "thesis_ctf_low_Hz": low, "thesis_ctf_high_Hz": high,
-                     "thesis_table_Hz": list(table),
+                     "thesis_table_Hz": list(table) if table else None,
                      "twin_forward_inertial_Hz": twin["tilt_forward"], "twin_backward_inertial_Hz": twin["tilt_backward"],
                      "exact_forward_inertial_Hz": exact["tilt_forward"][0],
                      "exact_backward_inertial_Hz": exact["tilt_backward"][0],
@@ -253,7 +266,7 @@ def validate(case: Case) -> Validation:
     frequency, twin_f, exact_f = frequency_checks(case)
     history, runs = history_checks(case)
     steady, steady_runs = steady_checks(case)
-    thesis_checks = thesis_table_checks(case) if isinstance(case.process, Turning) else []
+    thesis_checks = thesis_table_checks(case) if is_optoform_30(case.spindle) else []
     return Validation(case=case, checks=frequency + history + steady, thesis_checks=thesis_checks,
                       frequencies=frequency_table(case, twin_f, exact_f), thesis_speeds=thesis_speed_table(case),
                       runs=runs, steady=steady_runs)
@@ -304,7 +317,7 @@ def report_blocks(result: Validation) -> list:
         Table(["rpm", "thesis CTFs (Hz)", "Table 5.4 (Hz)", "twin fwd / bwd, inertial (Hz)",
                "exact fwd / bwd, inertial (Hz)", "twin fwd / bwd, rotating (Hz)"],
               [[r["speed_rpm"], f"{r['thesis_ctf_low_Hz']:.1f} / {r['thesis_ctf_high_Hz']:.1f}",
-                " / ".join(str(v) for v in r["thesis_table_Hz"]),
+                " / ".join(str(v) for v in r["thesis_table_Hz"]) if r["thesis_table_Hz"] else "— (another spindle)",
                 f"{r['twin_forward_inertial_Hz']:.2f} / {r['twin_backward_inertial_Hz']:.2f}",
                 f"{r['exact_forward_inertial_Hz']:.2f} / {r['exact_backward_inertial_Hz']:.2f}",
                 f"{r['twin_forward_rotating_Hz']:.2f} / {r['twin_backward_rotating_Hz']:.2f}"]

@@ -19,7 +19,8 @@ import mujoco
 import numpy as np
 
 from twin.analytic.linear import Harmonic, LinearRotor
-from twin.case import Case, CaseError
+from twin.case import Case
+from twin.errors import CaseError
 from twin.forces import StepForces, nominal_spin_angle, step_forces
 from twin.mjcf import bearing_tendons
 from twin.trajectory import Trajectory, trajectory_meta, workpiece_tool_tip

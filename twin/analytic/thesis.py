@@ -29,6 +29,7 @@ import numpy as np
 from twin.analytic.exact import dof_trajectory, require_constant_speed, revolution_steps
 from twin.analytic.linear import Harmonic, LinearRotor
 from twin.case import Case, Spindle, Turning
+from twin.errors import CaseError
 from twin.forces import engagement, mean_magnitudes_N
 from twin.trajectory import trajectory_meta
 
@@ -125,6 +126,21 @@ def impulse_map_translation(x: float, v: float, kick: float, omega_n: float, mu:
 
 # --- the thesis engine --------------------------------------------------------------------
 
+def require_supported(case: Case) -> None:
+    """The thesis's equations carry constant cutting-force magnitudes (and, for UPRM, no
+    unbalance): refuse what they cannot represent rather than quietly drop it."""
+    f = case.forces
+    if f.model == "recorded":
+        raise CaseError("forces.model = 'recorded': the thesis engine takes constant force "
+                        "magnitudes only; use --engine exact or twin for a recorded force")
+    if f.fluctuation_rms_percent > 0:
+        raise CaseError(f"forces.fluctuation_rms_percent = {f.fluctuation_rms_percent}: the thesis engine "
+                        "has constant force magnitudes; use --engine exact or twin")
+    if not isinstance(case.process, Turning) and case.spindle.e > 0:
+        raise CaseError(f"spindle.unbalance_um = {case.spindle.unbalance_um}: the thesis's UPRM model "
+                        "(Eq. 3-26) has no unbalance; use --engine exact or twin")
+
+
 def thesis_loads(case: Case, t_edges: np.ndarray) -> tuple[np.ndarray, tuple[Harmonic, ...]]:
     """Step-held forces (n, 5) and harmonic forces of the thesis's equations for the case."""
     s, p = case.spindle, case.process
@@ -166,6 +182,7 @@ def mode_frequencies_Hz(spindle: Spindle, speed_rpm: float) -> dict[str, float]:
 def simulate_thesis(case: Case):
     """The thesis's equations solved exactly on the twin's time grid -> Trajectory."""
     require_constant_speed(case)
+    require_supported(case)
     n = case.n_steps
     t = case.dt * np.arange(n + 1)
     held, harmonics = thesis_loads(case, case.dt * np.arange(n + 2))
