@@ -32,7 +32,9 @@ SAMPLING_LENGTHS = 5
 TEN_POINT = 5
 GOLDEN = (math.sqrt(5) - 1) / 2
 REFINE_ITERATIONS = 20  # ±1 spacing shrinks to 2·0.618^20 ≈ 1.3e-4 spacing
-COORDINATE_ROUNDS = 2  # areal: x then y, twice (the cusp ridges run along the grid axes)
+# Areal: along x, then along y. Turning ridges run along x (the cut), raster cusps along
+# both axes: one round finds the crest; the height varies along a ridge on the scale of the
+# vibration's wavelength, far beyond a grid step.
 AREAL_CANDIDATES = 64
 
 
@@ -41,9 +43,10 @@ def level_profile(z: np.ndarray) -> np.ndarray:
     return z - np.polyval(np.polyfit(x, z, 1), x)
 
 
-def golden_extreme(f, lo: np.ndarray, hi: np.ndarray, maximize: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Vectorised golden-section search of a unimodal f on each [lo, hi]: (position, value)."""
-    sign = -1.0 if maximize else 1.0
+def golden_extreme(f, lo: np.ndarray, hi: np.ndarray, maximize) -> tuple[np.ndarray, np.ndarray]:
+    """Vectorised golden-section search of a unimodal f on each [lo, hi] for its maximum
+    where `maximize` (a bool, or one per interval) holds, else its minimum: (position, value)."""
+    sign = np.where(maximize, -1.0, 1.0)
     a, b = np.asarray(lo, dtype=float).copy(), np.asarray(hi, dtype=float).copy()
     c, d = b - GOLDEN * (b - a), a + GOLDEN * (b - a)
     fc, fd = sign * f(c), sign * f(d)
@@ -95,10 +98,11 @@ def profile_roughness(z: np.ndarray, x: np.ndarray | None = None, sampler=None,
         def levelled(u):
             return sampler(u) - np.polyval(coef, u)
 
-        _, refined = golden_extreme(levelled, x[peak_i - 1], x[peak_i + 1], maximize=True)
-        peaks = np.maximum(peaks, refined)
-        _, refined = golden_extreme(levelled, x[valley_i - 1], x[valley_i + 1], maximize=False)
-        valleys = np.minimum(valleys, refined)
+        both = np.concatenate([peak_i, valley_i])
+        upward = np.arange(len(both)) < len(peak_i)
+        _, refined = golden_extreme(levelled, x[both - 1], x[both + 1], upward)
+        peaks = np.maximum(peaks, refined[upward])
+        valleys = np.minimum(valleys, refined[~upward])
         bound = _steepest(r, spacing) * 2 * spacing * GOLDEN**REFINE_ITERATIONS
     else:
         bound = 0.5 * _steepest(r, spacing) * spacing
@@ -124,28 +128,42 @@ def profile_roughness(z: np.ndarray, x: np.ndarray | None = None, sampler=None,
     }
 
 
-def _areal_extremes(surface: Heightmap, z: np.ndarray, offset: float, maximize: bool) -> np.ndarray:
-    """The 3×3 local extremes of z; where the surface has its height function, the most
-    extreme AREAL_CANDIDATES of them refined (heights less offset)."""
+def _candidates(surface: Heightmap, z: np.ndarray, maximize: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The values of the 3×3 local extremes of z, and the order and flat indices of the
+    most extreme of them, those that can hold the surface's extreme."""
     filt = maximum_filter if maximize else minimum_filter
-    values = z[z == filt(z, size=3, mode="nearest")]
-    if surface.sampler is None:
-        return values
-    rows, cols = np.nonzero(z == filt(z, size=3, mode="nearest"))
-    # The true extreme lies within a grid step of a sample no more than one steepest
-    # step (in x plus in y) below the sampled extreme; only those can hold it.
+    index = np.flatnonzero(z == filt(z, size=3, mode="nearest"))
+    values = z.ravel()[index]
+    # The true extreme lies within a grid step of a sample no more than one steepest step
+    # (in x plus in y) from the sampled extreme; only those can hold it.
     reach = 2 * _steepest(z, min(surface.spacing)) * max(surface.spacing)
-    extreme = values.max() if maximize else values.min()
-    within = np.flatnonzero(values >= extreme - reach) if maximize else np.flatnonzero(values <= extreme + reach)
-    order = within[np.argsort(-values[within] if maximize else values[within], kind="stable")][:AREAL_CANDIDATES]
+    if maximize:
+        within = np.flatnonzero(values >= values.max() - reach)
+        order = within[np.argsort(-values[within], kind="stable")][:AREAL_CANDIDATES]
+    else:
+        within = np.flatnonzero(values <= values.min() + reach)
+        order = within[np.argsort(values[within], kind="stable")][:AREAL_CANDIDATES]
+    return values, order, index[order]
+
+
+def _areal_extremes(surface: Heightmap, z: np.ndarray, offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Peak and pit heights (less offset): the 3×3 local extremes of z, the most extreme
+    of them refined where the surface has its height function."""
+    peaks, peak_order, peak_at = _candidates(surface, z, True)
+    pits, pit_order, pit_at = _candidates(surface, z, False)
+    if surface.sampler is None:
+        return peaks, pits
+    rows, cols = np.unravel_index(np.concatenate([peak_at, pit_at]), z.shape)
+    upward = np.arange(len(rows)) < len(peak_at)
     dx, dy = surface.spacing
-    px, py = surface.x_m[cols[order]], surface.y_m[rows[order]]
-    for _ in range(COORDINATE_ROUNDS):
-        px, _ = golden_extreme(lambda u: surface.sampler(u, py) - offset, px - dx, px + dx, maximize)
-        py, refined = golden_extreme(lambda v: surface.sampler(px, v) - offset, py - dy, py + dy, maximize)
-    values = values.copy()
-    values[order] = np.maximum(values[order], refined) if maximize else np.minimum(values[order], refined)
-    return values
+    px, py = surface.x_m[cols], surface.y_m[rows]
+    px, _ = golden_extreme(lambda u: surface.sampler(u, py), px - dx, px + dx, upward)
+    _, refined = golden_extreme(lambda v: surface.sampler(px, v), py - dy, py + dy, upward)
+    refined = refined - offset
+    peaks, pits = peaks.copy(), pits.copy()
+    peaks[peak_order] = np.maximum(peaks[peak_order], refined[upward])
+    pits[pit_order] = np.minimum(pits[pit_order], refined[~upward])
+    return peaks, pits
 
 
 def areal_roughness(surface: Heightmap, level: bool = True) -> dict[str, float | None]:
@@ -155,8 +173,7 @@ def areal_roughness(surface: Heightmap, level: bool = True) -> dict[str, float |
     source = surface.levelled() if level else surface
     offset = 0.0 if level else float(surface.z_m.mean())
     z = source.z_m - offset
-    peaks = _areal_extremes(source, z, offset, True)
-    pits = _areal_extremes(source, z, offset, False)
+    peaks, pits = _areal_extremes(source, z, offset)
     spacing = min(surface.spacing)
     steepest = _steepest(z, spacing)
     bound = (steepest * 2 * spacing * GOLDEN**REFINE_ITERATIONS if source.sampler is not None

@@ -76,15 +76,21 @@ def _parse_set(assignments: tuple[str, ...]) -> dict:
     for item in assignments:
         key, sep, raw = item.partition("=")
         section, dot, name = key.partition(".")
-        if not sep or not dot or not name or not section:
-            raise CaseError(f"--set {item!r}: expected section.key=value, e.g. process.speed_rpm=5000")
+        if not sep or not section or (dot and not name):
+            raise CaseError(f"--set {item!r}: expected section.key=value, e.g. process.speed_rpm=5000 "
+                            "(or name=value for the case's name and description)")
         try:
             value = tomllib.loads(f"v = {raw}")["v"]
         except tomllib.TOMLDecodeError:
             value = raw
         except RecursionError:
             raise CaseError(f"--set {item!r}: the value is nested too deeply") from None
-        overrides.setdefault(section, {})[name] = value
+        if not dot:
+            overrides[section] = value
+        elif not isinstance(overrides.setdefault(section, {}), dict):
+            raise CaseError(f"--set {item!r}: {section} was set to a value above, not a table")
+        else:
+            overrides[section][name] = value
     return overrides
 
 

@@ -33,7 +33,7 @@ CASE_FILE = "sweep_case.json"
 RESULT_FILES = ("sweep.csv", "sweep.json", "sweep.png")
 METRICS = ("Ra_nm", "Rq_nm", "Rz_nm", "Rt_nm")
 KEY_COLUMNS = ("speed_rpm", "depth_um", "engine")
-SCHEDULER_TIMEOUT_S = 10
+SCHEDULER_TIMEOUT_S = 5
 
 
 def evaluate(case_data: dict, engine: str, speed_rpm: float, depth_um: float,

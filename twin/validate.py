@@ -136,12 +136,13 @@ def history_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
     checks = []
     for i, dof in enumerate(DOFS):
         floor = TENDON_ROUNDOFF_M / (tilt_arm if dof.startswith("tilt") else 1.0)
-        # A DOF the exact solution leaves still is judged against the round-off floor.
-        scale = max(np.ptp(exact.dofs[:, i]), floor)
+        # A DOF that moves less than 1/tolerance round-off floors cannot be judged finer
+        # than round-off: its yardstick is that (a DOF the exact solution leaves still).
+        scale = max(np.ptp(exact.dofs[:, i]), floor / MAX_ERROR_OF_PEAK_TO_PEAK)
         roundoff = max(ROUNDOFF_OF_PEAK_TO_PEAK, floor / scale)
         error = np.abs(twin.dofs[:, i] - exact.dofs[:, i]).max() / scale
         error_half = (np.abs(twin_half.dofs[:, i] - exact_half.dofs[:, i]).max()
-                      / max(np.ptp(exact_half.dofs[:, i]), floor))
+                      / max(np.ptp(exact_half.dofs[:, i]), floor / MAX_ERROR_OF_PEAK_TO_PEAK))
         checks.append(Check(
             name=f"history_{dof}", quantity=f"max |twin − exact| / peak-to-peak, {dof}, {HISTORY_S} s at dt",
             twin=float(error), reference=0.0, reference_kind="exact_solution",
@@ -167,8 +168,8 @@ def steady_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
         floor = TENDON_ROUNDOFF_M / (tilt_arm if dof.startswith("tilt") else 1.0)
         amplitude = np.ptp(exact.dofs[:, i]) / 2
         offset = np.abs(exact.dofs[:, i]).max()
-        vibrates = amplitude > max(STATIC_VIBRATION * offset, floor)
-        yardstick = amplitude if vibrates else max(offset, floor)
+        vibrates = amplitude > max(STATIC_VIBRATION * offset, floor / STEADY_DRIFT)
+        yardstick = amplitude if vibrates else max(offset, floor / STEADY_DRIFT)
         drift = np.abs(twin.dofs[:, i] - exact.dofs[:, i]).max() / yardstick
         checks.append(Check(
             name=f"steady_drift_{dof}",
