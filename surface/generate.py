@@ -15,7 +15,7 @@ def patch_case(case: Case, patch: Patch) -> Case:
     turning = isinstance(case.process, Turning)
     overrides = (turning_run_overrides if turning else raster_run_overrides)(case, patch)
     try:
-        return load_case_like(case, overrides)
+        return load_case_like(case, overrides, plan_patches=False)
     except CaseError as exc:
         duration = overrides["simulation"]["duration_s"]
         raise CaseError(f"surface.patches[{patch.name}]: the run that cuts this patch ({duration:.4g} s at "

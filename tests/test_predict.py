@@ -19,10 +19,21 @@ SPEEDS = [float(v) for v in range(4000, 4901, 20)]
 
 
 @pytest.fixture(scope="module")
-def steady_uprm_sweep(tmp_path_factory):
-    case = load_case("uprm", {**TABLE_6_3, "simulation": {"start": "steady"}})
-    rows, _ = run_sweep(case, SPEEDS, [5.0], "exact", tmp_path_factory.mktemp("s"))
-    return case, rows
+def table_6_3_sweeps(tmp_path_factory):
+    """The full Table 6.3 sweep (46 speeds × 5/10/20 µm, exact) from rest and from steady
+    state: start -> (case, rows, rows computed)."""
+    sweeps = {}
+    for start in ("at_speed", "steady"):
+        case = load_case("uprm", {**TABLE_6_3, "simulation": {"start": start}})
+        rows, computed = run_sweep(case, SPEEDS, [5.0, 10.0, 20.0], "exact", tmp_path_factory.mktemp(start), workers=2)
+        sweeps[start] = (case, rows, computed)
+    return sweeps
+
+
+@pytest.fixture(scope="module")
+def steady_uprm_sweep(table_6_3_sweeps):
+    case, rows, _ = table_6_3_sweeps["steady"]
+    return case, [r for r in rows if r["depth_um"] == 5.0]
 
 
 def test_vibration_at_contact_peaks_at_tilt_resonances(steady_uprm_sweep):
@@ -88,7 +99,9 @@ def test_thesis_vibration_and_roughness_rise_with_depth_exact_steady_does_not():
 
 
 def test_optimizer_picks_the_lowest_and_the_twin_confirms(tmp_path):
-    case = load_case("uprm", {**TABLE_6_3, "simulation": {"start": "at_speed"}})
+    # A 1 µm cut (the fly-cutter's arc reaches ±0.24 mm) keeps the twin's two cuts short.
+    shallow = {**TABLE_6_3, "process": {**TABLE_6_3["process"], "depth_um": 1.0}}
+    case = load_case("uprm", {**shallow, "simulation": {"start": "at_speed"}})
     result, rows = optimize(case, 4060.0, 4140.0, 20.0, "exact", tmp_path)
     st = [r["St_nm"] for r in rows]
     assert result["recommended_rpm"][0]["St_nm"] == min(st)
@@ -138,3 +151,22 @@ def test_interrupted_sweep_resumes_without_repeating_rows(tmp_path):
     assert computed == 4 and len(read_rows(out)[0]) == 6
     fresh, _ = run_sweep(_small_case(), SMALL, [3.0, 5.0], "exact", tmp_path / "fresh")
     assert rows == fresh
+
+
+def test_full_table_6_3_sweep_completes_with_st_maxima_at_the_tilt_orders(table_6_3_sweeps):
+    """Issue 10: the 46 speeds × 5/10/20 µm, exact, from rest and from steady state, all
+    rows computed. From rest St is highest at a tilt order n = f_tilt/SRF at every depth,
+    and at 5 µm each of the three orders in range (18, 17, 16) is a maximum standing out
+    of the ideal 21.95 nm; in the steady state St is the ideal cusp throughout."""
+    for start, (case, rows, computed) in table_6_3_sweeps.items():
+        assert computed == 138 and not any(r["error"] for r in rows)
+        tilt = [r["speed_rpm"] for r in resonance_speeds(case, SPEEDS[0], SPEEDS[-1]) if r["mode"].startswith("tilt")]
+        for depth in (5.0, 10.0, 20.0):
+            st = np.array([r["St_nm"] for r in rows if r["depth_um"] == depth])
+            if start == "steady":
+                assert np.ptp(st) < 5e-4 * st.mean()
+                continue
+            assert min(abs(SPEEDS[int(np.argmax(st))] - t) for t in tilt) <= 20, depth
+            if depth == 5.0:
+                peaks = [SPEEDS[i] for i in local_maxima(st) if 0 < i < len(SPEEDS) - 1 and st[i] > np.median(st) + 0.1]
+                assert len(peaks) == 3 and all(min(abs(s - t) for t in tilt) <= 20 for s in peaks), peaks

@@ -204,7 +204,9 @@ def test_validate_uprm_shows_no_optoform_table(tmp_path):
 def test_optimize_never_recommends_a_speed_it_says_to_avoid(tmp_path):
     from twin.optimize import optimize
 
-    result, _ = optimize(load_case("uprm"), 3600.0, 4400.0, 20.0, "thesis", tmp_path, confirm_with_twin=False)
+    # The 705G's thesis tilt frequency puts its order-18 band at ~4104 rpm.
+    result, _ = optimize(load_case("uprm"), 4000.0, 4200.0, 20.0, "thesis", tmp_path, confirm_with_twin=False)
+    assert result["avoid_rpm"]
     for pick in result["recommended_rpm"]:
         assert not any(b["low_rpm"] <= pick["speed_rpm"] <= b["high_rpm"] for b in result["avoid_rpm"])
 
@@ -277,7 +279,10 @@ def test_a_run_over_the_memory_limit_is_refused_with_the_estimate(tmp_path):
     assert result.exit_code == 2 and "max-memory-gb" in result.output and "GiB" in result.output
 
 
-def test_an_unreachable_scheduler_is_refused_quickly_leaving_nothing(tmp_path):
+def test_an_unreachable_scheduler_is_refused_quickly_leaving_nothing(tmp_path, monkeypatch):
+    import twin.sweep
+
+    monkeypatch.setattr(twin.sweep, "SCHEDULER_TIMEOUT_S", 1)
     result = _cli("sweep", "uprm", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "s"))
     assert result.exit_code == 2 and "scheduler" in result.output and not (tmp_path / "s").exists()
 
@@ -371,3 +376,13 @@ def test_resumed_sweep_files_keep_the_column_order_and_bytes(tmp_path):
     assert table_files(whole, "sweep") == table_files(resumed, "sweep")
     header = table_files(resumed, "sweep")["sweep.csv"].decode().splitlines()[0].split(",")
     assert header[:4] == ["speed_rpm", "depth_um", "engine", "start"] and header[-1] == "error"
+
+
+def test_a_full_disk_is_found_before_the_work(tmp_path, monkeypatch):
+    import shutil as shutil_module
+    from collections import namedtuple
+
+    usage = namedtuple("usage", "total used free")
+    monkeypatch.setattr(shutil_module, "disk_usage", lambda path: usage(10**9, 10**9 - 1000, 1000))
+    result = _cli("validate", "updt", "--out", str(tmp_path / "v"))
+    assert result.exit_code == 4 and "MiB free" in result.output and not (tmp_path / "v").exists()

@@ -596,14 +596,25 @@ def _known_keys() -> dict[tuple, list[str]]:
     }
 
 
-def parse_case(data: dict) -> Case:
-    """Validate a case mapping; raise CaseError listing every problem."""
+def parse_case(data: dict, plan_patches: bool = True) -> Case:
+    """Validate a case mapping; raise CaseError listing every problem.
+
+    plan_patches: also check that the run cutting each [surface] patch is a valid case
+    (so that a case accepted here never fails later, at its patches)."""
     try:
-        return Case.model_validate(data)
+        case = Case.model_validate(data)
     except ValidationError as exc:
         known = _known_keys()
         lines = [_describe(err, known) for err in exc.errors()]
         raise CaseError("invalid case:\n  " + "\n  ".join(lines)) from None
+    except RecursionError:
+        raise CaseError("invalid case: nested too deeply") from None
+    if plan_patches and case.surface.patches:
+        from surface.generate import patch_case  # the patch geometry builds on the case
+
+        for patch in case.surface.patches:
+            patch_case(case, patch)
+    return case
 
 
 def load_case(name_or_path: str | Path, overrides: dict | None = None) -> Case:
@@ -619,9 +630,9 @@ def load_case(name_or_path: str | Path, overrides: dict | None = None) -> Case:
     return parse_case(_merged(data, overrides or {}))
 
 
-def load_case_like(case: Case, overrides: dict) -> Case:
+def load_case_like(case: Case, overrides: dict, plan_patches: bool = True) -> Case:
     """A validated copy of `case` with nested overrides (same rules as a case file)."""
-    return parse_case(_merged(case.model_dump(mode="json", exclude_none=True), overrides))
+    return parse_case(_merged(case.model_dump(mode="json", exclude_none=True), overrides), plan_patches)
 
 
 # Keys that give one quantity in alternative units: setting one unsets the others.

@@ -332,8 +332,9 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
             rows, computed = run_sweep(spec, speed_list, depth_list, engine, out_dir, workers, client,
                                        on_row=lambda _: bar.update(), offsets=offsets, fresh=fresh)
             files = table_files(rows, "sweep")
-            files["sweep.png"] = sweep_plot(rows, f"{spec.name}: predicted roughness ({engine}, {spec.simulation.start})")
-            folder.update(files)
+            png = sweep_plot(rows, f"{spec.name}: predicted roughness ({engine}, {spec.simulation.start})")
+            # sweep.csv last: a folder holding it holds a finished sweep.
+            folder.update({"sweep.png": png, "sweep.json": files["sweep.json"], "sweep.csv": files["sweep.csv"]})
     finally:
         if client is not None:
             client.close()

@@ -64,7 +64,8 @@ def twin_modes_Hz(case: Case, speed_rpm: float) -> dict[str, float]:
     step_speed = max(speed_rpm, case.process.speed_rpm)
     free = load_case_like(case, {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0},
                                  "process": {"speed_rpm": step_speed},
-                                 "simulation": {"duration_s": IDENTIFY_DURATION_S, "start": "at_speed"}})
+                                 "simulation": {"duration_s": IDENTIFY_DURATION_S, "start": "at_speed"}},
+                          plan_patches=False)
     omega = 2 * np.pi * speed_rpm / 60
     qvel = np.array([*IDENTIFY_KICK, omega])
     start = InitialState(qpos=np.array([0.0, 0, 0, 1, 0, 0, 0]), qvel=qvel, spin_command=omega)

@@ -93,6 +93,10 @@ def json_bytes(payload, sort_keys: bool = True) -> bytes:
     return (json.dumps(strict_json(payload), indent=2, sort_keys=sort_keys, allow_nan=False) + "\n").encode()
 
 
+# Less free space than this is refused before any work: even a validation's report needs it.
+MIN_FREE_BYTES = 32 * 2**20
+
+
 class OutputFolder:
     """The folder a command writes, held for the command's whole run.
 
@@ -143,9 +147,14 @@ class OutputFolder:
         try:
             probe = tempfile.NamedTemporaryFile(dir=parent, prefix=f".{self.path.name}.probe-")
             probe.close()
+            free = shutil.disk_usage(parent).free
         except OSError as exc:
             self.__exit__(None, None, None)
             raise _io_error(self.path, exc) from None
+        if free < MIN_FREE_BYTES:
+            self.__exit__(None, None, None)
+            raise OutputError(f"{self.path}: only {free / 2**20:.1f} MiB free there; a result folder needs "
+                              f"at least {MIN_FREE_BYTES / 2**20:.0f} MiB")
         return self
 
     def __exit__(self, *exc) -> None:

@@ -34,7 +34,7 @@ def strategy_cases(case: Case) -> dict[str, Case]:
     if case.process.kind == "raster_milling":
         # τ ∝ arccos(1 − d0/d1) ≈ √(2 d0/d1): 0.64 d0 shortens every contact by 20 %.
         variants["contact_minus_20pct"] = {"process": {"depth_um": case.process.depth_um * 0.64}}
-    return {name: load_case_like(case, change) for name, change in variants.items()}
+    return {name: load_case_like(case, change, plan_patches=False) for name, change in variants.items()}
 
 
 OBJECTIVE = "St_nm"  # the thesis's Rt of a surface: its highest peak over its deepest valley

@@ -160,7 +160,7 @@ def _turning_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict,
 def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None,
             depth_um: float | None = None, offsets: MaterialOffsets = MaterialOffsets()) -> Prediction:
     overrides = {k: v for k, v in (("speed_rpm", speed_rpm), ("depth_um", depth_um)) if v is not None}
-    point = load_case_like(case, {"process": overrides}) if overrides else case
+    point = load_case_like(case, {"process": overrides}, plan_patches=False) if overrides else case
     patch = PREDICTION_PATCH[point.process.kind]
     runner = _raster_prediction if isinstance(point.process, RasterMilling) else _turning_prediction
     roughness, q, normal = runner(point, engine, patch)

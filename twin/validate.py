@@ -120,7 +120,7 @@ def frequency_checks(case: Case) -> tuple[list[Check], dict[str, float], dict[st
 
 def _history_case(case: Case, dt: float) -> Case:
     return load_case_like(case, {"simulation": {"duration_s": HISTORY_S, "dt_s": dt, "start": "at_speed",
-                                                "output_every": 1}})
+                                                "output_every": 1}}, plan_patches=False)
 
 
 def _history_runs(case: Case, dt: float) -> tuple[Trajectory, Trajectory]:
@@ -160,7 +160,8 @@ def history_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
 
 def steady_checks(case: Case) -> tuple[list[Check], dict[str, Trajectory]]:
     """Started on the exact periodic steady state, the twin must show no transient."""
-    run = load_case_like(case, {"simulation": {"duration_s": STEADY_S, "start": "steady", "output_every": 1}})
+    run = load_case_like(case, {"simulation": {"duration_s": STEADY_S, "start": "steady", "output_every": 1}},
+                         plan_patches=False)
     twin, exact = simulate(run), simulate_exact(run)
     checks = []
     tilt_arm = case.spindle.tilt_arm
