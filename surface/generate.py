@@ -1,19 +1,35 @@
-"""One entry point per patch: which run covers it, and the heightmap from a trajectory."""
+"""One entry point per patch: which run covers it, and the heightmap from a trajectory.
+
+Each process kind has its generator here, the surface layer's half of the process owner
+(twin.process): the run that cuts a patch and the lower envelope of that cut.
+"""
 
 from __future__ import annotations
 
-from twin.case import Case, Patch, Turning, load_case_like
-from twin.errors import CaseError
-from twin.trajectory import Trajectory
+from typing import Callable, NamedTuple
+
 from surface.heightmap import Heightmap
 from surface.raster import raster_heightmap, raster_run_overrides
 from surface.turning import turning_heightmap, turning_run_overrides
+from twin.case import Case, Patch, load_case_like
+from twin.errors import CaseError
+from twin.process import owner
+from twin.trajectory import Trajectory
+
+
+class Generator(NamedTuple):
+    run_overrides: Callable[[Case, Patch], dict]
+    heightmap: Callable[[Case, Trajectory, Patch], Heightmap]
+
+
+GENERATORS = {"turning": Generator(turning_run_overrides, turning_heightmap),
+              "raster_milling": Generator(raster_run_overrides, raster_heightmap)}
 
 
 def patch_case(case: Case, patch: Patch) -> Case:
-    """The case with the start radius (turning) and duration that sweep the patch."""
-    turning = isinstance(case.process, Turning)
-    overrides = (turning_run_overrides if turning else raster_run_overrides)(case, patch)
+    """The case of the physical cut over the patch: start (turning: start radius) and
+    duration."""
+    overrides = GENERATORS[owner(case).kind].run_overrides(case, patch)
     try:
         return load_case_like(case, overrides, plan_patches=False)
     except CaseError as exc:
@@ -24,5 +40,4 @@ def patch_case(case: Case, patch: Patch) -> Case:
 
 
 def heightmap(case: Case, trajectory: Trajectory, patch: Patch) -> Heightmap:
-    generator = turning_heightmap if isinstance(case.process, Turning) else raster_heightmap
-    return generator(case, trajectory, patch)
+    return GENERATORS[owner(case).kind].heightmap(case, trajectory, patch)

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.analytic.exact import dof_trajectory
-from twin.case import Case, Turning
-from twin.trajectory import Trajectory, trajectory_meta
+from twin.case import Case
+from twin.process import owner
+from twin.trajectory import Trajectory, dof_trajectory, trajectory_meta
 
 
 @dataclass(frozen=True)
@@ -31,7 +31,7 @@ def prescribed_trajectory(case: Case, components: list[Vibration]) -> Trajectory
     zeros3 = np.zeros((len(t), 3))
     meta = trajectory_meta(case, "prescribed", "closed_form", vibration=[vars(v) for v in components])
     ideal = dof_trajectory(case, t, np.zeros((len(t), 5)), zeros3, zeros3, meta)
-    normal = 2 if isinstance(case.process, Turning) else 0
+    normal = owner(case).normal_axis
     tip = ideal.tool_tip_wp_m.copy()
     tip[:, normal] += relative_distance(t, components)
     return Trajectory(t_s=ideal.t_s, position_m=ideal.position_m, tilt_rad=ideal.tilt_rad,

@@ -21,9 +21,8 @@ import numpy as np
 
 from surface.heightmap import Heightmap, SurfaceError, grid
 from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, half_chord, nearby_passes
-from twin.analytic.exact import dof_trajectory
 from twin.case import Case, Patch, RasterMilling
-from twin.trajectory import Trajectory
+from twin.trajectory import Trajectory, dof_trajectory
 
 
 

@@ -27,6 +27,7 @@ from twin.case import Case, Patch, load_case, load_case_like
 from twin.forces import StepForces, step_forces
 from twin.mjcf import ROTOR_BODY, build_model
 from twin.predict import contact_states
+from twin.process import owner
 from twin.simulate import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
                            simulate)
 
@@ -49,7 +50,7 @@ def bench_forces(case: Case) -> StepForces:
     """The case's forces; for turning held at the start radius, so the baseline integrates
     one constant input plus the unbalance harmonic instead of a new force every step."""
     forces = step_forces(case, case.dt * np.arange(case.n_steps + 2))
-    if case.process.kind != "turning":
+    if owner(case).intermittent:
         return forces
     return StepForces(forces.t_edges, np.repeat(forces.force[:1], len(forces.force), 0),
                       np.repeat(forces.moment[:1], len(forces.moment), 0))
@@ -127,7 +128,7 @@ def engine_figures(preset: str, duration: float) -> dict:
             "rtf": simulated / took, "wall_s": took, "max_rel_error": max_rel_error(q, lti)}
     # The modal solution's own error, against RK45 run far tighter than either baseline.
     figures["exact"]["max_rel_error"] = max_rel_error(lti, rk45(case, forces, 1e-12))
-    if case.process.kind == "raster_milling":
+    if owner(case).intermittent:
         contacts = int(simulated * case.omega / (2 * np.pi))
         took, _ = _timed(contact_states, case, "exact", contacts, repeat=3)
         figures["exact"]["contact_map_rtf"] = simulated / took

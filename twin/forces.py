@@ -6,9 +6,8 @@ and `mujoco.rollout` consume the same array, and the analytic models can take it
 a zero-order-hold input. Each row is the *step average* over [t_k, t_k + dt], so a
 pulse that starts or ends inside a step still delivers exactly F·τ.
 
-Force directions on the rotor (SPEC §6.1, spindle frame, spin +Ω about +z):
-  turning  (Fm, Ft, Fr) -> (+Fm, -Fr, -Ft) at the fixed tool tip (0, ρ(t), z_face)
-  raster   (Fm, Ft, Fr) -> (+Ft, +Fm, -Fr) at the rotating tip, during contact
+Where and along which axes the force acts, and when the tool is in the cut, is the
+process's (twin.process); this module says how large the force is.
 """
 
 from __future__ import annotations
@@ -21,19 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.case import Case, RasterMilling, Turning
+from twin.case import Case, RasterMilling
 from twin.errors import CaseError
+from twin.kinematics import nominal_com, nominal_spin_angle
+from twin.process import owner
 
-# Unit force vectors on the rotor for the (main, thrust, feed) components.
-TURNING_AXES = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, -1.0, 0.0]])
-RASTER_AXES = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-
-# The thesis's cutting conditions at which it quotes Fm / Ft / Fr = 0.05 / 0.05 / 0.003 N:
-# the chip-area model's default specific forces are those forces over this chip area.
-REFERENCE_CHIP = {
-    "turning": {"depth": 5e-6, "pitch": 5e-6, "nose_radius": 0.762e-3},  # Table 5.1
-    "raster_milling": {"depth": 3e-6, "pitch": 10e-6, "nose_radius": 0.78e-3},  # Table 4.6
-}
+# The chip-area model's default specific forces are the thesis's forces over the chip of
+# the conditions at which it quotes them (the process's reference_chip).
 THESIS_FORCES_N = np.array([0.05, 0.05, 0.003])
 
 
@@ -54,36 +47,6 @@ class StepForces:
         return (self.force * np.diff(self.t_edges)[:, None]).sum(axis=0)
 
 
-# --- geometry of the nominal motion ----------------------------------------------
-
-def nominal_spin_angle(case: Case, t: np.ndarray) -> np.ndarray:
-    """Commanded spindle angle. From standstill the velocity servo spins up with τ_m = 1/(2π f_bw)."""
-    omega = case.omega
-    if case.simulation.start == "standstill":
-        tau = 1 / (2 * math.pi * case.spindle.motor_bandwidth_Hz)
-        return omega * (t + tau * np.expm1(-t / tau))
-    return omega * t
-
-
-def nominal_com(case: Case, t: np.ndarray) -> np.ndarray:
-    """World position of the CoM (e off the axis) on the undisturbed rotor."""
-    phi = nominal_spin_angle(case, t)
-    e = case.spindle.e
-    return np.column_stack([e * np.cos(phi), e * np.sin(phi),
-                            np.full_like(phi, case.spindle.com_axial_offset)])
-
-
-def contact_point(case: Case, t: np.ndarray) -> np.ndarray:
-    """Where the cutting force acts, world frame."""
-    process = case.process
-    if isinstance(process, Turning):
-        rho = np.maximum(process.d1 - process.feed_per_rev * process.speed_rpm / 60 * t, 0.0)
-        return np.column_stack([np.zeros_like(t), rho, np.full_like(t, case.face_z)])
-    phi = nominal_spin_angle(case, t)
-    return np.column_stack([process.d1 * np.cos(phi), process.d1 * np.sin(phi),
-                            np.full_like(phi, case.face_z)])
-
-
 # --- magnitudes --------------------------------------------------------------------
 
 def chip_area(depth: float, pitch: float, nose_radius: float) -> float:
@@ -100,7 +63,7 @@ def specific_forces_N_per_m2(case: Case) -> np.ndarray:
     """K_i of F_i = K_i·A_chip; default: the thesis forces over the thesis chip."""
     given = (case.forces.specific_main_N_per_mm2, case.forces.specific_thrust_N_per_mm2,
              case.forces.specific_feed_N_per_mm2)
-    ref = REFERENCE_CHIP[case.process.kind]
+    ref = owner(case).reference_chip
     default = THESIS_FORCES_N / chip_area(ref["depth"], ref["pitch"], ref["nose_radius"])
     return np.array([d if g is None else g * 1e6 for g, d in zip(given, default)])
 
@@ -120,7 +83,7 @@ def mean_magnitudes_N(case: Case) -> np.ndarray:
 
 def engagement(case: Case, t_edges: np.ndarray) -> np.ndarray:
     """Fraction of each step during which the tool is in the cut."""
-    if isinstance(case.process, Turning):
+    if not owner(case).intermittent:
         return np.ones(len(t_edges) - 1)
     return np.diff(engaged_time(contact_windows(case, t_edges[-1]), t_edges)) / np.diff(t_edges)
 
@@ -246,9 +209,8 @@ def step_forces(case: Case, t_edges: np.ndarray) -> StepForces:
     if case.forces.model == "recorded":
         force = recorded_force(case, t_edges)
     else:
-        axes = TURNING_AXES if isinstance(case.process, Turning) else RASTER_AXES
-        mean = mean_magnitudes_N(case) @ axes
+        mean = mean_magnitudes_N(case) @ owner(case).force_axes
         force = engagement(case, t_edges)[:, None] * mean[None, :]
     force = force * fluctuation_factor(case, n, case.dt)[:, None]
-    lever = contact_point(case, t_mid) - nominal_com(case, t_mid)
+    lever = owner(case).contact_point(t_mid) - nominal_com(case, t_mid)
     return StepForces(t_edges=t_edges, force=force, moment=np.cross(lever, force))

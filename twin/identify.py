@@ -14,7 +14,7 @@ import numpy as np
 from twin.case import Case, load_case_like
 from twin.mjcf import build_model
 from twin.simulate import InitialState, run_states
-from twin.trajectory import rotation_matrices, tilts_and_spin
+from twin.kinematics import rotation_matrices, tilts_and_spin
 
 
 @dataclass(frozen=True)

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from twin.case import Case, Turning
+from twin.case import Case
+from twin.process import Part, owner
 
 ANCHOR_ARM_M = 1.0
 ROTOR_BODY = "rotor"
@@ -28,10 +29,6 @@ TOOL_SITE = "tool_tip"
 SPIN_SITE = "spin_axis"
 MOTOR = "spindle_motor"
 
-_STEEL = (0.62, 0.64, 0.68, 1.0)
-_BRASS = (0.78, 0.62, 0.30, 1.0)
-_ALUMINIUM = (0.83, 0.85, 0.88, 1.0)
-_DIAMOND = (0.30, 0.75, 0.95, 1.0)
 _TENDON = (0.9, 0.3, 0.2, 0.35)
 
 
@@ -93,34 +90,13 @@ def _site(body, name, pos, size=0.001):
     return site
 
 
-def _rotor_visuals(case: Case, rotor) -> None:
-    s = case.spindle
-    half_span = (s.l1 + s.l2) / 2
-    cyl = mujoco.mjtGeom.mjGEOM_CYLINDER
-    _visual(rotor, "shaft", cyl, (s.radius, half_span + 0.02, 0), (0, 0, 0), _STEEL)
-    _visual(rotor, "thrust_disk", cyl, (2 * s.radius, 0.005, 0), (0, 0, -half_span - 0.02), _STEEL)
-    p = case.process
-    if isinstance(p, Turning):
-        radius = max(1.5 * p.d1, 0.01)
-        _visual(rotor, "workpiece", cyl, (radius, 0.005, 0), (0, 0, case.face_z - 0.005), _ALUMINIUM)
-    else:
-        box = mujoco.mjtGeom.mjGEOM_BOX
-        _visual(rotor, "flycutter_arm", box, (p.d1 / 2, 0.004, 0.004),
-                (p.d1 / 2, 0, case.face_z), _BRASS)
-        _visual(rotor, "flycutter_tool", mujoco.mjtGeom.mjGEOM_SPHERE, (0.0015, 0, 0),
-                (p.d1, 0, case.face_z), _DIAMOND)
+_SHAPES = {"cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "box": mujoco.mjtGeom.mjGEOM_BOX,
+           "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}
 
 
-def _world_visuals(case: Case, world) -> None:
-    p = case.process
-    box = mujoco.mjtGeom.mjGEOM_BOX
-    if isinstance(p, Turning):
-        _visual(world, "tool", box, (0.001, 0.004, 0.004), (0, p.d1 + 0.0035, case.face_z + 0.003),
-                _DIAMOND)
-    else:
-        surface_x = -(p.d1 - p.depth)
-        _visual(world, "workpiece", box, (0.01, 0.02, 0.02), (surface_x - 0.01, 0, case.face_z),
-                _ALUMINIUM)
+def _visuals(body, parts: list[Part]) -> None:
+    for part in parts:
+        _visual(body, part.name, _SHAPES[part.shape], (*part.size, 0.0, 0.0)[:3], part.pos, part.rgba)
 
 
 def build_spec(case: Case) -> mujoco.MjSpec:
@@ -145,13 +121,12 @@ def build_spec(case: Case) -> mujoco.MjSpec:
     rotor.ipos = [s.e, 0.0, s.com_axial_offset]  # unbalance: CoM e off the axis
     rotor.inertia = [s.J_t, s.J_t, s.J_p]
     _site(rotor, SPIN_SITE, (0.0, 0.0, 0.0))
-    _rotor_visuals(case, rotor)
-    _world_visuals(case, world)
-
-    if isinstance(case.process, Turning):
-        _site(world, TOOL_SITE, (0.0, case.process.d1, case.face_z))
-    else:
-        _site(rotor, TOOL_SITE, (case.process.d1, 0.0, case.face_z))
+    process = owner(case)
+    bodies = {"rotor": rotor, "world": world}
+    for body, parts in process.parts().items():
+        _visuals(bodies[body], parts)
+    where, position = process.tool_site()
+    _site(bodies[where], TOOL_SITE, position)
 
     for tendon_spec in bearing_tendons(case):
         point = np.array(tendon_spec.rotor_point)

@@ -9,6 +9,7 @@ import numpy as np
 
 from twin.case import Case, load_case_like
 from twin.errors import CaseError
+from twin.process import owner
 from twin.predict import predict
 from twin.sweep import (half_period_speeds, local_minima, mode_frequencies_Hz, resonance_speeds,
                         run_sweep)
@@ -31,9 +32,7 @@ def strategy_cases(case: Case) -> dict[str, Case]:
     variants = {"stiffness_plus_20pct": {"spindle": stiffer}, "balanced": {"spindle": {"unbalance_um": 0.0}}}
     if f.model != "recorded":  # a recorded force has no magnitude to scale
         variants["forces_minus_20pct"] = {"forces": weaker}
-    if case.process.kind == "raster_milling":
-        # τ ∝ arccos(1 − d0/d1) ≈ √(2 d0/d1): 0.64 d0 shortens every contact by 20 %.
-        variants["contact_minus_20pct"] = {"process": {"depth_um": case.process.depth_um * 0.64}}
+    variants.update(owner(case).extra_strategies())
     return {name: load_case_like(case, change, plan_patches=False) for name, change in variants.items()}
 
 

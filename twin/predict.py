@@ -26,8 +26,9 @@ from surface.raster import contact_times, contact_vibration, layout, raster_surf
 from twin.analytic import thesis
 from twin.analytic.exact import exact_rotor, simulate_exact
 from twin.analytic.linear import LinearRotor
-from twin.case import Case, Patch, RasterMilling, load_case_like
-from twin.forces import RASTER_AXES, mean_magnitudes_N
+from twin.case import Case, Patch, load_case_like
+from twin.forces import mean_magnitudes_N
+from twin.process import owner
 from twin.simulate import simulate
 from twin.trajectory import DOFS
 
@@ -89,7 +90,7 @@ def tip_jacobian(case: Case) -> np.ndarray:
 def _pulse(case: Case, engine: Engine) -> tuple[LinearRotor, np.ndarray]:
     if engine == "thesis":
         return thesis.thesis_rotor(case.spindle, case.process.speed_rpm), thesis.pulse_load(case)
-    force = mean_magnitudes_N(case) @ RASTER_AXES
+    force = mean_magnitudes_N(case) @ owner(case).force_axes
     moment = np.cross(np.array([-case.process.d1, 0.0, case.face_z]), force)
     return exact_rotor(case), np.concatenate([force, moment[:2]])
 
@@ -157,13 +158,17 @@ def _turning_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict,
     return roughness_nm(surface), traj.dofs - np.median(traj.dofs, axis=0), normal
 
 
+# UPDT sweeps the engine's trajectory into the turning heightmap; UPRM needs only the
+# vibration at each contact.
+RUNNERS = {"turning": _turning_prediction, "raster_milling": _raster_prediction}
+
+
 def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None,
             depth_um: float | None = None, offsets: MaterialOffsets = MaterialOffsets()) -> Prediction:
     overrides = {k: v for k, v in (("speed_rpm", speed_rpm), ("depth_um", depth_um)) if v is not None}
     point = load_case_like(case, {"process": overrides}, plan_patches=False) if overrides else case
-    patch = PREDICTION_PATCH[point.process.kind]
-    runner = _raster_prediction if isinstance(point.process, RasterMilling) else _turning_prediction
-    roughness, q, normal = runner(point, engine, patch)
+    kind = owner(point).kind
+    roughness, q, normal = RUNNERS[kind](point, engine, PREDICTION_PATCH[kind])
     if offsets.total_nm:
         roughness = {**roughness, **{f"{k}_modified_nm": roughness[f"{k}_nm"] + offsets.total_nm
                                      for k in ("Rt", "Rz", "St")}}

@@ -22,8 +22,9 @@ from scipy.spatial.transform import Rotation
 
 from surface.export import mesh as surface_mesh
 from surface.heightmap import Heightmap
-from twin.analytic.exact import rotations
-from twin.case import Case, Turning
+from twin.case import Case
+from twin.process import Part, owner
+from twin.kinematics import rotations
 from twin.trajectory import DOFS, Trajectory
 
 MAX_FRAMES = 4000  # pose and path samples: enough to scrub, small enough to open fast
@@ -34,25 +35,20 @@ def _every(n: int) -> int:
     return max(1, int(np.ceil(n / MAX_FRAMES)))
 
 
-def rotor_meshes(case: Case) -> dict[str, trimesh.Trimesh]:
-    """Shaft, thrust disk and workpiece or fly-cutter, rotor frame, metres."""
-    s = case.spindle
-    span = s.l1 + s.l2 + 0.04
-    meshes = {"shaft": trimesh.creation.cylinder(radius=s.radius, height=span, sections=48),
-              "thrust_disk": trimesh.creation.cylinder(radius=2 * s.radius, height=0.01, sections=48)}
-    meshes["thrust_disk"].apply_translation([0, 0, -span / 2])
-    p = case.process
-    if isinstance(p, Turning):
-        work = trimesh.creation.cylinder(radius=max(1.5 * p.d1, 0.01), height=0.01, sections=64)
-        work.apply_translation([0, 0, case.face_z - 0.005])
-        meshes["workpiece"] = work
+def _part_mesh(part: Part) -> trimesh.Trimesh:
+    if part.shape == "cylinder":
+        mesh = trimesh.creation.cylinder(radius=part.size[0], height=2 * part.size[1], sections=48)
+    elif part.shape == "box":
+        mesh = trimesh.creation.box(extents=[2 * v for v in part.size])
     else:
-        arm = trimesh.creation.box(extents=[p.d1, 0.008, 0.008])
-        arm.apply_translation([p.d1 / 2, 0, case.face_z])
-        tool = trimesh.creation.icosphere(radius=0.0015)
-        tool.apply_translation([p.d1, 0, case.face_z])
-        meshes["flycutter"] = trimesh.util.concatenate([arm, tool])
-    return meshes
+        mesh = trimesh.creation.icosphere(radius=part.size[0])
+    mesh.apply_translation(part.pos)
+    return mesh
+
+
+def rotor_meshes(case: Case) -> dict[str, trimesh.Trimesh]:
+    """The rotor's visual solids (shaft, thrust disk, workpiece or fly-cutter), rotor frame, metres."""
+    return {part.name: _part_mesh(part) for part in owner(case).parts()["rotor"]}
 
 
 def _colours(values: np.ndarray) -> np.ndarray:

@@ -16,7 +16,8 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from twin.analytic.exact import free_joint_state, steady_state
+from twin.analytic.exact import steady_state
+from twin.kinematics import free_joint_state
 from twin.case import Case
 from twin.errors import SimulationError
 from twin.forces import StepForces, step_forces

@@ -8,8 +8,9 @@ import mujoco
 import numpy as np
 
 from surface.metrics import phase_shift
-from twin.case import Case, RasterMilling
+from twin.case import Case
 from twin.forces import mean_magnitudes_N
+from twin.process import owner
 from twin.trajectory import Trajectory
 
 
@@ -25,8 +26,7 @@ def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
     else:
         fm, ft, fr = mean_magnitudes_N(case)
         forces.update({"main_N": fm, "thrust_N": ft, "feed_N": fr})
-    if isinstance(case.process, RasterMilling):
-        forces["contact_time_s"] = case.process.contact_time
+    forces.update(owner(case).summary_extras())
     frequencies = case.spindle.natural_frequencies_Hz(case.process.speed_rpm)
     # Eq. 5-6: a mode at f_i leaves α radial patterns per revolution, shifted by ε each turn.
     patterns = {mode: dict(zip(("per_revolution", "phase_shift"), phase_shift(f, case.process.speed_rpm)))

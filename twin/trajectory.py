@@ -22,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.case import Case, Turning
-from twin.forces import contact_point, nominal_spin_angle
+from twin.case import Case
 from twin.io import atomic_write_bytes, npz_bytes
+from twin.kinematics import nominal_spin_angle, origin_position, rotation_matrices, rotations, tilts_and_spin
+from twin.process import owner
 
 DOFS = ("radial_x", "radial_y", "axial", "tilt_alpha", "tilt_beta")
 _ARRAYS = ("t_s", "position_m", "tilt_rad", "spin_angle_rad", "spin_rate_rad_per_s",
@@ -93,59 +94,6 @@ def trajectory_meta(case: Case, engine: str, method: str, **extra) -> dict:
             "output_every": case.simulation.output_every, **extra}
 
 
-# --- kinematics from MuJoCo states -----------------------------------------------------
-
-def rotation_matrices(quat: np.ndarray) -> np.ndarray:
-    """(N, 4) unit quaternions (w, x, y, z) -> (N, 3, 3) body-to-world rotations."""
-    w, x, y, z = quat.T
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], axis=1)
-
-
-def tilts_and_spin(rot: np.ndarray, spin_reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """α, β and the unwrapped spin angle φ of R = R_x(α)·R_y(β)·R_z(φ).
-
-    spin_reference (the commanded angle) picks the right turn, so the unwrapping holds
-    for any output decimation."""
-    axis = rot[:, :, 2]
-    beta = np.arcsin(np.clip(axis[:, 0], -1, 1))
-    alpha = np.arctan2(-axis[:, 1], axis[:, 2])
-    # First row of R_y(β)ᵀ·R_x(α)ᵀ·R is (cos φ, −sin φ, 0).
-    ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
-    row0 = cb[:, None] * rot[:, 0, :] + (sb * sa)[:, None] * rot[:, 1, :] - (sb * ca)[:, None] * rot[:, 2, :]
-    phi = np.arctan2(-row0[:, 1], row0[:, 0])
-    turns = np.round((spin_reference - phi) / (2 * math.pi))
-    return np.column_stack([alpha, beta]), phi + 2 * math.pi * turns
-
-
-def workpiece_tool_tip(case: Case, t: np.ndarray, position: np.ndarray, rot: np.ndarray) -> np.ndarray:
-    """The tool tip in the workpiece frame (see the module docstring)."""
-    p = case.process
-    if isinstance(p, Turning):
-        tool = contact_point(case, t)  # fixed tool, feeding inward
-        local = np.einsum("nji,nj->ni", rot, tool - position)
-        return local - np.array([0.0, 0.0, case.face_z])
-    tip = position + np.einsum("nij,j->ni", rot, np.array([p.d1, 0.0, case.face_z]))
-    return tip - slide_position(case, t) - np.array([-(p.d1 - p.depth), 0.0, case.face_z])
-
-
-def slide_position(case: Case, t: np.ndarray) -> np.ndarray:
-    """Displacement of the workpiece slides (raster milling), world frame.
-
-    Horizontal: feed along y; up-cutting moves the workpiece +y so that the tool, seen
-    from the workpiece, advances along its own cutting motion (−y at contact).
-    Vertical: feed along +z."""
-    p = case.process
-    travel = p.feed_per_rev * p.speed_rpm / 60 * t
-    if p.strategy == "horizontal":
-        sign = 1.0 if p.direction == "up" else -1.0
-        return np.column_stack([np.zeros_like(t), sign * travel, np.zeros_like(t)])
-    return np.column_stack([np.zeros_like(t), np.zeros_like(t), travel])
-
-
 def trajectory_from_states(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
                            force: np.ndarray, moment: np.ndarray, meta: dict) -> Trajectory:
     rot = rotation_matrices(qpos[:, 3:7])
@@ -154,5 +102,18 @@ def trajectory_from_states(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np
     return Trajectory(
         t_s=t, position_m=position, tilt_rad=tilt, spin_angle_rad=spin,
         spin_rate_rad_per_s=qvel[:, 5].copy(), force_N=force, moment_N_m=moment,
-        tool_tip_wp_m=workpiece_tool_tip(case, t, position, rot), meta=meta,
+        tool_tip_wp_m=owner(case).tool_tip_wp(t, position, rot), meta=meta,
+    )
+
+
+def dof_trajectory(case: Case, t: np.ndarray, q: np.ndarray, force: np.ndarray,
+                   moment: np.ndarray, meta: dict) -> Trajectory:
+    """A Trajectory from generalized coordinates, spinning at the commanded angle."""
+    phi = nominal_spin_angle(case, t)
+    position = origin_position(case, q)
+    rot = rotations(q[:, 3], q[:, 4], phi)
+    return Trajectory(
+        t_s=t, position_m=position, tilt_rad=q[:, 3:5].copy(), spin_angle_rad=phi,
+        spin_rate_rad_per_s=np.full(len(t), case.omega), force_N=force, moment_N_m=moment,
+        tool_tip_wp_m=owner(case).tool_tip_wp(t, position, rot), meta=meta,
     )

@@ -15,15 +15,14 @@ from __future__ import annotations
 
 import math
 
-import mujoco
 import numpy as np
 
 from twin.analytic.linear import Harmonic, LinearRotor
 from twin.case import Case
 from twin.errors import CaseError
-from twin.forces import StepForces, nominal_spin_angle, step_forces
+from twin.forces import StepForces, step_forces
 from twin.mjcf import bearing_tendons
-from twin.trajectory import Trajectory, trajectory_meta, workpiece_tool_tip
+from twin.trajectory import Trajectory, dof_trajectory, trajectory_meta
 
 MODES = ("radial_x", "radial_y", "axial", "tilt_forward", "tilt_backward")
 
@@ -147,49 +146,6 @@ def _offset_coupling(case: Case, rotor: LinearRotor, t: np.ndarray, state: np.nd
     coupling[:, 3] = -s.e * sin * axial_film
     coupling[:, 4] = s.e * cos * axial_film
     return 0.5 * (coupling[1:] + coupling[:-1])
-
-
-def free_joint_state(case: Case, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """MuJoCo free-joint (qpos, qvel) of the spinning rotor at state x = (q, q̇), φ = 0."""
-    q, qd = x[:5], x[5:]
-    alpha, beta = q[3], q[4]
-    rot = rotations(np.array([alpha]), np.array([beta]), np.zeros(1))[0]
-    quat = np.empty(4)
-    mujoco.mju_mat2Quat(quat, rot.ravel())
-    rx = rotations(np.array([alpha]), np.zeros(1), np.zeros(1))[0]
-    omega_world = qd[3] * np.array([1.0, 0, 0]) + qd[4] * rx[:, 1] + case.omega * rot[:, 2]
-    position = origin_position(case, q[None, :])[0]
-    velocity = origin_position(case, qd[None, :])[0]
-    return np.concatenate([position, quat]), np.concatenate([velocity, rot.T @ omega_world])
-
-
-def rotations(alpha: np.ndarray, beta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3)."""
-    ca, sa, cb, sb, cp, sp = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta), np.cos(phi), np.sin(phi)
-    zero, one = np.zeros_like(alpha), np.ones_like(alpha)
-    rx = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, ca, -sa], -1), np.stack([zero, sa, ca], -1)], 1)
-    ry = np.stack([np.stack([cb, zero, sb], -1), np.stack([zero, one, zero], -1), np.stack([-sb, zero, cb], -1)], 1)
-    rz = np.stack([np.stack([cp, -sp, zero], -1), np.stack([sp, cp, zero], -1), np.stack([zero, zero, one], -1)], 1)
-    return rx @ ry @ rz
-
-
-def origin_position(case: Case, q: np.ndarray) -> np.ndarray:
-    """Rotor frame origin (−z_c from the CoM plane along the axis) from q."""
-    z_c = case.spindle.com_axial_offset
-    return np.column_stack([q[:, 0] - z_c * q[:, 4], q[:, 1] + z_c * q[:, 3], q[:, 2]])
-
-
-def dof_trajectory(case: Case, t: np.ndarray, q: np.ndarray, force: np.ndarray,
-                   moment: np.ndarray, meta: dict) -> Trajectory:
-    """A Trajectory from generalized coordinates, spinning at the commanded angle."""
-    phi = nominal_spin_angle(case, t)
-    position = origin_position(case, q)
-    rot = rotations(q[:, 3], q[:, 4], phi)
-    return Trajectory(
-        t_s=t, position_m=position, tilt_rad=q[:, 3:5].copy(), spin_angle_rad=phi,
-        spin_rate_rad_per_s=np.full(len(t), case.omega), force_N=force, moment_N_m=moment,
-        tool_tip_wp_m=workpiece_tool_tip(case, t, position, rot), meta=meta,
-    )
 
 
 def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:

@@ -26,12 +26,13 @@ import math
 
 import numpy as np
 
-from twin.analytic.exact import dof_trajectory, require_constant_speed, revolution_steps
+from twin.analytic.exact import require_constant_speed, revolution_steps
 from twin.analytic.linear import Harmonic, LinearRotor
-from twin.case import Case, Spindle, Turning
+from twin.case import Case, Spindle
 from twin.errors import CaseError
 from twin.forces import engagement, mean_magnitudes_N
-from twin.trajectory import trajectory_meta
+from twin.process import owner
+from twin.trajectory import dof_trajectory, trajectory_meta
 
 TWO_PI = 2 * math.pi
 
@@ -136,7 +137,7 @@ def require_supported(case: Case) -> None:
     if f.fluctuation_rms_percent > 0:
         raise CaseError(f"forces.fluctuation_rms_percent = {f.fluctuation_rms_percent}: the thesis engine "
                         "has constant force magnitudes; use --engine exact or twin")
-    if not isinstance(case.process, Turning) and case.spindle.e > 0:
+    if owner(case).intermittent and case.spindle.e > 0:
         raise CaseError(f"spindle.unbalance_um = {case.spindle.unbalance_um}: the thesis's UPRM model "
                         "(Eq. 3-26) has no unbalance; use --engine exact or twin")
 
@@ -148,7 +149,7 @@ def thesis_loads(case: Case, t_edges: np.ndarray) -> tuple[np.ndarray, tuple[Har
     omega = case.omega
     n = len(t_edges) - 1
     harmonics = []
-    if isinstance(p, Turning):
+    if not owner(case).intermittent:  # Eq. 3-21/3-22: continuous cutting
         held = np.tile([fm, fr, ft, 0.0, s.m * s.e * omega**2 * (s.l1 - s.l2)], (n, 1))
         unbalance = np.zeros(5, dtype=complex)
         unbalance[0], unbalance[1] = s.m * s.e * omega**2, -1j * s.m * s.e * omega**2
@@ -157,7 +158,7 @@ def thesis_loads(case: Case, t_edges: np.ndarray) -> tuple[np.ndarray, tuple[Har
         torques = np.zeros(5, dtype=complex)
         torques[3], torques[4] = s1 + 1j * s2, s2 - 1j * s1
         harmonics = [Harmonic(omega, unbalance), Harmonic(omega, torques)]
-    else:
+    else:  # Eq. 3-26: one pulse per revolution
         held = engagement(case, t_edges)[:, None] * pulse_load(case)[None, :]
     return held, tuple(harmonics)
 
