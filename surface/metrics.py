@@ -27,6 +27,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter, minimum_filter
 
 from surface.heightmap import Heightmap, SurfaceError
+from twin.units import rpm_to_Hz
 
 SAMPLING_LENGTHS = 5
 TEN_POINT = 5
@@ -209,7 +210,7 @@ def roughness_nm(surface: Heightmap, level: bool | None = None) -> dict[str, flo
 def feed_profile(surface: Heightmap):
     """The profile along the feed direction through the middle of the patch: positions,
     heights and, for a generated surface, the height function along it."""
-    if surface.meta.get("process") == "turning":
+    if surface.meta.get("feed_axis", "x") == "y":
         x0 = float(surface.x_m[int(np.argmin(np.abs(surface.x_m - np.median(surface.x_m))))])
         positions, heights = surface.column(x0)
         along = None if surface.sampler is None else (lambda u: surface.sampler(np.full_like(u, x0), u))
@@ -222,7 +223,7 @@ def feed_profile(surface: Heightmap):
 
 def phase_shift(frequency_Hz: float, speed_rpm: float) -> tuple[int, float]:
     """Eq. 5-6, α + ε = f_i / f: radial patterns per revolution α and the shift ε."""
-    ratio = frequency_Hz / (speed_rpm / 60)
+    ratio = frequency_Hz / rpm_to_Hz(speed_rpm)
     whole = math.floor(ratio + 1e-9)
     return whole, ratio - whole
 

@@ -184,7 +184,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         z[start: start + rows] = heights_at(ff, cc)
     if not np.isfinite(z).all():
         raise SurfaceError(f"surface.patches[{patch.name}]: some points were not cut; widen the layout")
-    meta = {"process": "raster_milling", "strategy": p.strategy, "direction": p.direction,
+    meta = {"process": "raster_milling", "feed_axis": "x", "strategy": p.strategy, "direction": p.direction,
             "patch": patch.model_dump(),
             "x_axis": "feed", "y_axis": "raster (line steps)",
             "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}

@@ -97,7 +97,7 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
             f"{(patch.radius_mm + patch.feed_mm / 2) + span * 1e3:.4g} -> "
             f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - span * 1e3:.4g} mm (tool heights span "
             f"{np.ptp(tip_z) * 1e9:.3g} nm)")
-    meta = {"process": "turning", "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
+    meta = {"process": "turning", "feed_axis": "y", "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
             "passes_each_side": K, "x_axis": "cutting (tangential)", "y_axis": "feed (radial)"}
     return Heightmap(x_m=x, y_m=y, z_m=heights, meta=meta, sampler=heights_at)
 

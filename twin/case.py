@@ -18,6 +18,7 @@ from typing import Annotated, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from twin.errors import CaseError
+from twin.units import rpm_to_rad_per_s
 
 PRESETS = ("updt", "uprm")
 
@@ -192,7 +193,7 @@ class Spindle(_Section):
         """Undamped natural frequencies: radial √(k/m), axial √(k1/m), tilt √(kθ/J_t) at
         rest, and the inertial-frame gyroscopic tilt whirls at speed,
         λ = [J_pΩ ± √((J_pΩ)² + 4 J_t kθ)] / (2 J_t)."""
-        omega = 2 * math.pi * speed_rpm / 60
+        omega = rpm_to_rad_per_s(speed_rpm)
         jp_w = self.J_p * omega
         root = math.sqrt(jp_w**2 + 4 * self.J_t * self.k_tilt)
         rates = {
@@ -519,7 +520,7 @@ class Case(_Section):
     @property
     def omega(self) -> float:
         """Spin rate Ω in rad/s."""
-        return 2 * math.pi * self.process.speed_rpm / 60
+        return rpm_to_rad_per_s(self.process.speed_rpm)
 
     @property
     def face_z(self) -> float:

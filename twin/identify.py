@@ -14,6 +14,7 @@ import numpy as np
 from twin.case import Case, load_case_like
 from twin.mjcf import build_model
 from twin.simulate import InitialState, run_states
+from twin.units import rpm_to_rad_per_s
 from twin.kinematics import rotation_matrices, tilts_and_spin
 
 
@@ -66,7 +67,7 @@ def twin_modes_Hz(case: Case, speed_rpm: float) -> dict[str, float]:
                                  "process": {"speed_rpm": step_speed},
                                  "simulation": {"duration_s": IDENTIFY_DURATION_S, "start": "at_speed"}},
                           plan_patches=False)
-    omega = 2 * np.pi * speed_rpm / 60
+    omega = rpm_to_rad_per_s(speed_rpm)
     qvel = np.array([*IDENTIFY_KICK, omega])
     start = InitialState(qpos=np.array([0.0, 0, 0, 1, 0, 0, 0]), qvel=qvel, spin_command=omega)
     qpos, _ = run_states(free, build_model(free), np.zeros((free.n_steps, 6)), start)

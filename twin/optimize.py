@@ -10,6 +10,7 @@ import numpy as np
 from twin.case import Case, load_case_like
 from twin.errors import CaseError
 from twin.process import owner
+from twin.units import rpm_to_Hz
 from twin.predict import predict
 from twin.sweep import (half_period_speeds, local_minima, mode_frequencies_Hz, resonance_speeds,
                         run_sweep)
@@ -68,7 +69,7 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str, out_dir
                         "widen --speed-range")
 
     def described(i):
-        srf = rows[i]["speed_rpm"] / 60
+        srf = rpm_to_Hz(rows[i]["speed_rpm"])
         return {"speed_rpm": rows[i]["speed_rpm"], "St_nm": rows[i]["St_nm"], "Rt_nm": rows[i]["Rt_nm"],
                 "Rz_nm": rows[i]["Rz_nm"], "mode_ratios": {m: f / srf for m, f in modes.items()}}
 

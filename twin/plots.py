@@ -13,9 +13,9 @@ import numpy as np  # noqa: E402
 
 from surface.psd import psd  # noqa: E402
 from twin.trajectory import DOFS, Trajectory  # noqa: E402
+from twin.units import DOF_TABLE  # noqa: E402
 
-_UNITS = {"radial_x": ("x", "nm", 1e9), "radial_y": ("y", "nm", 1e9), "axial": ("z", "nm", 1e9),
-          "tilt_alpha": ("α", "µrad", 1e6), "tilt_beta": ("β", "µrad", 1e6)}
+_UNITS = {d.name: (d.symbol, d.label, d.scale) for d in DOF_TABLE}
 _STYLES = {"twin": dict(lw=1.2, color="#1f5fa8"), "exact": dict(lw=0.9, ls="--", color="#d35400"),
            "thesis": dict(lw=0.8, ls=":", color="#2e8b57")}
 

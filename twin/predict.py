@@ -30,7 +30,7 @@ from twin.case import Case, Patch, load_case_like
 from twin.forces import mean_magnitudes_N
 from twin.process import owner
 from twin.simulate import simulate
-from twin.trajectory import DOFS
+from twin.units import DOF, DOF_TABLE
 
 Engine = Literal["exact", "twin", "thesis"]
 # Profile values along the feed (ISO 4287) and the areal ones (ISO 25178); the thesis's
@@ -72,12 +72,7 @@ class Prediction:
         return {"speed_rpm": self.speed_rpm, "depth_um": self.depth_um, "engine": self.engine,
                 "start": self.start, **{k: self.roughness[k] for k in ROW_ROUGHNESS}, **modified,
                 "normal_at_contact_nm": self.normal_at_contact_nm,
-                **{f"peak_{dof}_{'urad' if dof.startswith('tilt') else 'nm'}": v
-                   for dof, v in self.vibration_at_contact.items()}}
-
-
-def _scale(dof: str) -> float:
-    return 1e6 if dof.startswith("tilt") else 1e9
+                **{f"peak_{dof}_{DOF[dof].unit}": v for dof, v in self.vibration_at_contact.items()}}
 
 
 def tip_jacobian(case: Case) -> np.ndarray:
@@ -172,7 +167,7 @@ def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None
     if offsets.total_nm:
         roughness = {**roughness, **{f"{k}_modified_nm": roughness[f"{k}_nm"] + offsets.total_nm
                                      for k in ("Rt", "Rz", "St")}}
-    peaks = {dof: float(np.abs(q[:, i]).max() * _scale(dof)) for i, dof in enumerate(DOFS)}
+    peaks = {dof.name: float(np.abs(q[:, i]).max() * dof.scale) for i, dof in enumerate(DOF_TABLE)}
     return Prediction(speed_rpm=point.process.speed_rpm, depth_um=point.process.depth_um, engine=engine,
                       start=point.simulation.start, roughness=roughness, vibration_at_contact=peaks,
                       normal_at_contact_nm=float(np.abs(normal[:, 0]).max() * 1e9))

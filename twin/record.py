@@ -25,7 +25,8 @@ from surface.heightmap import Heightmap
 from twin.case import Case
 from twin.process import Part, owner
 from twin.kinematics import rotations
-from twin.trajectory import DOFS, Trajectory
+from twin.trajectory import Trajectory
+from twin.units import DOF_TABLE
 
 MAX_FRAMES = 4000  # pose and path samples: enough to scrub, small enough to open fast
 DEFAULT_MAGNIFICATION = 1e5  # nm-scale motion made visible on a mm-scale rotor
@@ -69,9 +70,8 @@ def _series(rec, path: str, t: np.ndarray, values: np.ndarray) -> None:
 def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
             magnification: float = DEFAULT_MAGNIFICATION) -> None:
     t = traj.t_s
-    for i, dof in enumerate(DOFS):
-        unit, scale = ("urad", 1e6) if dof.startswith("tilt") else ("nm", 1e9)
-        _series(rec, f"dof/{dof}_{unit}", t, traj.dofs[:, i] * scale)
+    for i, dof in enumerate(DOF_TABLE):
+        _series(rec, f"dof/{dof.name}_{dof.unit}", t, traj.dofs[:, i] * dof.scale)
     _series(rec, "spin/rate_rpm", t, traj.spin_rate_rad_per_s * 60 / (2 * np.pi))
     for i, axis in enumerate("xyz"):
         _series(rec, f"force/F{axis}_N", t, traj.force_N[:, i])

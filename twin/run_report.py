@@ -11,6 +11,7 @@ from twin.analytic import thesis
 from twin.case import Case
 from twin.report import Figure, Heading, Paragraph, Table
 from twin.trajectory import Trajectory
+from twin.units import rpm_to_Hz
 
 
 def case_rows(case: Case) -> list[list]:
@@ -29,7 +30,7 @@ def frequency_rows(summary: dict) -> list[list]:
 def characteristic_marks(case: Case, summary: dict) -> dict[str, float]:
     f = summary["natural_frequencies_Hz"]
     high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, case.process.speed_rpm)
-    return {"SRF": case.process.speed_rpm / 60, "radial": f["radial"], "axial": f["axial"],
+    return {"SRF": rpm_to_Hz(case.process.speed_rpm), "radial": f["radial"], "axial": f["axial"],
             "tilt fwd": f["tilt_forward"], "tilt bwd": f["tilt_backward"],
             "CTF θ": low, "CTF φ": high}
 

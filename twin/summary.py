@@ -12,6 +12,7 @@ from twin.case import Case
 from twin.forces import mean_magnitudes_N
 from twin.process import owner
 from twin.trajectory import Trajectory
+from twin.units import rpm_to_Hz
 
 
 def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
@@ -36,7 +37,7 @@ def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
         "engine": meta["engine"],
         "method": meta["method"],
         "speed_rpm": case.process.speed_rpm,
-        "srf_Hz": case.process.speed_rpm / 60,
+        "srf_Hz": rpm_to_Hz(case.process.speed_rpm),
         "duration_s": simulated,
         "dt_s": meta["dt_s"],
         "steps": meta["steps"],

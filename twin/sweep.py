@@ -26,6 +26,7 @@ from twin.analytic.exact import MODES, classify_modes, exact_rotor
 from twin.case import Case, parse_case
 from twin.errors import CaseError, TwinError
 from twin.io import atomic_write_bytes, json_bytes, strict_json
+from twin.units import Hz_to_rpm
 from twin.predict import ENGINES, MaterialOffsets, predict
 
 ROW_FILE = "sweep.jsonl"
@@ -224,15 +225,16 @@ def resonance_speeds(case: Case, lo: float, hi: float, modes: tuple[str, ...] = 
     for mode, f in mode_frequencies_Hz(case).items():
         if mode not in modes:
             continue
-        for n in range(max(1, math.ceil(60 * f / hi)), math.floor(60 * f / lo) + 1):
-            found.append({"mode": mode, "order": n, "speed_rpm": 60 * f / n})
+        for n in range(max(1, math.ceil(Hz_to_rpm(f) / hi)), math.floor(Hz_to_rpm(f) / lo) + 1):
+            found.append({"mode": mode, "order": n, "speed_rpm": Hz_to_rpm(f) / n})
     return sorted(found, key=lambda r: r["speed_rpm"])
 
 
 def half_period_speeds(case: Case, lo: float, hi: float, mode: str = "tilt_forward") -> list[float]:
     """Eq. 5-24: T = (n + ½)·T_mode, the speeds where each pulse meets the mode in anti-phase."""
     f = mode_frequencies_Hz(case)[mode]
-    return [60 * f / (n + 0.5) for n in range(max(0, math.ceil(60 * f / hi - 0.5)), math.floor(60 * f / lo - 0.5) + 1)]
+    rpm = Hz_to_rpm(f)
+    return [rpm / (n + 0.5) for n in range(max(0, math.ceil(rpm / hi - 0.5)), math.floor(rpm / lo - 0.5) + 1)]
 
 
 def local_minima(values: np.ndarray) -> list[int]:

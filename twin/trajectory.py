@@ -26,8 +26,8 @@ from twin.case import Case
 from twin.io import atomic_write_bytes, npz_bytes
 from twin.kinematics import nominal_spin_angle, origin_position, rotation_matrices, rotations, tilts_and_spin
 from twin.process import owner
+from twin.units import DOF_TABLE, DOFS, dof_scales
 
-DOFS = ("radial_x", "radial_y", "axial", "tilt_alpha", "tilt_beta")
 _ARRAYS = ("t_s", "position_m", "tilt_rad", "spin_angle_rad", "spin_rate_rad_per_s",
            "force_N", "moment_N_m", "tool_tip_wp_m")
 
@@ -54,19 +54,30 @@ class Trajectory:
         start = int(len(self.t_s) * (1 - fraction))
         return Trajectory(**{name: getattr(self, name)[start:] for name in _ARRAYS}, meta=self.meta)
 
+    def dofs_in(self, length_unit: str = "nm", angle_unit: str = "urad") -> np.ndarray:
+        """(N, 5) DOFs in the chosen units (m/mm/um/nm, rad/mrad/urad/nrad)."""
+        return self.dofs * dof_scales(length_unit, angle_unit)
+
+    def to_dataframe(self, length_unit: str = "nm", angle_unit: str = "urad"):
+        """The DOFs as a pandas DataFrame indexed by t_s, columns named with their units."""
+        import pandas as pd
+
+        names = [f"{d.name}_{angle_unit if d.si_unit == 'rad' else length_unit}" for d in DOF_TABLE]
+        return pd.DataFrame(self.dofs_in(length_unit, angle_unit), index=pd.Index(self.t_s, name="t_s"),
+                            columns=names)
+
     def vibration_summary(self, fraction: float = 0.5) -> dict:
         """Mean, amplitude (half peak-to-peak) and RMS about the mean per DOF, over the
         last `fraction` of the run, in nm and µrad."""
         tail = self.window(fraction).dofs
         summary = {}
-        for i, name in enumerate(DOFS):
-            unit, scale = ("urad", 1e6) if name.startswith("tilt") else ("nm", 1e9)
+        for i, dof in enumerate(DOF_TABLE):
             signal = tail[:, i]
             mean = float(np.mean(signal))
-            summary[name] = {
-                f"mean_{unit}": mean * scale,
-                f"amplitude_{unit}": 0.5 * float(np.ptp(signal)) * scale,
-                f"rms_{unit}": float(np.sqrt(np.mean((signal - mean) ** 2))) * scale,
+            summary[dof.name] = {
+                f"mean_{dof.unit}": mean * dof.scale,
+                f"amplitude_{dof.unit}": 0.5 * float(np.ptp(signal)) * dof.scale,
+                f"rms_{dof.unit}": float(np.sqrt(np.mean((signal - mean) ** 2))) * dof.scale,
             }
         return summary
 

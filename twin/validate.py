@@ -23,6 +23,7 @@ from twin.mjcf import ANCHOR_ARM_M
 from twin.report import Figure, Heading, Paragraph, Table
 from twin.simulate import simulate
 from twin.trajectory import DOFS, Trajectory
+from twin.units import rpm_to_Hz
 
 HISTORY_S = 0.5
 STEADY_S = 0.1
@@ -227,7 +228,7 @@ def thesis_table_checks(case: Case) -> list[Check]:
 def frequency_table(case: Case, twin: dict[str, float], exact: dict[str, float]) -> list[dict]:
     """Rows per mode: inertial and rotating (workpiece) frame, twin / exact / thesis."""
     speed = case.process.speed_rpm
-    srf = speed / 60
+    srf = rpm_to_Hz(speed)
     table = ctf_table(case.spindle)
     table_low, table_high = table.get(int(speed), (None, None)) if float(speed).is_integer() else (None, None)
     # Seen from the rotor a forward whirl slows by the SRF, a backward one speeds up.
@@ -249,7 +250,7 @@ def thesis_speed_table(case: Case) -> list[dict]:
     rows = []
     tables = ctf_table(case.spindle)
     for rpm in THESIS_SPEEDS_RPM:
-        srf = rpm / 60
+        srf = rpm_to_Hz(rpm)
         table = tables.get(rpm)
         twin = twin_modes_Hz(case, rpm)
         exact = classify_modes(exact_rotor(case, rpm))
@@ -300,7 +301,7 @@ def _explanation(case: Case, rows: list[dict]) -> str:
 def report_blocks(result: Validation) -> list:
     case = result.case
     speed = case.process.speed_rpm
-    srf = speed / 60
+    srf = rpm_to_Hz(speed)
     rows = result.frequencies
     marks = {"SRF": srf, **{r["mode"]: r["exact_inertial_Hz"] for r in rows}}
     verdict = "PASSED" if result.passed else "FAILED"

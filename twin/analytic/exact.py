@@ -22,6 +22,7 @@ from twin.case import Case
 from twin.errors import CaseError
 from twin.forces import StepForces, step_forces
 from twin.mjcf import bearing_tendons
+from twin.units import rpm_to_rad_per_s
 from twin.trajectory import Trajectory, dof_trajectory, trajectory_meta
 
 MODES = ("radial_x", "radial_y", "axial", "tilt_forward", "tilt_backward")
@@ -36,7 +37,7 @@ def _tendon_row(direction, height: float) -> np.ndarray:
 
 def exact_rotor(case: Case, speed_rpm: float | None = None) -> LinearRotor:
     s = case.spindle
-    omega = 2 * math.pi * (case.process.speed_rpm if speed_rpm is None else speed_rpm) / 60
+    omega = rpm_to_rad_per_s(case.process.speed_rpm if speed_rpm is None else speed_rpm)
     z_c = s.com_axial_offset
     stiffness = np.zeros((5, 5))
     damping = np.zeros((5, 5))

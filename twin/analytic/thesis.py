@@ -33,12 +33,13 @@ from twin.errors import CaseError
 from twin.forces import engagement, mean_magnitudes_N
 from twin.process import owner
 from twin.trajectory import dof_trajectory, trajectory_meta
+from twin.units import rpm_to_Hz, rpm_to_rad_per_s
 
 TWO_PI = 2 * math.pi
 
 
 def thesis_rotor(spindle: Spindle, speed_rpm: float) -> LinearRotor:
-    omega = TWO_PI * speed_rpm / 60
+    omega = rpm_to_rad_per_s(speed_rpm)
     s = spindle
     coupling = (s.J_t - s.J_p) * omega
     damping = np.diag([s.c_radial, s.c_radial, s.c_axial, s.d_tilt, s.d_tilt])
@@ -65,7 +66,7 @@ def coupled_tilting_frequencies_Hz(spindle: Spindle, speed_rpm: float) -> tuple[
     """CTFs (Eq. 4-12/4-13): ω² = B/2 ± √(B²/4 − ω1²ω2²), B = ω1² + ω2² + C_x C_y.
     Returns (f_θ, f_φ) = (higher, lower)."""
     s = spindle
-    omega = TWO_PI * speed_rpm / 60
+    omega = rpm_to_rad_per_s(speed_rpm)
     w1 = w2 = s.k_tilt / s.J_t
     cx = cy = (s.J_t - s.J_p) * omega / s.J_t
     b = w1 + w2 + cx * cy
@@ -76,14 +77,14 @@ def coupled_tilting_frequencies_Hz(spindle: Spindle, speed_rpm: float) -> tuple[
 def double_coupled_tilting_frequencies_Hz(spindle: Spindle, speed_rpm: float) -> tuple[float, ...]:
     """DCTFs (Eq. 5-10): f_θ ∓ SRF and f_φ ∓ SRF, seen in the inertial frame."""
     f_theta, f_phi = coupled_tilting_frequencies_Hz(spindle, speed_rpm)
-    srf = speed_rpm / 60
+    srf = rpm_to_Hz(speed_rpm)
     return f_theta - srf, f_theta + srf, f_phi - srf, f_phi + srf
 
 
 def unbalance_amplitude(spindle: Spindle, speed_rpm: float) -> float:
     """Eq. 4-6 (corrected): e·Ω² / √((ω_n² − Ω²)² + 4μ²Ω²ω_n²)."""
     s = spindle
-    omega = TWO_PI * speed_rpm / 60
+    omega = rpm_to_rad_per_s(speed_rpm)
     wn2 = s.k_radial / s.m
     return s.e * omega**2 / math.sqrt((wn2 - omega**2) ** 2 + 4 * s.linear_damping_ratio**2 * omega**2 * wn2)
 
@@ -101,7 +102,7 @@ def tilt_particular(spindle: Spindle, speed_rpm: float, s0: float, s1: float, s2
     """Undamped harmonic solution of Eq. 4-15, θ = θ1 cos Ωt − θ2 sin Ωt,
     φ = φ0 + φ1 sin Ωt + φ2 cos Ωt (Eq. 4-16, coefficients re-derived from 4-19)."""
     s = spindle
-    omega = TWO_PI * speed_rpm / 60
+    omega = rpm_to_rad_per_s(speed_rpm)
     w1 = w2 = s.k_tilt / s.J_t
     cx = cy = (s.J_t - s.J_p) * omega / s.J_t
     a1, a2 = w1 - omega**2, w2 - omega**2
