@@ -9,12 +9,16 @@ import trimesh
 import x3pio
 
 from surface.heightmap import Heightmap
-from twin.plots import figure_png, plt
+from twin.figures import figure_png, plt
 
 MESH_MAX_SIDE = 400  # points per side: a mesh is for looking at, the npz/x3p keep every point
 
 
 def png_bytes(surface: Heightmap, title: str) -> bytes:
+    return figure_png(surface_figure(surface, title))
+
+
+def surface_figure(surface: Heightmap, title: str):
     """Heights in nm over the patch in µm, with a colour bar and a scale bar."""
     z = surface.levelled().z_m * 1e9
     x, y = surface.x_m * 1e6, surface.y_m * 1e6
@@ -29,7 +33,7 @@ def png_bytes(surface: Heightmap, title: str) -> bytes:
             ha="center", fontsize=8)
     ax.set(xlabel=f"{surface.meta.get('x_axis', 'x')} (µm)", ylabel=f"{surface.meta.get('y_axis', 'y')} (µm)",
            title=title)
-    return figure_png(fig)
+    return fig
 
 
 def x3p_bytes(surface: Heightmap) -> bytes:

@@ -65,6 +65,41 @@ class Heightmap:
         interp = RegularGridInterpolator((self.y_m, self.x_m), self.z_m)
         return angle, interp(points)
 
+    @classmethod
+    def load(cls, path) -> "Heightmap":
+        """A heightmap saved by npz_payload (x_m, y_m, z_m, meta_json)."""
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                return cls(x_m=data["x_m"], y_m=data["y_m"], z_m=data["z_m"], meta=json.loads(str(data["meta_json"])))
+        except (OSError, KeyError, ValueError) as exc:
+            raise SurfaceError(f"{path}: not a spindle-twin heightmap ({exc})") from None
+
+    def to_topography(self):
+        """This patch as a SurfaceTopography Topography (heights and sizes in m), for its
+        chain of analyses: `hm.to_topography().detrend().rms_height_from_area()`."""
+        from SurfaceTopography import Topography
+
+        # SurfaceTopography indexes heights [x, y]; ours are [row = y, column = x].
+        nx, ny = len(self.x_m), len(self.y_m)
+        dx, dy = self.spacing
+        return Topography(np.ascontiguousarray(self.z_m.T), physical_sizes=(nx * dx, ny * dy), unit="m",
+                          info={"spindle_twin": self.meta, "origin_m": [float(self.x_m[0]), float(self.y_m[0])]})
+
+    @classmethod
+    def from_topography(cls, topography, meta: dict | None = None) -> "Heightmap":
+        """A Heightmap of a SurfaceTopography Topography (a uniform grid, heights in its
+        unit), in metres."""
+        from SurfaceTopography.Support.UnitConversion import get_unit_conversion_factor
+
+        factor = get_unit_conversion_factor(topography.unit, "m")
+        nx, ny = topography.nb_grid_pts
+        sx, sy = (v * factor for v in topography.physical_sizes)
+        info = getattr(topography, "info", {}) or {}
+        x0, y0 = info.get("origin_m", (0.0, 0.0))
+        return cls(x_m=x0 + np.arange(nx) * sx / nx, y_m=y0 + np.arange(ny) * sy / ny,
+                   z_m=np.ascontiguousarray(topography.heights().T * factor),
+                   meta={**info.get("spindle_twin", {}), **(meta or {})})
+
     def npz_payload(self) -> bytes:
         return npz_bytes({"x_m": self.x_m, "y_m": self.y_m, "z_m": self.z_m,
                           "meta_json": np.array(json.dumps(self.meta, sort_keys=True))})

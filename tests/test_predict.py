@@ -10,8 +10,8 @@ from twin.case import load_case
 from twin.forces import chip_area
 from twin.optimize import optimize
 from twin.predict import predict
-from twin.sweep import (connect, local_maxima, local_minima, mode_frequencies_Hz, read_rows, resonance_speeds,
-                        run_sweep)
+from twin.optimize import exact_mode_frequencies_Hz, local_maxima, local_minima, resonance_speeds
+from twin.sweep import connect, read_rows, run_sweep
 
 TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
                          "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}
@@ -48,7 +48,7 @@ def test_vibration_at_contact_peaks_at_tilt_resonances(steady_uprm_sweep):
     for speed in tilt:  # every tilt resonance in range shows
         assert any(abs(speed - m) <= 20 for m in maxima)
     # Minima near half-integer ratios f_tilt / SRF (Eq. 5-24).
-    f_tilt = mode_frequencies_Hz(case)["tilt_forward"]
+    f_tilt = exact_mode_frequencies_Hz(case)["tilt_forward"]
     for i in local_minima(normal):
         if 0 < i < len(SPEEDS) - 1:
             ratio = f_tilt / (SPEEDS[i] / 60)
@@ -102,7 +102,8 @@ def test_optimizer_picks_the_lowest_and_the_twin_confirms(tmp_path):
     # A 1 µm cut (the fly-cutter's arc reaches ±0.24 mm) keeps the twin's two cuts short.
     shallow = {**TABLE_6_3, "process": {**TABLE_6_3["process"], "depth_um": 1.0}}
     case = load_case("uprm", {**shallow, "simulation": {"start": "at_speed"}})
-    result, rows = optimize(case, 4060.0, 4140.0, 20.0, "exact", tmp_path)
+    found = optimize(case, 4060.0, 4140.0, 20.0, "exact", tmp_path)
+    result, rows = found.result, found.rows
     st = [r["St_nm"] for r in rows]
     assert result["recommended_rpm"][0]["St_nm"] == min(st)
     assert result["worst"]["St_nm"] == max(st)

@@ -26,7 +26,7 @@ from twin.errors import CaseError
 from twin.predict import predict
 from twin.simulate import simulate
 from twin.sweep import read_rows, run_sweep
-from twin.validate import history_checks, steady_checks
+from twin.checks import history_checks, steady_checks
 
 TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
                          "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}
@@ -195,7 +195,7 @@ def test_validation_checks_hold_at_5000_rpm_and_with_no_force():
 
 
 def test_validate_uprm_shows_no_optoform_table(tmp_path):
-    from twin.validate import thesis_speed_table
+    from twin.checks import thesis_speed_table
 
     assert all(r["thesis_table_Hz"] is None for r in thesis_speed_table(load_case("uprm")))
     assert all(r["thesis_table_Hz"] for r in thesis_speed_table(load_case("updt")))
@@ -205,7 +205,7 @@ def test_optimize_never_recommends_a_speed_it_says_to_avoid(tmp_path):
     from twin.optimize import optimize
 
     # The 705G's thesis tilt frequency puts its order-18 band at ~4104 rpm.
-    result, _ = optimize(load_case("uprm"), 4000.0, 4200.0, 20.0, "thesis", tmp_path, confirm_with_twin=False)
+    result = optimize(load_case("uprm"), 4000.0, 4200.0, 20.0, "thesis", tmp_path, confirm_with_twin=False).result
     assert result["avoid_rpm"]
     for pick in result["recommended_rpm"]:
         assert not any(b["low_rpm"] <= pick["speed_rpm"] <= b["high_rpm"] for b in result["avoid_rpm"])
@@ -368,13 +368,16 @@ def test_a_damaged_row_file_is_repaired_not_duplicated(tmp_path):
 
 
 def test_resumed_sweep_files_keep_the_column_order_and_bytes(tmp_path):
-    from twin.sweep import table_files
+    from twin.sweep import SweepResult
+
+    def files(rows):
+        return SweepResult("uprm", "exact", "steady", rows).files()
 
     whole, _ = _small_sweep(tmp_path / "a", speeds=(4000.0, 4100.0))
     _small_sweep(tmp_path / "b", speeds=(4000.0,))
     resumed, _ = _small_sweep(tmp_path / "b", speeds=(4000.0, 4100.0))
-    assert table_files(whole, "sweep") == table_files(resumed, "sweep")
-    header = table_files(resumed, "sweep")["sweep.csv"].decode().splitlines()[0].split(",")
+    assert files(whole) == files(resumed)
+    header = files(resumed)["sweep.csv"].decode().splitlines()[0].split(",")
     assert header[:4] == ["speed_rpm", "depth_um", "engine", "start"] and header[-1] == "error"
 
 

@@ -187,11 +187,11 @@ def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface,
     with OutputFolder(out_dir) as folder:
         with _progress(plan.steps, quiet, unit="step", desc=spec.name) as bar:
             result = run_job(spec, with_surfaces, not no_rrd, on_chunk=bar.update, plan=plan)
-        folder.commit(result.files)
+        folder.commit(result.files())
     if as_json:
         click.echo(json.dumps(result.summary, indent=2, sort_keys=True))
     elif not quiet:
-        click.echo(f"wrote {out_dir}/ ({len(result.files)} files) in {time.perf_counter() - began:.1f} s; "
+        click.echo(f"wrote {out_dir}/ ({len(result.files())} files) in {time.perf_counter() - began:.1f} s; "
                    f"open {out_dir / 'report.html'}")
 
 
@@ -210,16 +210,13 @@ def validate(case, out_dir, assignments) -> None:
       spindle-twin validate uprm --out runs/uprm-validate
     """
     # Subcommands import their machinery when used, so `--help` and `run` stay quick.
-    from twin.report import report_files
-    from twin.validate import report_blocks, validate as run_validation
+    from twin.validate import validate as run_validation
 
     spec = _load(case, assignments)
     out_dir = _out_path(out_dir, spec, "-validate")
     with OutputFolder(out_dir) as folder:
         result = run_validation(spec)
-        files = report_files(f"spindle-twin validation: {spec.name}", report_blocks(result))
-        files["validate.json"] = json_bytes(result.as_dict())
-        folder.commit(files)
+        folder.commit(result.files())
     failed = [c.name for c in result.checks if not c.passed]
     click.echo(f"{'PASSED' if result.passed else 'FAILED'}: {len(result.checks) - len(failed)} of "
                f"{len(result.checks)} twin-vs-exact checks; wrote {out_dir}/"
@@ -240,24 +237,13 @@ def campbell(case, speeds, out_dir, assignments) -> None:
     Example:
       spindle-twin campbell updt --speeds 0:8000:500 --out runs/campbell
     """
-    import csv
-    import io
-
-    from twin.campbell import campbell_rows, parse_speeds, table_points
-    from twin.plots import campbell as campbell_png
+    from twin.campbell import campbell as run_campbell, parse_speeds
 
     spec = _load(case, assignments)
     speed_list = parse_speeds(speeds)
     out_dir = _out_path(out_dir, spec, "-campbell")
     with OutputFolder(out_dir) as folder:
-        rows = campbell_rows(spec, speed_list)
-        table = io.StringIO()
-        writer = csv.DictWriter(table, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        png = campbell_png(rows, table_points(spec), f"Campbell diagram, {spec.name} (inertial frame)")
-        folder.commit({"campbell.json": json_bytes(rows), "campbell.csv": table.getvalue().encode(),
-                       "campbell.png": png})
+        folder.commit(run_campbell(spec, speed_list).files())
     click.echo(f"wrote {out_dir}/ (campbell.json, campbell.csv, campbell.png)")
 
 
@@ -318,7 +304,7 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
     """
     from twin.campbell import parse_speeds
     from twin.predict import MaterialOffsets
-    from twin.sweep import run_sweep, sweep_plot, table_files
+    from twin.sweep import SweepResult, run_sweep
 
     spec = _load(case, assignments)
     speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [spec.process.speed_rpm]
@@ -331,10 +317,8 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
                                                          unit="point") as bar:
             rows, computed = run_sweep(spec, speed_list, depth_list, engine, out_dir, workers, client,
                                        on_row=lambda _: bar.update(), offsets=offsets, fresh=fresh)
-            files = table_files(rows, "sweep")
-            png = sweep_plot(rows, f"{spec.name}: predicted roughness ({engine}, {spec.simulation.start})")
-            # sweep.csv last: a folder holding it holds a finished sweep.
-            folder.update({"sweep.png": png, "sweep.json": files["sweep.json"], "sweep.csv": files["sweep.csv"]})
+            result = SweepResult(spec.name, engine, spec.simulation.start, rows, computed)
+            folder.update(result.files())
     finally:
         if client is not None:
             client.close()
@@ -368,7 +352,6 @@ def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, o
     from twin.campbell import MAX_SPEEDS
     from twin.case import MAX_SPEED_RPM
     from twin.optimize import optimize as run_optimize
-    from twin.sweep import sweep_plot
 
     spec = _load(case, assignments)
     if speed_range:
@@ -384,14 +367,13 @@ def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, o
     client = _client(scheduler)
     try:
         with OutputFolder(out_dir) as folder, _progress(int((hi - lo) / step_rpm) + 1, quiet, unit="point") as bar:
-            result, rows = run_optimize(spec, lo, hi, step_rpm, engine, out_dir, workers, client,
-                                        confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh)
-            folder.update({"optimize.json": json_bytes(result),
-                           "optimize.png": sweep_plot(rows, f"{spec.name}: speed optimization ({engine})")})
+            result = run_optimize(spec, lo, hi, step_rpm, engine, out_dir, workers, client,
+                                  confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh)
+            folder.update(result.files())
     finally:
         if client is not None:
             client.close()
-    best = result["recommended_rpm"][0]
+    best = result.result["recommended_rpm"][0]
     click.echo(f"recommended {best['speed_rpm']:g} rpm (St {best['St_nm']:.3f} nm); wrote {out_dir}/")
 
 

@@ -1,34 +1,88 @@
 """The run job: simulate the case, cut every patch of its [surface] section, collect the
-files and the summary. Nothing is written here; the caller puts the files in place."""
+files and the summary into a RunResult. Nothing is written here; `RunResult.save(dir)`
+(or the CLI) puts the files in place."""
 
 from __future__ import annotations
 
+import json
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Callable
 
-from surface.export import mesh_bytes, png_bytes, x3p_bytes
+from surface.export import mesh_bytes, png_bytes, surface_figure, x3p_bytes
 from surface.generate import heightmap
 from surface.heightmap import Heightmap
 from surface.metrics import roughness_nm
-from twin.case import Case
+from twin import plots
+from twin.case import Case, parse_case
 from twin.io import json_bytes
 from twin.preflight import RunPlan, plan_run
 from twin.record import recording_bytes
 from twin.report import report_files
-from twin.run_report import run_blocks
+from twin.results import Result, rows_dataframe
+from twin.run_report import characteristic_marks, run_blocks
 from twin.simulate import simulate
 from twin.summary import run_summary
 from twin.trajectory import Trajectory
 
 
-@dataclass(frozen=True)
-class RunResult:
+@dataclass(frozen=True, eq=False)
+class RunResult(Result):
+    """A run: its case, trajectory, surfaces (name -> Heightmap), summary (summary.json)
+    and every output file (name -> bytes), as `spindle-twin run` writes them."""
+
+    FILE = "summary.json"
     case: Case
     trajectory: Trajectory
     surfaces: dict[str, Heightmap]
     summary: dict
-    files: dict[str, bytes]
+    outputs: dict[str, bytes]
+
+    def to_dict(self) -> dict:
+        return self.summary
+
+    def files(self) -> dict[str, bytes]:
+        return self.outputs
+
+    @classmethod
+    def load(cls, directory) -> "RunResult":
+        directory = Path(directory)
+        summary = json.loads((directory / cls.FILE).read_text())
+        surfaces = {name: Heightmap.load(directory / f"surface_{name}.npz") for name in summary.get("surfaces", {})}
+        outputs = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
+        return cls(case=parse_case(summary["case"], plan_patches=False),
+                   trajectory=Trajectory.load(directory / "trajectory.npz"), surfaces=surfaces, summary=summary,
+                   outputs=outputs)
+
+    def to_dataframe(self, length_unit: str = "nm", angle_unit: str = "urad"):
+        """The five DOFs over time, in the chosen units."""
+        return self.trajectory.to_dataframe(length_unit, angle_unit)
+
+    def roughness_dataframe(self):
+        """One row per patch: its roughness parameters (nm)."""
+        return rows_dataframe([{"patch": name, **entry["roughness"]}
+                               for name, entry in self.summary.get("surfaces", {}).items()])
+
+    def plot_time_histories(self):
+        return plots.time_histories({"twin": self.trajectory}, self.case.name)
+
+    def plot_spectra(self):
+        return plots.spectra({"twin": self.trajectory}, characteristic_marks(self.case, self.summary), self.case.name)
+
+    def plot_orbits(self):
+        return plots.orbits({"twin": self.trajectory}, self.case.name)
+
+    def plot_surface(self, name: str):
+        return surface_figure(self.surfaces[name], f"{self.case.name}: {name}")
+
+    def headline(self):
+        rows = [("case", self.case.name), ("speed (rpm)", self.summary["speed_rpm"]),
+                ("simulated (s)", self.summary["duration_s"])]
+        for name, entry in self.summary.get("surfaces", {}).items():
+            r = entry["roughness"]
+            rows.append((f"{name}: Ra / Sa / St (nm)", f"{r['Ra_nm']:.4g} / {r['Sa_nm']:.4g} / {r['St_nm']:.4g}"))
+        return rows
 
 
 def surface_files(name: str, surface: Heightmap, title: str) -> dict[str, bytes]:
@@ -60,4 +114,4 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
                               run_blocks(case, trajectory, surfaces, summary, pngs)))
     if with_recording:
         files["recording.rrd"] = recording_bytes(case, trajectory, surfaces)
-    return RunResult(case=case, trajectory=trajectory, surfaces=surfaces, summary=summary, files=files)
+    return RunResult(case=case, trajectory=trajectory, surfaces=surfaces, summary=summary, outputs=files)

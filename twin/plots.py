@@ -1,33 +1,22 @@
-"""Figures of trajectories and frequencies (matplotlib, headless), returned as PNG bytes."""
+"""Figures of trajectories and frequencies (matplotlib, headless): each returns a Figure."""
 
 from __future__ import annotations
 
-import io
 import warnings
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from surface.psd import psd  # noqa: E402
-from twin.trajectory import DOFS, Trajectory  # noqa: E402
-from twin.units import DOF_TABLE  # noqa: E402
+from surface.psd import psd
+from twin.figures import plt
+from twin.trajectory import DOFS, Trajectory
+from twin.units import DOF_TABLE
 
 _UNITS = {d.name: (d.symbol, d.label, d.scale) for d in DOF_TABLE}
 _STYLES = {"twin": dict(lw=1.2, color="#1f5fa8"), "exact": dict(lw=0.9, ls="--", color="#d35400"),
            "thesis": dict(lw=0.8, ls=":", color="#2e8b57")}
 
 
-def figure_png(fig) -> bytes:
-    buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
-    plt.close(fig)
-    return buffer.getvalue()
-
-
-def _per_dof(title: str, xlabel: str, draw) -> bytes:
+def _per_dof(title: str, xlabel: str, draw) -> "plt.Figure":
     """One panel per DOF; draw(ax, i, symbol, unit, scale) plots it and returns its y label."""
     fig, axes = plt.subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
     for ax, (i, dof) in zip(axes, enumerate(DOFS)):
@@ -37,10 +26,10 @@ def _per_dof(title: str, xlabel: str, draw) -> bytes:
         axes[0].legend(loc="upper right")
     axes[0].set_title(title)
     axes[-1].set_xlabel(xlabel)
-    return figure_png(fig)
+    return fig
 
 
-def time_histories(runs: dict[str, Trajectory], title: str) -> bytes:
+def time_histories(runs: dict[str, Trajectory], title: str) -> "plt.Figure":
     def draw(ax, i, label, unit, scale):
         for name, traj in runs.items():
             ax.plot(traj.t_s, traj.dofs[:, i] * scale, label=name, **_STYLES.get(name, {}))
@@ -49,7 +38,7 @@ def time_histories(runs: dict[str, Trajectory], title: str) -> bytes:
     return _per_dof(title, "t (s)", draw)
 
 
-def differences(reference: Trajectory, others: dict[str, Trajectory], title: str) -> bytes:
+def differences(reference: Trajectory, others: dict[str, Trajectory], title: str) -> "plt.Figure":
     def draw(ax, i, label, unit, scale):
         for name, traj in others.items():
             ax.plot(reference.t_s, (traj.dofs[:, i] - reference.dofs[:, i]) * scale, label=name, lw=0.8)
@@ -58,7 +47,7 @@ def differences(reference: Trajectory, others: dict[str, Trajectory], title: str
     return _per_dof(title, "t (s)", draw)
 
 
-def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str) -> bytes:
+def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str) -> "plt.Figure":
     def draw(ax, i, label, unit, scale):
         for name, traj in runs.items():
             f, p = psd(traj.dofs[:, i] * scale, traj.t_s[1] - traj.t_s[0])
@@ -75,7 +64,7 @@ def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str)
     return _per_dof(title, "f (Hz)", draw)
 
 
-def orbits(runs: dict[str, Trajectory], title: str) -> bytes:
+def orbits(runs: dict[str, Trajectory], title: str) -> "plt.Figure":
     fig, (left, right) = plt.subplots(1, 2, figsize=(10, 4.8))
     for name, traj in runs.items():
         left.plot(traj.position_m[:, 0] * 1e9, traj.position_m[:, 1] * 1e9, label=name, **_STYLES.get(name, {}))
@@ -86,10 +75,10 @@ def orbits(runs: dict[str, Trajectory], title: str) -> bytes:
         ax.grid(alpha=0.3)
     left.legend()
     fig.suptitle(title)
-    return figure_png(fig)
+    return fig
 
 
-def campbell(rows: list[dict], table_points: list[tuple[float, float]], title: str) -> bytes:
+def campbell(rows: list[dict], table_points: list[tuple[float, float]], title: str) -> "plt.Figure":
     """Full range on the left; the tilt whirls, where the models part, zoomed on the right."""
     fig, axes = plt.subplots(1, 2, figsize=(13, 6))
     speeds = sorted({r["speed_rpm"] for r in rows})
@@ -99,18 +88,18 @@ def campbell(rows: list[dict], table_points: list[tuple[float, float]], title: s
             series = [r for r in rows if r["mode"] == mode]
             x = [r["speed_rpm"] for r in series]
             colour = f"C{k}"
-            ax.plot(x, [r["exact_hz"] for r in series], lw=1.2, color=colour, label=f"exact {mode}")
-            ax.plot(x, [r["twin_hz"] for r in series], "o", ms=4, mfc="none", color=colour, label=f"twin {mode}")
-            ax.plot(x, [r["thesis_hz"] for r in series], ":", lw=1.2, color=colour, label=f"thesis {mode}")
+            ax.plot(x, [r["exact_Hz"] for r in series], lw=1.2, color=colour, label=f"exact {mode}")
+            ax.plot(x, [r["twin_Hz"] for r in series], "o", ms=4, mfc="none", color=colour, label=f"twin {mode}")
+            ax.plot(x, [r["thesis_Hz"] for r in series], ":", lw=1.2, color=colour, label=f"thesis {mode}")
         ax.plot(speeds, [v / 60 for v in speeds], "k-", lw=0.8, label="1× SRF")
         if table_points:
             ax.plot(*zip(*table_points), "k^", ms=5, label="thesis Table 5.4")
         ax.set(xlabel="spindle speed (rpm)", ylabel="frequency (Hz)")
         ax.grid(alpha=0.3)
     tilt = [r for r in rows if r["mode"].startswith("tilt")]
-    values = [r[k] for r in tilt for k in ("exact_hz", "thesis_hz")] + [p[1] for p in table_points]
+    values = [r[k] for r in tilt for k in ("exact_Hz", "thesis_Hz")] + [p[1] for p in table_points]
     axes[1].set_ylim(min(values) - 10, max(values) + 10)
     axes[1].set_title("tilt whirl (zoom)")
     axes[0].set_title(title)
     axes[1].legend(fontsize=6, ncol=3, loc="upper left")
-    return figure_png(fig)
+    return fig

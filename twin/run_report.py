@@ -7,6 +7,7 @@ from surface.heightmap import Heightmap
 from surface.metrics import feed_profile
 from surface.psd import psd
 from twin import plots
+from twin.figures import figure_png, plt
 from twin.analytic import thesis
 from twin.case import Case
 from twin.report import Figure, Heading, Paragraph, Table
@@ -36,7 +37,7 @@ def characteristic_marks(case: Case, summary: dict) -> dict[str, float]:
 
 
 def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
-    fig, ax = plots.plt.subplots(figsize=(9, 4))
+    fig, ax = plt.subplots(figsize=(9, 4))
     for name, surface in surfaces.items():
         x, z, _ = feed_profile(surface)
         f, p = psd(z * 1e9, (x[1] - x[0]) * 1e3)  # nm over mm: frequencies in mm⁻¹
@@ -44,7 +45,7 @@ def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
     ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction profile PSD")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
-    return plots.figure_png(fig)
+    return figure_png(fig)
 
 
 def run_blocks(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap], summary: dict,
@@ -64,10 +65,10 @@ def run_blocks(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap], sum
         Paragraph("Over the last half of the run; translations in nm, tilts in µrad."),
         Table(["DOF", "mean", "amplitude (half p-p)", "rms"],
               [[dof, *values.values()] for dof, values in summary["vibration_steady"].items()]),
-        Figure("time_histories.png", "Rotor DOF over the run", plots.time_histories(runs, case.name)),
+        Figure("time_histories.png", "Rotor DOF over the run", figure_png(plots.time_histories(runs, case.name))),
         Figure("spectra.png", "PSD with the SRF, natural, whirl and the thesis's CTF frequencies",
-               plots.spectra(runs, marks, case.name)),
-        Figure("orbits.png", "Rotor-centre and spin-axis orbits", plots.orbits(runs, case.name)),
+               figure_png(plots.spectra(runs, marks, case.name))),
+        Figure("orbits.png", "Rotor-centre and spin-axis orbits", figure_png(plots.orbits(runs, case.name))),
     ]
     if surfaces:
         blocks += [Heading("Surfaces"),

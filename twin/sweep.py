@@ -1,4 +1,4 @@
-"""Batch sweeps over spindle speed × depth of cut, and the speed optimizer.
+"""Batch sweeps over spindle speed × depth of cut.
 
 Points run serially, on local worker processes, or on a Dask distributed cluster; each
 point is a pure function of (case, engine, speed, depth), so every way gives the same
@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import tempfile
 import io
 import json
 import math
@@ -17,17 +18,18 @@ import os
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 
-from twin import plots
-from twin.analytic.exact import MODES, classify_modes, exact_rotor
+from twin.figures import plt
 from twin.case import Case, parse_case
 from twin.errors import CaseError, TwinError
+from twin.figures import figure_png
 from twin.io import atomic_write_bytes, json_bytes, strict_json
-from twin.units import Hz_to_rpm
 from twin.predict import ENGINES, MaterialOffsets, predict
+from twin.results import Result, rows_dataframe
 
 ROW_FILE = "sweep.jsonl"
 CASE_FILE = "sweep_case.json"
@@ -187,18 +189,72 @@ def columns(rows: list[dict]) -> list[str]:
     return names + ["error"]
 
 
-def table_files(rows: list[dict], stem: str) -> dict[str, bytes]:
+def csv_bytes(rows: list[dict]) -> bytes:
     buffer = io.StringIO()
-    names = columns(rows)
-    writer = csv.DictWriter(buffer, fieldnames=names, lineterminator="\n", restval="")
+    writer = csv.DictWriter(buffer, fieldnames=columns(rows), lineterminator="\n", restval="")
     writer.writeheader()
     writer.writerows({k: ("" if v is None else v) for k, v in r.items()} for r in rows)
-    return {f"{stem}.csv": buffer.getvalue().encode(),
-            f"{stem}.json": json_bytes([{k: r.get(k) for k in names} for r in rows], sort_keys=False)}
+    return buffer.getvalue().encode()
 
 
-def sweep_plot(rows: list[dict], title: str) -> bytes:
-    fig, axes = plots.plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+@dataclass(frozen=True, eq=False)
+class SweepResult(Result):
+    """Predicted roughness and contact vibration per (speed, depth of cut): one row each,
+    with `error` set where a point could not be computed."""
+
+    FILE = "sweep.json"
+    case_name: str
+    engine: str
+    start: str
+    rows: list[dict]
+    computed: int = 0  # rows computed by this call (the rest were resumed)
+
+    def to_dict(self) -> dict:
+        names = columns(self.rows)
+        return {"case": self.case_name, "engine": self.engine, "start": self.start,
+                "rows": [{k: r.get(k) for k in names} for r in self.rows]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "SweepResult":
+        return cls(data["case"], data["engine"], data["start"], data["rows"])
+
+    def to_dataframe(self):
+        return rows_dataframe(self.to_dict()["rows"])
+
+    @property
+    def failed(self) -> list[dict]:
+        return [r for r in self.rows if r.get("error")]
+
+    def plot(self):
+        return sweep_plot(self.rows, f"{self.case_name}: predicted roughness ({self.engine}, {self.start})")
+
+    def files(self) -> dict[str, bytes]:
+        # sweep.csv last: written in this order, a folder holding it holds a finished sweep.
+        return {"sweep.png": figure_png(self.plot()), self.FILE: json_bytes(self.to_dict(), sort_keys=False),
+                "sweep.csv": csv_bytes(self.rows)}
+
+    def headline(self):
+        done = [r for r in self.rows if not r.get("error")]
+        best = min(done, key=lambda r: r["St_nm"]) if done else None
+        return [("case", self.case_name), ("engine", self.engine), ("points", len(self.rows)),
+                ("failed", len(self.failed)),
+                ("lowest St (nm)", f"{best['St_nm']:.4g} at {best['speed_rpm']:g} rpm, {best['depth_um']:g} µm"
+                 if best else "—")]
+
+
+def sweep(case: Case, speeds: list[float], depths: list[float] | None = None, engine: str = "exact",
+          out_dir: Path | None = None, workers: int = 1, client=None, on_row=None,
+          offsets: MaterialOffsets = MaterialOffsets(), fresh: bool = False) -> SweepResult:
+    """The sweep study (rows kept in out_dir for resuming; a scratch folder if None)."""
+    depths = depths or [case.process.depth_um]
+    with tempfile.TemporaryDirectory() as scratch:
+        rows, computed = run_sweep(case, speeds, depths, engine, Path(out_dir or scratch), workers, client, on_row,
+                                   offsets, fresh)
+    return SweepResult(case.name, engine, case.simulation.start, rows, computed)
+
+
+def sweep_plot(rows: list[dict], title: str):
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     for ax, metric in zip(axes.ravel(), METRICS):
         for depth in sorted({r["depth_um"] for r in rows}):
             series = [r for r in rows if r["depth_um"] == depth]
@@ -210,39 +266,4 @@ def sweep_plot(rows: list[dict], title: str) -> bytes:
         ax.set_xlabel("spindle speed (rpm)")
     axes[0, 0].legend(title="depth of cut")
     fig.suptitle(title)
-    return plots.figure_png(fig)
-
-
-# --- optimization ---------------------------------------------------------------------------
-
-def mode_frequencies_Hz(case: Case) -> dict[str, float]:
-    return {mode: f for mode, (f, _) in classify_modes(exact_rotor(case)).items()}
-
-
-def resonance_speeds(case: Case, lo: float, hi: float, modes: tuple[str, ...] = MODES) -> list[dict]:
-    """Speeds in [lo, hi] where a mode frequency is a whole multiple of the SRF."""
-    found = []
-    for mode, f in mode_frequencies_Hz(case).items():
-        if mode not in modes:
-            continue
-        for n in range(max(1, math.ceil(Hz_to_rpm(f) / hi)), math.floor(Hz_to_rpm(f) / lo) + 1):
-            found.append({"mode": mode, "order": n, "speed_rpm": Hz_to_rpm(f) / n})
-    return sorted(found, key=lambda r: r["speed_rpm"])
-
-
-def half_period_speeds(case: Case, lo: float, hi: float, mode: str = "tilt_forward") -> list[float]:
-    """Eq. 5-24: T = (n + ½)·T_mode, the speeds where each pulse meets the mode in anti-phase."""
-    f = mode_frequencies_Hz(case)[mode]
-    rpm = Hz_to_rpm(f)
-    return [rpm / (n + 0.5) for n in range(max(0, math.ceil(rpm / hi - 0.5)), math.floor(rpm / lo - 0.5) + 1)]
-
-
-def local_minima(values: np.ndarray) -> list[int]:
-    inner = [i for i in range(1, len(values) - 1) if values[i] <= values[i - 1] and values[i] <= values[i + 1]]
-    edges = [i for i in (0, len(values) - 1) if len(values) > 1 and
-             values[i] <= values[1 if i == 0 else -2]]
-    return sorted(set(inner + edges))
-
-
-def local_maxima(values: np.ndarray) -> list[int]:
-    return local_minima(-np.asarray(values))
+    return fig
