@@ -11,7 +11,7 @@ from typing import Callable, NamedTuple
 from surface.heightmap import Heightmap
 from surface.raster import raster_heightmap, raster_run_overrides
 from surface.turning import turning_heightmap, turning_run_overrides
-from twin.case import Case, Patch, load_case_like
+from twin.case import CASE_CHECKS, Case, Patch, load_case_like
 from twin.errors import CaseError
 from twin.process import owner
 from twin.trajectory import Trajectory
@@ -37,6 +37,15 @@ def patch_case(case: Case, patch: Patch) -> Case:
         raise CaseError(f"surface.patches[{patch.name}]: the run that cuts this patch ({duration:.4g} s at "
                         f"{case.process.speed_rpm:g} rpm) is not a valid case: {exc}. Make the patch "
                         "smaller or the feed coarser") from None
+
+
+def plan_patches(case: Case) -> None:
+    """CaseError naming the patch if the run that cuts any [surface] patch is invalid."""
+    for patch in case.surface.patches:
+        patch_case(case, patch)
+
+
+CASE_CHECKS.append(plan_patches)
 
 
 def heightmap(case: Case, trajectory: Trajectory, patch: Patch) -> Heightmap:

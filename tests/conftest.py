@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from twin.case import load_case
-from twin.simulate import InitialState
+from twin.simulation import InitialState
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 

@@ -4,7 +4,7 @@ exact solution as its tolerance tightens (timings themselves live in scripts/ben
 import numpy as np
 
 from twin.analytic.exact import exact_rotor, unbalance, wrench_to_dof
-from twin.bench import bench_forces, max_rel_error, rk45
+from twin.benchmark import bench_forces, max_rel_error, rk45
 from twin.case import load_case
 
 

@@ -12,7 +12,7 @@ import pytest
 from conftest import free_case, kicked
 from twin.identify import matrix_pencil
 from twin.mjcf import build_model
-from twin.simulate import run_states, simulate
+from twin.simulation import run_states, simulate
 from twin.kinematics import rotation_matrices, tilts_and_spin
 
 STRIDE = 5  # 20 kHz sampling of a 1e-5 s run: 10x the highest mode, few thousand samples

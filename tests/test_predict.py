@@ -8,10 +8,10 @@ import pytest
 
 from twin.case import load_case
 from twin.forces import chip_area
-from twin.optimize import optimize
-from twin.predict import predict
-from twin.optimize import exact_mode_frequencies_Hz, local_maxima, local_minima, resonance_speeds
-from twin.sweep import connect, read_rows, run_sweep
+from twin.optimization import optimize
+from twin.prediction import predict
+from twin.optimization import exact_mode_frequencies_Hz, local_maxima, local_minima, resonance_speeds
+from twin.sweeps import connect, read_rows, run_sweep
 
 TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
                          "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}

@@ -23,9 +23,9 @@ from twin.analytic.thesis import simulate_thesis
 from twin.case import Patch, load_case, load_case_like
 from twin.cli import main
 from twin.errors import CaseError
-from twin.predict import predict
-from twin.simulate import simulate
-from twin.sweep import read_rows, run_sweep
+from twin.prediction import predict
+from twin.simulation import simulate
+from twin.sweeps import read_rows, run_sweep
 from twin.checks import history_checks, steady_checks
 
 TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
@@ -121,7 +121,7 @@ def _long_record(tmp_path, scale, duration):
 
 
 def test_raster_prediction_honours_a_recorded_force_or_refuses_it(tmp_path):
-    from twin.predict import PREDICTION_PATCH
+    from twin.prediction import PREDICTION_PATCH
 
     shallow = {"process": {"depth_um": 0.5}}  # a short cut: the arc reaches ±0.15 mm
     duration = patch_case(load_case("uprm", shallow), PREDICTION_PATCH["raster_milling"]).simulation.duration_s + 0.01
@@ -202,7 +202,7 @@ def test_validate_uprm_shows_no_optoform_table(tmp_path):
 
 
 def test_optimize_never_recommends_a_speed_it_says_to_avoid(tmp_path):
-    from twin.optimize import optimize
+    from twin.optimization import optimize
 
     # The 705G's thesis tilt frequency puts its order-18 band at ~4104 rpm.
     result = optimize(load_case("uprm"), 4000.0, 4200.0, 20.0, "thesis", tmp_path, confirm_with_twin=False).result
@@ -280,9 +280,9 @@ def test_a_run_over_the_memory_limit_is_refused_with_the_estimate(tmp_path):
 
 
 def test_an_unreachable_scheduler_is_refused_quickly_leaving_nothing(tmp_path, monkeypatch):
-    import twin.sweep
+    import twin.sweeps
 
-    monkeypatch.setattr(twin.sweep, "SCHEDULER_TIMEOUT_S", 1)
+    monkeypatch.setattr(twin.sweeps, "SCHEDULER_TIMEOUT_S", 1)
     result = _cli("sweep", "uprm", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "s"))
     assert result.exit_code == 2 and "scheduler" in result.output and not (tmp_path / "s").exists()
 
@@ -368,7 +368,7 @@ def test_a_damaged_row_file_is_repaired_not_duplicated(tmp_path):
 
 
 def test_resumed_sweep_files_keep_the_column_order_and_bytes(tmp_path):
-    from twin.sweep import SweepResult
+    from twin.sweeps import SweepResult
 
     def files(rows):
         return SweepResult("uprm", "exact", "steady", rows).files()

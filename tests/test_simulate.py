@@ -8,7 +8,7 @@ import pytest
 from conftest import free_case
 from twin.case import load_case
 from twin.forces import step_forces
-from twin.simulate import SimulationError, simulate
+from twin.simulation import SimulationError, simulate
 from twin.trajectory import Trajectory
 
 FIELDS = ("position_m", "tilt_rad", "spin_angle_rad", "spin_rate_rad_per_s", "tool_tip_wp_m")

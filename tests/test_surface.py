@@ -16,7 +16,7 @@ from surface.prescribed import Vibration, prescribed_trajectory
 from surface.raster import raster_cusp_height
 from twin.analytic.exact import simulate_exact
 from twin.case import CaseError, Patch, load_case, load_case_like
-from twin.simulate import simulate
+from twin.simulation import simulate
 
 
 def _aligned_cut(patch, nose_mm=0.762, spacing_um=0.25):

@@ -1,1 +1,22 @@
-"""spindle-twin: MuJoCo digital twin of an aerostatic-bearing UPM spindle."""
+"""spindle-twin: a MuJoCo digital twin of an aerostatic-bearing ultra-precision spindle and
+the surfaces it cuts. The Python API is in twin.api and re-exported here, imported on first
+use so that `import twin` (and the CLI's --help) stays instant."""
+
+from importlib import import_module
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("spindle-twin")
+except PackageNotFoundError:  # a source tree that was never installed
+    __version__ = "0+unknown"
+
+_API = ("Case", "Patch", "MaterialOffsets", "run", "simulate", "cut", "validate", "campbell", "sweep",
+        "optimize", "predict", "bench", "load", "RunResult", "Validation", "CampbellResult", "SweepResult",
+        "OptimizeResult", "Prediction", "BenchResult", "Trajectory")
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(import_module("twin.api"), name)
+    raise AttributeError(f"module 'twin' has no attribute {name!r}")

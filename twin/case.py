@@ -13,7 +13,7 @@ import re
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Annotated, Literal, Union
+from typing import Annotated, Callable, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
@@ -505,6 +505,35 @@ class Case(_Section):
         """The case name as one safe path component (for default output folders)."""
         return safe_name(self.name)
 
+    # --- the Python API ---------------------------------------------------------------
+    @classmethod
+    def preset(cls, name: str) -> "Case":
+        """A built-in case: 'updt' (Optoform 30, face turning) or 'uprm' (705G, raster milling)."""
+        if name not in PRESETS:
+            raise CaseError(f"preset {name!r}: must be one of {', '.join(PRESETS)}")
+        return load_case(name)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Case":
+        """A case TOML file (a record_file is found next to it)."""
+        return load_case(path)
+
+    def updated(self, overrides: dict) -> "Case":
+        """A validated copy with nested overrides, e.g. {"process": {"speed_rpm": 4000}}."""
+        return load_case_like(self, overrides)
+
+    def with_(self, **changes) -> "Case":
+        """A validated copy with changes named section__key, e.g.
+        case.with_(process__speed_rpm=4000, simulation__duration_s=0.1)."""
+        overrides: dict = {}
+        for name, value in changes.items():
+            section, sep, key = name.partition("__")
+            if sep:
+                overrides.setdefault(section, {})[key] = value
+            else:
+                overrides[section] = value
+        return self.updated(overrides)
+
     @property
     def dt(self) -> float:
         """The time step: as given, else the largest 1-2-5 value <= T_min/50."""
@@ -600,8 +629,8 @@ def _known_keys() -> dict[tuple, list[str]]:
 def parse_case(data: dict, plan_patches: bool = True) -> Case:
     """Validate a case mapping; raise CaseError listing every problem.
 
-    plan_patches: also check that the run cutting each [surface] patch is a valid case
-    (so that a case accepted here never fails later, at its patches)."""
+    plan_patches: also run CASE_CHECKS, e.g. that the run cutting each [surface] patch
+    is a valid case (so that a case accepted here never fails later, at its patches)."""
     try:
         case = Case.model_validate(data)
     except ValidationError as exc:
@@ -610,11 +639,9 @@ def parse_case(data: dict, plan_patches: bool = True) -> Case:
         raise CaseError("invalid case:\n  " + "\n  ".join(lines)) from None
     except RecursionError:
         raise CaseError("invalid case: nested too deeply") from None
-    if plan_patches and case.surface.patches:
-        from surface.generate import patch_case  # the patch geometry builds on the case
-
-        for patch in case.surface.patches:
-            patch_case(case, patch)
+    if plan_patches:
+        for check in CASE_CHECKS:
+            check(case)
     return case
 
 
@@ -635,6 +662,11 @@ def load_case_like(case: Case, overrides: dict, plan_patches: bool = True) -> Ca
     """A validated copy of `case` with nested overrides (same rules as a case file)."""
     return parse_case(_merged(case.model_dump(mode="json", exclude_none=True), overrides), plan_patches)
 
+
+# Checks of a whole case that need the layers above this one: surface.generate registers
+# the planning of every patch's cut when it is imported (as twin's API and CLI do), so
+# this module imports nothing above it.
+CASE_CHECKS: list[Callable[[Case], None]] = []
 
 # Keys that give one quantity in alternative units: setting one unsets the others.
 ALTERNATIVES = {"process": (("feed_um_per_rev", "feed_mm_per_min"),)}

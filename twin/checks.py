@@ -20,7 +20,7 @@ from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact
 from twin.case import Case, load_case_like
 from twin.identify import twin_modes_Hz
 from twin.mjcf import ANCHOR_ARM_M
-from twin.simulate import simulate
+from twin.simulation import simulate
 from twin.trajectory import DOFS, Trajectory
 from twin.units import rpm_to_Hz
 

@@ -21,6 +21,7 @@ from pathlib import Path
 import click
 
 from twin.case import Case, load_case
+from twin.engines import ENGINES
 from twin.errors import CaseError, OutputError, SimulationError, SurfaceError
 from twin.io import OutputFolder, json_bytes
 
@@ -210,7 +211,7 @@ def validate(case, out_dir, assignments) -> None:
       spindle-twin validate uprm --out runs/uprm-validate
     """
     # Subcommands import their machinery when used, so `--help` and `run` stay quick.
-    from twin.validate import validate as run_validation
+    from twin.validation import validate as run_validation
 
     spec = _load(case, assignments)
     out_dir = _out_path(out_dir, spec, "-validate")
@@ -237,7 +238,7 @@ def campbell(case, speeds, out_dir, assignments) -> None:
     Example:
       spindle-twin campbell updt --speeds 0:8000:500 --out runs/campbell
     """
-    from twin.campbell import campbell as run_campbell, parse_speeds
+    from twin.campbell_diagram import campbell as run_campbell, parse_speeds
 
     spec = _load(case, assignments)
     speed_list = parse_speeds(speeds)
@@ -257,7 +258,7 @@ def _number_list(text: str, option: str, lo: float, hi: float) -> list[float]:
     return values
 
 
-ENGINE_OPTION = click.option("--engine", type=click.Choice(["exact", "twin", "thesis"]), default="exact",
+ENGINE_OPTION = click.option("--engine", type=click.Choice(list(ENGINES)), default="exact",
                              show_default=True, help="Vibration model behind the prediction.")
 WORKERS_OPTION = click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True,
                               help="Local worker processes.")
@@ -270,7 +271,7 @@ FRESH_OPTION = click.option("--fresh", is_flag=True,
 def _client(scheduler: str | None):
     if scheduler is None:
         return None
-    from twin.sweep import connect
+    from twin.sweeps import connect
 
     return connect(scheduler)
 
@@ -302,9 +303,9 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
     Example:
       spindle-twin sweep uprm --speeds 4000:4900:20 --depths-um 5,10,20 --engine exact --out runs/s
     """
-    from twin.campbell import parse_speeds
-    from twin.predict import MaterialOffsets
-    from twin.sweep import SweepResult, run_sweep
+    from twin.campbell_diagram import parse_speeds
+    from twin.prediction import MaterialOffsets
+    from twin.sweeps import SweepResult, run_sweep
 
     spec = _load(case, assignments)
     speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [spec.process.speed_rpm]
@@ -349,9 +350,9 @@ def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, o
     Example:
       spindle-twin optimize uprm --speed-range 4000:4900 --out runs/opt
     """
-    from twin.campbell import MAX_SPEEDS
+    from twin.campbell_diagram import MAX_SPEEDS
     from twin.case import MAX_SPEED_RPM
-    from twin.optimize import optimize as run_optimize
+    from twin.optimization import optimize as run_optimize
 
     spec = _load(case, assignments)
     if speed_range:
@@ -388,13 +389,13 @@ def bench(quick, out_dir) -> None:
     Example:
       spindle-twin bench --quick --out runs/bench
     """
-    from twin.bench import run_bench, table
+    from twin.benchmark import bench as run_bench
 
     out_dir = _out_path(out_dir, None)
     with OutputFolder(out_dir) as folder:
         result = run_bench(quick)
-        folder.commit({"bench.json": json_bytes(result)})
-    click.echo(table(result))
+        folder.commit(result.files())
+    click.echo(result.table())
     click.echo(f"wrote {out_dir}/bench.json")
 
 

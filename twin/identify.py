@@ -13,7 +13,7 @@ import numpy as np
 
 from twin.case import Case, load_case_like
 from twin.mjcf import build_model
-from twin.simulate import InitialState, run_states
+from twin.simulation import InitialState, run_states
 from twin.units import rpm_to_rad_per_s
 from twin.kinematics import rotation_matrices, tilts_and_spin
 

@@ -22,7 +22,7 @@ from twin.record import recording_bytes
 from twin.report import report_files
 from twin.results import Result, rows_dataframe
 from twin.run_report import characteristic_marks, run_blocks
-from twin.simulate import simulate
+from twin.simulation import simulate
 from twin.summary import run_summary
 from twin.trajectory import Trajectory
 

@@ -14,7 +14,7 @@ cusps and elastic swelling to the heights: Rt + pile-up_feed + pile-up_raster + 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Literal
 
 import numpy as np
@@ -24,19 +24,19 @@ from surface.generate import heightmap, patch_case
 from surface.metrics import roughness_nm
 from surface.raster import contact_times, contact_vibration, layout, raster_surface
 from twin.analytic import thesis
-from twin.analytic.exact import exact_rotor, simulate_exact
+from twin.analytic.exact import exact_rotor
 from twin.analytic.linear import LinearRotor
 from twin.case import Case, Patch, load_case_like
+from twin.engines import ENGINES, engine as run_engine
 from twin.forces import mean_magnitudes_N
 from twin.process import owner
-from twin.simulate import simulate
+from twin.results import Result
 from twin.units import DOF, DOF_TABLE
 
 Engine = Literal["exact", "twin", "thesis"]
 # Profile values along the feed (ISO 4287) and the areal ones (ISO 25178); the thesis's
 # "Rt" of a milled surface (Eq. 5-17: arc cusp + nose cusp) is the areal St.
 ROW_ROUGHNESS = ("Ra_nm", "Rq_nm", "Rz_nm", "Rt_nm", "Sa_nm", "Sq_nm", "Sz_nm", "St_nm")
-ENGINES = ("exact", "twin", "thesis")
 # The patch every prediction cuts: small, so a sweep point is cheap, but with several
 # cusps each way.
 PREDICTION_PATCH = {"turning": Patch(name="predict", radius_mm=3.0, feed_mm=0.04, cross_mm=0.3),
@@ -58,7 +58,10 @@ class MaterialOffsets:
 
 
 @dataclass(frozen=True)
-class Prediction:
+class Prediction(Result):
+    """Predicted roughness and contact vibration at one (speed, depth of cut)."""
+
+    FILE = "prediction.json"
     speed_rpm: float
     depth_um: float
     engine: str
@@ -66,6 +69,19 @@ class Prediction:
     roughness: dict
     vibration_at_contact: dict  # per DOF, nm or µrad: peak |q| at the contacts
     normal_at_contact_nm: float  # peak surface-normal tool-tip displacement at contact
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "Prediction":
+        return cls(**data)
+
+    def headline(self):
+        r = self.roughness
+        return [("engine", self.engine), ("speed (rpm)", self.speed_rpm), ("depth of cut (µm)", self.depth_um),
+                ("St (nm)", r["St_nm"]), ("Sa (nm)", r["Sa_nm"]), ("normal vibration at contact (nm)",
+                                                                self.normal_at_contact_nm)]
 
     def row(self) -> dict:
         modified = {k: v for k, v in self.roughness.items() if k.endswith("_modified_nm")}
@@ -132,7 +148,7 @@ def _raster_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, 
     if engine == "twin" or not pulse_map_applies(case):
         # Recorded or fluctuating forces and unbalance: integrate the whole cut instead.
         cut = patch_case(case, patch)
-        traj = (simulate if engine == "twin" else simulate_exact)(cut)
+        traj = run_engine(engine)(cut)
         at_bottom, rate = contact_vibration(cut, traj, count)
         q = np.column_stack([np.interp(contact_times(case, count), traj.t_s, traj.dofs[:, i])
                              for i in range(5)])
@@ -147,7 +163,7 @@ def _raster_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, 
 
 def _turning_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, np.ndarray, np.ndarray]:
     cut = patch_case(case, patch)
-    traj = {"exact": simulate_exact, "thesis": thesis.simulate_thesis, "twin": simulate}[engine](cut)
+    traj = run_engine(engine)(cut)
     surface = heightmap(cut, traj, patch)
     normal = traj.tool_tip_wp_m[:, 2:3] - np.median(traj.tool_tip_wp_m[:, 2])
     return roughness_nm(surface), traj.dofs - np.median(traj.dofs, axis=0), normal
@@ -160,6 +176,7 @@ RUNNERS = {"turning": _turning_prediction, "raster_milling": _raster_prediction}
 
 def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None,
             depth_um: float | None = None, offsets: MaterialOffsets = MaterialOffsets()) -> Prediction:
+    run_engine(engine)  # an unknown engine is refused before any work
     overrides = {k: v for k, v in (("speed_rpm", speed_rpm), ("depth_um", depth_um)) if v is not None}
     point = load_case_like(case, {"process": overrides}, plan_patches=False) if overrides else case
     kind = owner(point).kind

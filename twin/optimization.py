@@ -14,10 +14,10 @@ from twin.case import Case, load_case_like
 from twin.errors import CaseError
 from twin.figures import figure_png, plt
 from twin.io import json_bytes
-from twin.predict import predict
+from twin.prediction import predict
 from twin.process import owner
 from twin.results import Result, rows_dataframe
-from twin.sweep import run_sweep
+from twin.sweeps import run_sweep
 from twin.units import Hz_to_rpm, rpm_to_Hz
 
 RECOMMENDED = 3

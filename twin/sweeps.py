@@ -28,7 +28,7 @@ from twin.case import Case, parse_case
 from twin.errors import CaseError, TwinError
 from twin.figures import figure_png
 from twin.io import atomic_write_bytes, json_bytes, strict_json
-from twin.predict import ENGINES, MaterialOffsets, predict
+from twin.prediction import ENGINES, MaterialOffsets, predict
 from twin.results import Result, rows_dataframe
 
 ROW_FILE = "sweep.jsonl"

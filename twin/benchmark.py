@@ -14,6 +14,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -26,9 +27,10 @@ from twin.analytic.exact import exact_rotor, simulate_exact, unbalance, wrench_t
 from twin.case import Case, Patch, load_case, load_case_like
 from twin.forces import StepForces, step_forces
 from twin.mjcf import ROTOR_BODY, build_model
-from twin.predict import contact_states
+from twin.prediction import contact_states
 from twin.process import owner
-from twin.simulate import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
+from twin.results import Result
+from twin.simulation import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
                            simulate)
 
 
@@ -190,6 +192,39 @@ def main_job_memory_mb() -> float:
         subprocess.run([sys.executable, "-m", "twin.cli", "run", "--quiet", "--out", str(Path(scratch) / "r")],
                        check=True, cwd=scratch)
     return resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+
+
+@dataclass(frozen=True, eq=False)
+class BenchResult(Result):
+    """bench.json: every figure of one benchmark run (nested keys, ratios under `ratios`)."""
+
+    FILE = "bench.json"
+    figures: dict
+
+    def to_dict(self) -> dict:
+        return self.figures
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "BenchResult":
+        return cls(data)
+
+    def to_dataframe(self):
+        """One row per leaf figure: key path and value."""
+        import pandas as pd
+
+        return pd.json_normalize(self.figures, sep=".").T.rename(columns={0: "value"})
+
+    def table(self) -> str:
+        return table(self.figures)
+
+    def headline(self):
+        f = self.figures
+        return [("twin RTF (UPDT, step loop)", f["twin"]["rtf"]), ("exact RTF (UPDT)", f["exact"]["rtf"]),
+                ("twin over RK45", f["ratios"]["twin_over_rk45"])]
+
+
+def bench(quick: bool = False) -> BenchResult:
+    return BenchResult(run_bench(quick))
 
 
 def run_bench(quick: bool = False) -> dict:

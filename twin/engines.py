@@ -1,0 +1,28 @@
+"""The engines, one registry: each takes a Case and returns its Trajectory.
+
+  twin    MuJoCo, fixed-step RK4, the full rigid-body Newton–Euler equations
+  exact   the exact small-motion linearization of the same physics, solved exactly
+  thesis  the thesis's Eq. 3-21/3-22 (UPDT) and 3-26 (UPRM) as written, solved exactly
+
+`predict`, `sweep`, `optimize` and the CLI's --engine choices all read ENGINES. The
+implementations are imported on first use, so that naming the engines costs nothing.
+"""
+
+from __future__ import annotations
+
+from importlib import import_module
+from typing import Callable
+
+from twin.errors import CaseError
+
+ENGINES = {"exact": ("twin.analytic.exact", "simulate_exact"),
+           "twin": ("twin.simulation", "simulate"),
+           "thesis": ("twin.analytic.thesis", "simulate_thesis")}
+
+
+def engine(name: str) -> Callable:
+    """The engine's `simulate(case) -> Trajectory`."""
+    if name not in ENGINES:
+        raise CaseError(f"engine {name!r}: must be one of {', '.join(ENGINES)}")
+    module, function = ENGINES[name]
+    return getattr(import_module(module), function)
