@@ -1,5 +1,5 @@
-"""`spindle-twin validate` and `campbell`: every twin-vs-exact check of the issue passes on
-both presets, and the outputs carry what the report promises."""
+"""The validation and Campbell studies: every twin-vs-exact check passes on both presets,
+and the outputs carry what the report promises."""
 
 import base64
 import json
@@ -8,15 +8,20 @@ import re
 import pytest
 from click.testing import CliRunner
 
+from twin.case import load_case
 from twin.cli import main
+from twin.io import strict_json
+from twin.validation import validate
 
 
-@pytest.mark.parametrize("preset", ["updt", "uprm"])
-def test_validate_passes_on_the_presets(preset, tmp_path):
-    out = tmp_path / preset
-    result = CliRunner().invoke(main, ["validate", preset, "--out", str(out)], catch_exceptions=False)
-    assert result.exit_code == 0, result.output
-    report = json.loads((out / "validate.json").read_text())
+@pytest.fixture(scope="module", params=["updt", "uprm"])
+def validation(request):
+    """The validation study on each preset, once (the CLI end to end: test_readme.py)."""
+    return validate(load_case(request.param))
+
+
+def test_validate_passes_on_the_presets(validation):
+    report = validation.to_dict()
     assert report["passed"] is True
     checks = {c["name"]: c for c in report["checks"]}
     for c in checks.values():
@@ -30,18 +35,22 @@ def test_validate_passes_on_the_presets(preset, tmp_path):
         assert checks[f"steady_drift_{dof}"]["twin"] <= 0.01
     for dof in ("tilt_alpha", "tilt_beta"):  # the tilt error is RK4's: halving the step gains 16x
         assert checks[f"halving_{dof}"]["twin"] >= 16
-    html = (out / "report.html").read_text()
+    files = validation.files()
+    assert json.loads(files["validate.json"]) == strict_json(report)  # what the file holds, NaN/inf as null
+    html = files["report.html"].decode()
     images = re.findall(r"src='data:image/png;base64,([^']+)'", html)
     assert len(images) == 4 and all(len(base64.b64decode(i)) > 1000 for i in images)
     assert "inertial" in html and "rotating" in html
 
 
-def test_validate_reports_thesis_tables_for_updt(tmp_path):
-    out = tmp_path / "v"
-    CliRunner().invoke(main, ["validate", "updt", "--out", str(out)], catch_exceptions=False)
-    thesis = json.loads((out / "validate.json").read_text())["thesis_checks"]
+def test_validate_reports_thesis_tables_for_the_optoform_only(validation):
+    report = validation.to_dict()
+    if validation.case.name == "uprm":  # the 705G: no thesis table is its own
+        assert report["thesis_checks"] == []
+        return
+    thesis = report["thesis_checks"]
     assert len(thesis) == 4 + 14 + 9 and all(c["passed"] for c in thesis)
-    rows = {r["mode"]: r for r in json.loads((out / "validate.json").read_text())["frequencies"]}
+    rows = {r["mode"]: r for r in report["frequencies"]}
     # At 3000 rpm the workpiece sees the forward whirl one SRF lower.
     assert rows["tilt_forward"]["exact_rotating_Hz"] == pytest.approx(rows["tilt_forward"]["exact_inertial_Hz"] - 50)
 

@@ -417,13 +417,13 @@ class Patch(_Section):
     cross_lead_in_mm: Span(0, 1e3) = 0.0
 
 
-class SurfaceSpec(_Section):
+class SurfaceSettings(_Section):
     spacing_um: Annotated[float, Field(ge=0.05, le=50)] = 0.5
     nose_margin_nm: Annotated[float, Field(gt=0, le=1000)] = 50.0
     patches: list[Patch] = []
 
     @model_validator(mode="after")
-    def _unique(self) -> "SurfaceSpec":
+    def _unique(self) -> "SurfaceSettings":
         names = [p.name for p in self.patches]
         if len(set(names)) != len(names):
             raise ValueError(f"surface.patches: names must be unique (got {names})")
@@ -437,7 +437,7 @@ class Case(_Section):
     process: Process
     forces: Forces = Forces()
     simulation: Simulation = Simulation()
-    surface: SurfaceSpec = SurfaceSpec()
+    surface: SurfaceSettings = SurfaceSettings()
 
     @model_validator(mode="after")
     def _time_step(self) -> "Case":
@@ -595,7 +595,7 @@ def _describe(error: dict, known: dict[tuple, list[str]]) -> str:
     return f"{message} (allowed: {bounds})" if bounds else message
 
 
-_SECTIONS = {"spindle": Spindle, "forces": Forces, "simulation": Simulation, "surface": SurfaceSpec,
+_SECTIONS = {"spindle": Spindle, "forces": Forces, "simulation": Simulation, "surface": SurfaceSettings,
              "turning": Turning, "raster_milling": RasterMilling}
 _BOUND_WORDS = (("ge", "{} <= value"), ("gt", "{} < value"), ("le", "value <= {}"), ("lt", "value < {}"))
 
@@ -622,7 +622,7 @@ def _known_keys() -> dict[tuple, list[str]]:
         ("process", "raster_milling"): list(RasterMilling.model_fields),
         ("forces",): list(Forces.model_fields),
         ("simulation",): list(Simulation.model_fields),
-        ("surface",): list(SurfaceSpec.model_fields),
+        ("surface",): list(SurfaceSettings.model_fields),
     }
 
 

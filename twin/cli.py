@@ -150,7 +150,7 @@ def main() -> None:
 
 
 @main.command()
-@click.argument("case", default="updt")
+@click.argument("case_name", metavar="CASE", default="updt")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Run folder (default runs/<case>-<UTC time>).")
 @click.option("--duration", "duration_s", type=float, default=None, help="Simulated time, s.")
@@ -166,7 +166,7 @@ def main() -> None:
               help="Refuse a run whose estimated memory exceeds this.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--json", "as_json", is_flag=True, help="Print summary.json to stdout.")
-def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface, no_rrd, max_memory_gb,
+def run(case_name, out_dir, duration_s, dt_s, start, method, assignments, no_surface, no_rrd, max_memory_gb,
         quiet, as_json) -> None:
     """Simulate CASE; write trajectory.npz, summary.json, report.{html,md}, recording.rrd
     and, for every patch of the case's [surface] section, surface_<patch>.{npz,png,x3p,stl}
@@ -180,14 +180,14 @@ def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface,
     from twin.preflight import check_budget, plan_run
 
     began = time.perf_counter()
-    spec = _load(case, assignments, duration_s=duration_s, dt_s=dt_s, start=start, method=method)
+    case = _load(case_name, assignments, duration_s=duration_s, dt_s=dt_s, start=start, method=method)
     with_surfaces = not no_surface
-    plan = plan_run(spec, with_surfaces)
-    out_dir = _out_path(out_dir, spec)
+    plan = plan_run(case, with_surfaces)
+    out_dir = _out_path(out_dir, case)
     check_budget(plan, out_dir, max_memory_gb)
     with OutputFolder(out_dir) as folder:
-        with _progress(plan.steps, quiet, unit="step", desc=spec.name) as bar:
-            result = run_job(spec, with_surfaces, not no_rrd, on_chunk=bar.update, plan=plan)
+        with _progress(plan.steps, quiet, unit="step", desc=case.name) as bar:
+            result = run_job(case, with_surfaces, not no_rrd, on_chunk=bar.update, plan=plan)
         folder.commit(result.files())
     if as_json:
         click.echo(json.dumps(result.summary, indent=2, sort_keys=True))
@@ -197,11 +197,11 @@ def run(case, out_dir, duration_s, dt_s, start, method, assignments, no_surface,
 
 
 @main.command()
-@click.argument("case", default="updt")
+@click.argument("case_name", metavar="CASE", default="updt")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-validate-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-def validate(case, out_dir, assignments) -> None:
+def validate(case_name, out_dir, assignments) -> None:
     """Run twin, exact and thesis models on CASE; write validate.json and report.{md,html}.
 
     Exit code 0 only if every twin-vs-exact check passes (1 otherwise).
@@ -213,10 +213,10 @@ def validate(case, out_dir, assignments) -> None:
     # Subcommands import their machinery when used, so `--help` and `run` stay quick.
     from twin.validation import validate as run_validation
 
-    spec = _load(case, assignments)
-    out_dir = _out_path(out_dir, spec, "-validate")
+    case = _load(case_name, assignments)
+    out_dir = _out_path(out_dir, case, "-validate")
     with OutputFolder(out_dir) as folder:
-        result = run_validation(spec)
+        result = run_validation(case)
         folder.commit(result.files())
     failed = [c.name for c in result.checks if not c.passed]
     click.echo(f"{'PASSED' if result.passed else 'FAILED'}: {len(result.checks) - len(failed)} of "
@@ -226,12 +226,12 @@ def validate(case, out_dir, assignments) -> None:
 
 
 @main.command()
-@click.argument("case", default="updt")
+@click.argument("case_name", metavar="CASE", default="updt")
 @click.option("--speeds", default="0:8000:500", show_default=True, help="rpm: start:stop:step or a,b,c.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-campbell-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-def campbell(case, speeds, out_dir, assignments) -> None:
+def campbell(case_name, speeds, out_dir, assignments) -> None:
     """Campbell diagram of CASE: twin (identified), exact and thesis frequencies vs speed.
 
     \b
@@ -240,11 +240,11 @@ def campbell(case, speeds, out_dir, assignments) -> None:
     """
     from twin.campbell_diagram import campbell as run_campbell, parse_speeds
 
-    spec = _load(case, assignments)
+    case = _load(case_name, assignments)
     speed_list = parse_speeds(speeds)
-    out_dir = _out_path(out_dir, spec, "-campbell")
+    out_dir = _out_path(out_dir, case, "-campbell")
     with OutputFolder(out_dir) as folder:
-        folder.commit(run_campbell(spec, speed_list).files())
+        folder.commit(run_campbell(case, speed_list).files())
     click.echo(f"wrote {out_dir}/ (campbell.json, campbell.csv, campbell.png)")
 
 
@@ -277,7 +277,7 @@ def _client(scheduler: str | None):
 
 
 @main.command()
-@click.argument("case", default="updt")
+@click.argument("case_name", metavar="CASE", default="updt")
 @click.option("--speeds", default=None, help="rpm: start:stop:step or a,b,c (default: the case speed).")
 @click.option("--depths-um", default=None, help="Depths of cut, µm, comma list (default: the case depth).")
 @ENGINE_OPTION
@@ -293,7 +293,7 @@ def _client(scheduler: str | None):
 @click.option("--swelling-nm", type=click.FloatRange(0, 1000), default=0.0, help="Thesis 'modified' prediction: ~20 nm.")
 @FRESH_OPTION
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
+def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
           pile_up_raster_nm, swelling_nm, fresh, quiet) -> None:
     """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
 
@@ -307,18 +307,18 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
     from twin.prediction import MaterialOffsets
     from twin.sweeps import SweepResult, run_sweep
 
-    spec = _load(case, assignments)
-    speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [spec.process.speed_rpm]
-    depth_list = _number_list(depths_um, "--depths-um", 0, 1e4) if depths_um else [spec.process.depth_um]
+    case = _load(case_name, assignments)
+    speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [case.process.speed_rpm]
+    depth_list = _number_list(depths_um, "--depths-um", 0, 1e4) if depths_um else [case.process.depth_um]
     offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
-    out_dir = _out_path(out_dir, spec, "-sweep")
+    out_dir = _out_path(out_dir, case, "-sweep")
     client = _client(scheduler)
     try:
         with OutputFolder(out_dir) as folder, _progress(len(speed_list) * len(depth_list), quiet,
                                                          unit="point") as bar:
-            rows, computed = run_sweep(spec, speed_list, depth_list, engine, out_dir, workers, client,
+            rows, computed = run_sweep(case, speed_list, depth_list, engine, out_dir, workers, client,
                                        on_row=lambda _: bar.update(), offsets=offsets, fresh=fresh)
-            result = SweepResult(spec.name, engine, spec.simulation.start, rows, computed)
+            result = SweepResult(case.name, engine, case.simulation.start, rows, computed)
             folder.update(result.files())
     finally:
         if client is not None:
@@ -329,7 +329,7 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
 
 
 @main.command()
-@click.argument("case", default="uprm")
+@click.argument("case_name", metavar="CASE", default="uprm")
 @click.option("--speed-range", default=None, help="rpm lo:hi (default ±10 % of the case speed).")
 @click.option("--step", "step_rpm", type=click.FloatRange(min=0.01, max=10000), default=20.0, show_default=True,
               help="Sweep step, rpm.")
@@ -342,7 +342,7 @@ def sweep(case, speeds, depths_um, engine, workers, scheduler, out_dir, assignme
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 @FRESH_OPTION
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments, fresh,
+def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments, fresh,
              quiet) -> None:
     """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.
 
@@ -354,21 +354,21 @@ def optimize(case, speed_range, step_rpm, engine, workers, scheduler, no_twin, o
     from twin.case import MAX_SPEED_RPM
     from twin.optimization import optimize as run_optimize
 
-    spec = _load(case, assignments)
+    case = _load(case_name, assignments)
     if speed_range:
         bounds = speed_range.replace(":", ",").split(",")
         lo, hi = _number_list(speed_range.replace(":", ","), "--speed-range", 0, MAX_SPEED_RPM) \
             if len(bounds) == 2 else (0.0, 0.0)
     else:
-        lo, hi = 0.9 * spec.process.speed_rpm, min(1.1 * spec.process.speed_rpm, MAX_SPEED_RPM)
+        lo, hi = 0.9 * case.process.speed_rpm, min(1.1 * case.process.speed_rpm, MAX_SPEED_RPM)
     if not 1 <= lo < hi or (hi - lo) / step_rpm + 1 > MAX_SPEEDS:
         raise CaseError(f"--speed-range {lo:g}:{hi:g} --step {step_rpm:g}: need 1 <= lo < hi <= "
                         f"{MAX_SPEED_RPM:g} rpm and at most {MAX_SPEEDS} speeds")
-    out_dir = _out_path(out_dir, spec, "-optimize")
+    out_dir = _out_path(out_dir, case, "-optimize")
     client = _client(scheduler)
     try:
         with OutputFolder(out_dir) as folder, _progress(int((hi - lo) / step_rpm) + 1, quiet, unit="point") as bar:
-            result = run_optimize(spec, lo, hi, step_rpm, engine, out_dir, workers, client,
+            result = run_optimize(case, lo, hi, step_rpm, engine, out_dir, workers, client,
                                   confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh)
             folder.update(result.files())
     finally:
@@ -423,11 +423,11 @@ def view(run_dir) -> None:
 
 
 @main.command()
-@click.argument("case")
+@click.argument("case_name", metavar="CASE")
 @click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
               help="Where to write the MJCF XML ('-' for standard output).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-def mjcf(case, output, assignments) -> None:
+def mjcf(case_name, output, assignments) -> None:
     """Write the MuJoCo model (MJCF) of CASE.
 
     \b
@@ -437,7 +437,7 @@ def mjcf(case, output, assignments) -> None:
     from twin.io import atomic_write_bytes
     from twin.mjcf import to_xml
 
-    xml = to_xml(_load(case, assignments))
+    xml = to_xml(_load(case_name, assignments))
     if str(output) == "-":
         click.echo(xml, nl=False)
     else:
@@ -445,9 +445,9 @@ def mjcf(case, output, assignments) -> None:
 
 
 @main.command()
-@click.argument("case", default="updt")
+@click.argument("case_name", metavar="CASE", default="updt")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-def check(case, assignments) -> None:
+def check(case_name, assignments) -> None:
     """Validate CASE and print its SI parameters, time step, natural frequencies and what
     `run` will cost (every patch's run planned, a recorded force read).
 
@@ -457,23 +457,23 @@ def check(case, assignments) -> None:
     """
     from twin.preflight import plan_run
 
-    spec = _load(case, assignments)
-    plan = plan_run(spec)
-    s = spec.spindle
+    case = _load(case_name, assignments)
+    plan = plan_run(case)
+    s = case.spindle
     report = {
-        "case": spec.name,
-        "process": spec.process.kind,
-        "dt_s": spec.dt,
-        "steps": spec.n_steps,
+        "case": case.name,
+        "process": case.process.kind,
+        "dt_s": case.dt,
+        "steps": case.n_steps,
         "tilt_stiffness_N_m_per_rad": s.k_tilt,
         "radial_damping_N_s_per_m": s.c_radial,
         "axial_damping_N_s_per_m": s.c_axial,
         "tilt_damping_N_m_s_per_rad": s.d_tilt,
-        "natural_frequencies_Hz": s.natural_frequencies_Hz(spec.process.speed_rpm),
+        "natural_frequencies_Hz": s.natural_frequencies_Hz(case.process.speed_rpm),
         "run_estimate": {"steps": plan.steps, "surface_points": plan.grid_points,
                          "memory_GiB": plan.memory_bytes / 2**30, "disk_MiB": plan.disk_bytes / 2**20,
                          "time_s": plan.seconds},
-        "warnings": spec.plausibility_warnings(),
+        "warnings": case.plausibility_warnings(),
     }
     click.echo(json.dumps(report, indent=2))
 

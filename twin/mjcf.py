@@ -128,20 +128,20 @@ def build_spec(case: Case) -> mujoco.MjSpec:
     where, position = process.tool_site()
     _site(bodies[where], TOOL_SITE, position)
 
-    for tendon_spec in bearing_tendons(case):
-        point = np.array(tendon_spec.rotor_point)
-        anchor = point - ANCHOR_ARM_M * np.array(tendon_spec.direction)
-        _site(rotor, f"{tendon_spec.name}_rotor", point)
-        _site(world, f"{tendon_spec.name}_anchor", anchor)
+    for bearing in bearing_tendons(case):
+        point = np.array(bearing.rotor_point)
+        anchor = point - ANCHOR_ARM_M * np.array(bearing.direction)
+        _site(rotor, f"{bearing.name}_rotor", point)
+        _site(world, f"{bearing.name}_anchor", anchor)
         tendon = spec.add_tendon()
-        tendon.name = tendon_spec.name
-        tendon.stiffness = [tendon_spec.stiffness, 0.0, 0.0]
-        tendon.damping = [tendon_spec.damping, 0.0, 0.0]
+        tendon.name = bearing.name
+        tendon.stiffness = [bearing.stiffness, 0.0, 0.0]
+        tendon.damping = [bearing.damping, 0.0, 0.0]
         tendon.springlength = [ANCHOR_ARM_M, ANCHOR_ARM_M]
         tendon.width = 0.0005
         tendon.rgba = list(_TENDON)
-        tendon.wrap_site(f"{tendon_spec.name}_anchor")
-        tendon.wrap_site(f"{tendon_spec.name}_rotor")
+        tendon.wrap_site(f"{bearing.name}_anchor")
+        tendon.wrap_site(f"{bearing.name}_rotor")
 
     motor = spec.add_actuator()
     motor.name = MOTOR

@@ -147,7 +147,7 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
     if not rows:
         raise CaseError(f"optimize: no speed in {lo:g}..{hi:g} rpm could be predicted; first reason: "
                         f"{failed[0]['error']}")
-    rt = np.array([r[OBJECTIVE] for r in rows])
+    st = np.array([r[OBJECTIVE] for r in rows])
     modes = exact_mode_frequencies_Hz(case)
     avoid = [{"mode": r["mode"], "order": r["order"], "low_rpm": r["speed_rpm"] - step,
               "high_rpm": r["speed_rpm"] + step}
@@ -157,9 +157,9 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
         return any(band["low_rpm"] <= rows[i]["speed_rpm"] <= band["high_rpm"] for band in avoid)
 
     # A recommendation never sits in a band the same result says to avoid.
-    order = sorted((i for i in local_minima(rt) if not avoided(i)), key=lambda i: rt[i])[:RECOMMENDED]
+    order = sorted((i for i in local_minima(st) if not avoided(i)), key=lambda i: st[i])[:RECOMMENDED]
     if not order:
-        order = sorted((i for i in range(len(rows)) if not avoided(i)), key=lambda i: rt[i])[:1]
+        order = sorted((i for i in range(len(rows)) if not avoided(i)), key=lambda i: st[i])[:1]
     if not order:
         raise CaseError(f"optimize: every speed in {lo:g}..{hi:g} rpm lies in a resonance band; "
                         "widen --speed-range")
@@ -169,7 +169,7 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
         return {"speed_rpm": rows[i]["speed_rpm"], "St_nm": rows[i]["St_nm"], "Rt_nm": rows[i]["Rt_nm"],
                 "Rz_nm": rows[i]["Rz_nm"], "mode_ratios": {m: f / srf for m, f in modes.items()}}
 
-    best, worst = order[0], int(np.argmax(rt))
+    best, worst = order[0], int(np.argmax(st))
     result = {
         "engine": engine, "start": case.simulation.start, "depth_um": case.process.depth_um,
         "objective": OBJECTIVE,
