@@ -5,31 +5,36 @@
     <flag constraint="disable" contact="disable" autoreset="disable"/>
   </option>
 
+  <default>
+    <geom contype="0" conaffinity="0" group="1"/>
+    <site size="0.001 0.001 0.001"/>
+  </default>
+
   <worldbody>
-    <geom name="workpiece" size="0.01 0.02 0.02" pos="-0.032997 0 0.18" type="box" contype="0" conaffinity="0" group="1" rgba="0.83 0.85 0.88 1"/>
-    <site name="radial_x_front_anchor" size="0.001" pos="-1 0 0.20219"/>
-    <site name="radial_x_rear_anchor" size="0.001" pos="-1 0 -0.20219"/>
-    <site name="radial_y_front_anchor" size="0.001" pos="0 -1 0.20219"/>
-    <site name="radial_y_rear_anchor" size="0.001" pos="0 -1 -0.20219"/>
-    <site name="damper_x_anchor" size="0.001" pos="-1 0 0"/>
-    <site name="damper_y_anchor" size="0.001" pos="0 -1 0"/>
-    <site name="axial_anchor" size="0.001" pos="0 0 -1"/>
+    <geom name="workpiece" size="0.01 0.02 0.02" pos="-0.032997 0 0.18" type="box" rgba="0.83 0.85 0.88 1"/>
+    <site name="radial_x_front_anchor" pos="-1 0 0.20219"/>
+    <site name="radial_x_rear_anchor" pos="-1 0 -0.20219"/>
+    <site name="radial_y_front_anchor" pos="0 -1 0.20219"/>
+    <site name="radial_y_rear_anchor" pos="0 -1 -0.20219"/>
+    <site name="damper_x_anchor" pos="-1 0 0"/>
+    <site name="damper_y_anchor" pos="0 -1 0"/>
+    <site name="axial_anchor" pos="0 0 -1"/>
     <body name="rotor">
       <inertial pos="0 0 0" mass="2.5" diaginertia="0.01503 0.01503 0.00025"/>
       <joint name="rotor_free" type="free"/>
-      <geom name="shaft" size="0.025 0.12" type="cylinder" contype="0" conaffinity="0" group="1" rgba="0.62 0.64 0.68 1"/>
-      <geom name="thrust_disk" size="0.05 0.005" pos="0 0 -0.12" type="cylinder" contype="0" conaffinity="0" group="1" rgba="0.62 0.64 0.68 1"/>
-      <geom name="flycutter_arm" size="0.0115 0.004 0.004" pos="0.0115 0 0.18" type="box" contype="0" conaffinity="0" group="1" rgba="0.78 0.62 0.3 1"/>
-      <geom name="flycutter_tool" size="0.0015" pos="0.023 0 0.18" contype="0" conaffinity="0" group="1" rgba="0.3 0.75 0.95 1"/>
-      <site name="spin_axis" size="0.001"/>
-      <site name="tool_tip" size="0.001" pos="0.023 0 0.18"/>
-      <site name="radial_x_front_rotor" size="0.001" pos="0 0 0.20219"/>
-      <site name="radial_x_rear_rotor" size="0.001" pos="0 0 -0.20219"/>
-      <site name="radial_y_front_rotor" size="0.001" pos="0 0 0.20219"/>
-      <site name="radial_y_rear_rotor" size="0.001" pos="0 0 -0.20219"/>
-      <site name="damper_x_rotor" size="0.001"/>
-      <site name="damper_y_rotor" size="0.001"/>
-      <site name="axial_rotor" size="0.001"/>
+      <geom name="shaft" size="0.025 0.12" type="cylinder" rgba="0.62 0.64 0.68 1"/>
+      <geom name="thrust_disk" size="0.05 0.005" pos="0 0 -0.12" type="cylinder" rgba="0.62 0.64 0.68 1"/>
+      <geom name="flycutter_arm" size="0.0115 0.004 0.004" pos="0.0115 0 0.18" type="box" rgba="0.78 0.62 0.3 1"/>
+      <geom name="flycutter_tool" size="0.0015" pos="0.023 0 0.18" rgba="0.3 0.75 0.95 1"/>
+      <site name="spin_axis"/>
+      <site name="tool_tip" pos="0.023 0 0.18"/>
+      <site name="radial_x_front_rotor" pos="0 0 0.20219"/>
+      <site name="radial_x_rear_rotor" pos="0 0 -0.20219"/>
+      <site name="radial_y_front_rotor" pos="0 0 0.20219"/>
+      <site name="radial_y_rear_rotor" pos="0 0 -0.20219"/>
+      <site name="damper_x_rotor"/>
+      <site name="damper_y_rotor"/>
+      <site name="axial_rotor"/>
     </body>
   </worldbody>
 

@@ -44,8 +44,8 @@ class RasterLayout:
 def _pitches(p: RasterMilling) -> tuple[float, float, float, float]:
     """(feed pitch, its profile radius, line pitch, its profile radius)."""
     if p.strategy == "horizontal":
-        return p.feed_per_rev, p.d1, p.step, p.nose_radius
-    return p.feed_per_rev, p.nose_radius, p.step, p.d1
+        return p.feed_per_rev, p.swing_radius, p.step, p.nose_radius
+    return p.feed_per_rev, p.nose_radius, p.step, p.swing_radius
 
 
 def layout(case: Case, patch: Patch) -> RasterLayout:
@@ -167,12 +167,12 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
                 along, across = feed - feed_c, cross - line_offset
                 dy, dz = (along, across) if horizontal else (across, along)
                 # The tip moves along −y: it passes y_c + dy at asin(dy/d1)/Ω before the bottom.
-                lead = -np.arcsin(np.clip(dy / p.d1, -1, 1)) / omega
+                lead = -np.arcsin(np.clip(dy / p.swing_radius, -1, 1)) / omega
                 vib = [at_bottom[c, i] + rate[c, i] * lead for i in range(3)]
                 dy, dz = dy - vib[1], dz - vib[2]
-                arc = p.d1 - np.sqrt(np.maximum(p.d1**2 - dy**2, 0.0))
+                arc = p.swing_radius - np.sqrt(np.maximum(p.swing_radius**2 - dy**2, 0.0))
                 nose = p.nose_radius - np.sqrt(np.maximum(p.nose_radius**2 - dz**2, 0.0))
-                reach = (np.abs(dy) < p.d1) & (np.abs(dz) < p.nose_radius)
+                reach = (np.abs(dy) < p.swing_radius) & (np.abs(dz) < p.nose_radius)
                 best = np.minimum(best, np.where(reach, arc + nose - p.depth + vib[0], np.inf))
         return best
 

@@ -188,7 +188,7 @@ def test_thesis_engine_updt_tilt_vibrates_at_the_srf_with_the_rederived_amplitud
                               "spindle": {"unbalance_um": 0.0, "angular_damping_ratio": 0.0}})
     traj = thesis.simulate_thesis(case)
     p, s = case.process, case.spindle
-    s1 = (0.003 * p.d2 + 0.05 * p.d1) / s.J_t
+    s1 = (0.003 * p.d2 + 0.05 * p.tool_radius) / s.J_t
     s2 = 0.05 * p.d2 / s.J_t
     coef = thesis.tilt_particular(s, p.speed_rpm, 0.0, s1, s2)
     amplitude = math.hypot(coef["theta1"], coef["theta2"])

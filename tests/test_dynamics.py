@@ -11,7 +11,7 @@ import pytest
 
 from conftest import free_case, kicked
 from twin.identify import matrix_pencil
-from twin.mjcf import build_model
+from twin.mjcf import build_model, build_twin
 from twin.simulation import run_states, simulate
 from twin.kinematics import rotation_matrices, tilts_and_spin
 
@@ -19,8 +19,7 @@ STRIDE = 5  # 20 kHz sampling of a 1e-5 s run: 10x the highest mode, few thousan
 
 
 def _free_response(case, start):
-    model = build_model(case)
-    qpos, qvel = run_states(case, model, np.zeros((case.n_steps, 6)), start)
+    qpos, qvel = run_states(case, build_twin(case), np.zeros((case.n_steps, 6)), start)
     tilt, _ = tilts_and_spin(rotation_matrices(qpos[:, 3:7]), np.zeros(len(qpos)))
     return qpos, qvel, tilt
 
@@ -111,10 +110,11 @@ def _vibration_energy(case, model, qpos, qvel):
 def _energy_drift(dt):
     case = free_case(spindle={"linear_damping_ratio": 0.0, "angular_damping_ratio": 0.0},
                      process={"speed_rpm": 5000.0}, simulation={"duration_s": 0.5, "dt_s": dt})
-    model = build_model(case)
+    twin = build_twin(case)
+    model = twin.model
     v0, d2 = 1e-5, 0.06  # equal velocity at the tool tip from translation and from tilt
     start = kicked([v0, v0, v0, v0 / d2, v0 / d2, 0], spin=2 * math.pi * 5000 / 60)
-    qpos, qvel = run_states(case, model, np.zeros((case.n_steps, 6)), start)
+    qpos, qvel = run_states(case, twin, np.zeros((case.n_steps, 6)), start)
     ends = [0, case.n_steps]
     energy = _vibration_energy(case, model, qpos[ends], qvel[ends])
     # RK4 on an undamped mode of rate ω keeps |R(iωh)|² = 1 − (ωh)⁶/72 + (ωh)⁸/576 per step.

@@ -67,7 +67,7 @@ def test_steady_state_st_is_the_ideal_cusp_at_every_speed(steady_uprm_sweep):
     resonance or not (the refined peaks leave no grid-dependent spread)."""
     case, rows = steady_uprm_sweep
     p = case.process
-    ideal = (p.d1 - math.sqrt(p.d1**2 - p.feed_per_rev**2 / 4)
+    ideal = (p.swing_radius - math.sqrt(p.swing_radius**2 - p.feed_per_rev**2 / 4)
              + p.nose_radius - math.sqrt(p.nose_radius**2 - p.step**2 / 4)) * 1e9
     st = np.array([r["St_nm"] for r in rows])
     np.testing.assert_allclose(st, ideal, rtol=5e-4)

@@ -176,7 +176,7 @@ def test_ideal_raster_cusp_eq_5_17_for_random_grid_offsets():
     rng = np.random.default_rng(11)
     case = load_case("uprm", {"forces": {"model": "none"}})
     p = case.process
-    ideal = raster_cusp_height(p.d1, p.feed_per_rev, p.nose_radius, p.step, half_shift=False)
+    ideal = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, half_shift=False)
     for _ in range(20):
         patch = Patch(name="p", feed_mm=0.06 + rng.uniform(0, 0.01), cross_mm=0.03 + rng.uniform(0, 0.01))
         plan = layout(case, patch)

@@ -58,7 +58,7 @@ TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "dept
 def test_raster_zero_shift_rt_is_eq_5_17(overrides):
     cut, surface = _raster(overrides, Patch(name="p", feed_mm=0.08, cross_mm=0.04))
     p = cut.process
-    d1, f, r, s = p.d1, p.feed_per_rev, p.nose_radius, p.step
+    d1, f, r, s = p.swing_radius, p.feed_per_rev, p.nose_radius, p.step
     eq_5_17 = d1 - math.sqrt(d1**2 - (f / 2) ** 2) + r - math.sqrt(r**2 - (s / 2) ** 2)
     assert areal_roughness(surface)["St"] == pytest.approx(eq_5_17, rel=0.02)
 
@@ -67,7 +67,7 @@ def test_raster_vertical_cutting_swaps_the_cusps():
     """Vertical: feed cusps from the nose (pitch f), raster cusps from the arc (pitch s_r)."""
     cut, surface = _raster({"process": {"strategy": "vertical"}}, Patch(name="p", feed_mm=0.06, cross_mm=0.06))
     p = cut.process
-    d1, f, r, s = p.d1, p.feed_per_rev, p.nose_radius, p.step
+    d1, f, r, s = p.swing_radius, p.feed_per_rev, p.nose_radius, p.step
     expected = d1 - math.sqrt(d1**2 - (s / 2) ** 2) + r - math.sqrt(r**2 - (f / 2) ** 2)
     assert areal_roughness(surface)["St"] == pytest.approx(expected, rel=0.02)
 
@@ -76,8 +76,8 @@ def test_raster_half_shift_cusp_height_rederived():
     cut, surface = _raster(TABLE_6_3, Patch(name="p", feed_mm=0.08, cross_mm=0.04), shift_um=10.0,
                            spacing_um=0.1)
     p = cut.process
-    predicted = raster_cusp_height(p.d1, p.feed_per_rev, p.nose_radius, p.step, half_shift=True)
-    zero = raster_cusp_height(p.d1, p.feed_per_rev, p.nose_radius, p.step, half_shift=False)
+    predicted = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, half_shift=True)
+    zero = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, half_shift=False)
     assert areal_roughness(surface)["St"] == pytest.approx(predicted, rel=0.03)
     assert 21.0e-9 < predicted < zero < 22.1e-9  # the printed Eq. 5-18 gives ~60 nm here
 

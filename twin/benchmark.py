@@ -26,7 +26,7 @@ from surface.generate import heightmap, patch_case
 from twin.analytic.exact import exact_rotor, simulate_exact, unbalance, wrench_to_dof
 from twin.case import Case, Patch, load_case, load_case_like
 from twin.forces import StepForces, step_forces
-from twin.mjcf import ROTOR_BODY, build_model
+from twin.mjcf import build_twin
 from twin.prediction import contact_states
 from twin.process import owner
 from twin.results import Result
@@ -87,14 +87,15 @@ def rk45(case: Case, forces: StepForces, rtol: float) -> np.ndarray:
 
 def rollout_batch(case: Case, batch: int, threads: int, steps: int) -> float:
     """Wall time of `batch` rotors for `steps` steps through mujoco.rollout."""
-    model = build_model(case)
+    build = build_twin(case)
+    model = build.model
     datas = [mujoco.MjData(model) for _ in range(threads)]
     forces = bench_forces(load_case_like(case, {"simulation": {"duration_s": steps * case.dt}}))
     start = initial_state(case, forces)
     data = datas[0]
     data.qpos[:], data.qvel[:] = start.qpos, start.qvel
     wrench = forces.wrench[:steps]
-    control = rollout_control(model, model.body(ROTOR_BODY).id, wrench, motor_command(case, start, wrench))
+    control = rollout_control(model, build.rotor_id, wrench, motor_command(case, start, wrench))
     began = time.perf_counter()
     rollout.rollout(model, datas, np.tile(full_state(model, data), (batch, 1)),
                     np.tile(control, (batch, 1, 1)), control_spec=ROLLOUT_CONTROL)

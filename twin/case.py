@@ -261,7 +261,8 @@ class Turning(_Section):
         return self.nose_radius_mm * 1e-3
 
     @property
-    def d1(self) -> float:
+    def tool_radius(self) -> float:
+        """d1 of the thesis: where the tool starts on the face."""
         return self.tool_radius_mm * 1e-3
 
     @property
@@ -324,7 +325,8 @@ class RasterMilling(_Section):
         return self.depth_um * 1e-6
 
     @property
-    def d1(self) -> float:
+    def swing_radius(self) -> float:
+        """d1 of the thesis: the fly-cutter tip's distance from the spin axis."""
         return self.swing_radius_mm * 1e-3
 
     @property
@@ -347,7 +349,7 @@ class RasterMilling(_Section):
     @property
     def contact_half_angle(self) -> float:
         """Half the spindle angle during which the tip is below the workpiece surface."""
-        return math.acos((self.d1 - self.depth) / self.d1)
+        return math.acos((self.swing_radius - self.depth) / self.swing_radius)
 
     @property
     def contact_time(self) -> float:

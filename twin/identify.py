@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.case import Case, load_case_like
-from twin.mjcf import build_model
+from twin.mjcf import build_twin
 from twin.simulation import InitialState, run_states
 from twin.units import rpm_to_rad_per_s
 from twin.kinematics import rotation_matrices, tilts_and_spin
@@ -70,7 +70,7 @@ def twin_modes_Hz(case: Case, speed_rpm: float) -> dict[str, float]:
     omega = rpm_to_rad_per_s(speed_rpm)
     qvel = np.array([*IDENTIFY_KICK, omega])
     start = InitialState(qpos=np.array([0.0, 0, 0, 1, 0, 0, 0]), qvel=qvel, spin_command=omega)
-    qpos, _ = run_states(free, build_model(free), np.zeros((free.n_steps, 6)), start)
+    qpos, _ = run_states(free, build_twin(free), np.zeros((free.n_steps, 6)), start)
     tilt, _ = tilts_and_spin(rotation_matrices(qpos[:, 3:7]), np.zeros(len(qpos)))
     # Sample at ≥ 8x the highest mode, keeping a few thousand points.
     stride = max(1, int(1 / (8 * free.spindle.highest_natural_frequency_Hz(step_speed) * free.dt)))

@@ -68,35 +68,14 @@ def motor_gain(case: Case) -> float:
     return case.spindle.J_p * 2 * math.pi * case.spindle.motor_bandwidth_Hz
 
 
-def _visual(body, name, geom_type, size, pos, rgba, quat=(1.0, 0.0, 0.0, 0.0)):
-    geom = body.add_geom()
-    geom.name = name
-    geom.type = geom_type
-    geom.size = list(size)
-    geom.pos = list(pos)
-    geom.quat = list(quat)
-    geom.rgba = list(rgba)
-    geom.contype = 0
-    geom.conaffinity = 0
-    geom.group = 1
-    return geom
-
-
-def _site(body, name, pos, size=0.001):
-    site = body.add_site()
-    site.name = name
-    site.pos = list(pos)
-    site.size = [size, size, size]
-    return site
-
-
 _SHAPES = {"cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "box": mujoco.mjtGeom.mjGEOM_BOX,
            "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}
 
 
 def _visuals(body, parts: list[Part]) -> None:
     for part in parts:
-        _visual(body, part.name, _SHAPES[part.shape], (*part.size, 0.0, 0.0)[:3], part.pos, part.rgba)
+        body.add_geom(name=part.name, type=_SHAPES[part.shape], size=[*part.size, 0.0, 0.0][:3],
+                      pos=list(part.pos), rgba=list(part.rgba))
 
 
 def build_spec(case: Case) -> mujoco.MjSpec:
@@ -111,49 +90,60 @@ def build_spec(case: Case) -> mujoco.MjSpec:
     spec.option.disableflags = int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
                                    | mujoco.mjtDisableBit.mjDSBL_CONTACT
                                    | mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    # Every geom is a visual: no collisions, drawn in group 1; sites are 1 mm markers.
+    spec.default.geom.contype = 0
+    spec.default.geom.conaffinity = 0
+    spec.default.geom.group = 1
+    spec.default.site.size = [0.001, 0.001, 0.001]
 
     world = spec.worldbody
-    rotor = world.add_body()
-    rotor.name = ROTOR_BODY
-    rotor.add_freejoint().name = "rotor_free"
-    rotor.explicitinertial = True
-    rotor.mass = s.m
-    rotor.ipos = [s.e, 0.0, s.com_axial_offset]  # unbalance: CoM e off the axis
-    rotor.inertia = [s.J_t, s.J_t, s.J_p]
-    _site(rotor, SPIN_SITE, (0.0, 0.0, 0.0))
+    rotor = world.add_body(name=ROTOR_BODY, explicitinertial=True, mass=s.m,
+                           ipos=[s.e, 0.0, s.com_axial_offset],  # unbalance: CoM e off the axis
+                           inertia=[s.J_t, s.J_t, s.J_p])
+    rotor.add_freejoint(name="rotor_free")
+    rotor.add_site(name=SPIN_SITE, pos=[0.0, 0.0, 0.0])
     process = owner(case)
     bodies = {"rotor": rotor, "world": world}
     for body, parts in process.parts().items():
         _visuals(bodies[body], parts)
     where, position = process.tool_site()
-    _site(bodies[where], TOOL_SITE, position)
+    bodies[where].add_site(name=TOOL_SITE, pos=list(position))
 
     for bearing in bearing_tendons(case):
         point = np.array(bearing.rotor_point)
-        anchor = point - ANCHOR_ARM_M * np.array(bearing.direction)
-        _site(rotor, f"{bearing.name}_rotor", point)
-        _site(world, f"{bearing.name}_anchor", anchor)
-        tendon = spec.add_tendon()
-        tendon.name = bearing.name
-        tendon.stiffness = [bearing.stiffness, 0.0, 0.0]
-        tendon.damping = [bearing.damping, 0.0, 0.0]
-        tendon.springlength = [ANCHOR_ARM_M, ANCHOR_ARM_M]
-        tendon.width = 0.0005
-        tendon.rgba = list(_TENDON)
+        rotor.add_site(name=f"{bearing.name}_rotor", pos=list(point))
+        world.add_site(name=f"{bearing.name}_anchor", pos=list(point - ANCHOR_ARM_M * np.array(bearing.direction)))
+        tendon = spec.add_tendon(name=bearing.name, stiffness=[bearing.stiffness, 0.0, 0.0],
+                                 damping=[bearing.damping, 0.0, 0.0], springlength=[ANCHOR_ARM_M, ANCHOR_ARM_M],
+                                 width=0.0005, rgba=list(_TENDON))
         tendon.wrap_site(f"{bearing.name}_anchor")
         tendon.wrap_site(f"{bearing.name}_rotor")
 
-    motor = spec.add_actuator()
-    motor.name = MOTOR
-    motor.trntype = mujoco.mjtTrn.mjTRN_SITE
-    motor.target = SPIN_SITE
-    motor.gear = [0.0, 0.0, 0.0, 0.0, 0.0, 1.0]  # torque about the spin axis
+    motor = spec.add_actuator(name=MOTOR, trntype=mujoco.mjtTrn.mjTRN_SITE, target=SPIN_SITE,
+                              gear=[0.0, 0.0, 0.0, 0.0, 0.0, 1.0])  # torque about the spin axis
     motor.set_to_velocity(kv=motor_gain(case))
     return spec
 
 
+@dataclass(frozen=True)
+class Twin:
+    """The compiled twin and the handles the engines use (read through `bind`)."""
+
+    spec: mujoco.MjSpec
+    model: mujoco.MjModel
+
+    @property
+    def rotor_id(self) -> int:
+        return self.model.bind(self.spec.body(ROTOR_BODY)).id
+
+
+def build_twin(case: Case) -> Twin:
+    spec = build_spec(case)
+    return Twin(spec=spec, model=spec.compile())
+
+
 def build_model(case: Case) -> mujoco.MjModel:
-    return build_spec(case).compile()
+    return build_twin(case).model
 
 
 def to_xml(case: Case) -> str:

@@ -94,7 +94,7 @@ class Prediction(Result):
 def tip_jacobian(case: Case) -> np.ndarray:
     """Tool-tip displacement (workpiece frame) per q at the arc bottom (tip at (−d1, 0, h)):
     (α, β, 0) × (−d1, 0, h) = (β h, −α h, β d1)."""
-    h, d1 = case.face_z, case.process.d1
+    h, d1 = case.face_z, case.process.swing_radius
     return np.array([[1, 0, 0, 0, h], [0, 1, 0, -h, 0], [0, 0, 1, 0, d1]], dtype=float)
 
 
@@ -102,7 +102,7 @@ def _pulse(case: Case, engine: Engine) -> tuple[LinearRotor, np.ndarray]:
     if engine == "thesis":
         return thesis.thesis_rotor(case.spindle, case.process.speed_rpm), thesis.pulse_load(case)
     force = mean_magnitudes_N(case) @ owner(case).force_axes
-    moment = np.cross(np.array([-case.process.d1, 0.0, case.face_z]), force)
+    moment = np.cross(np.array([-case.process.swing_radius, 0.0, case.face_z]), force)
     return exact_rotor(case), np.concatenate([force, moment[:2]])
 
 

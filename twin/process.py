@@ -94,7 +94,7 @@ class TurningProcess(Process):
 
     def contact_point(self, t):
         p = self.p
-        rho = np.maximum(p.d1 - p.feed_per_rev * p.speed_rpm / 60 * t, 0.0)
+        rho = np.maximum(p.tool_radius - p.feed_per_rev * p.speed_rpm / 60 * t, 0.0)
         return np.column_stack([np.zeros_like(t), rho, np.full_like(t, self.case.face_z)])
 
     def tool_tip_wp(self, t, position, rot):
@@ -103,14 +103,14 @@ class TurningProcess(Process):
         return local - np.array([0.0, 0.0, self.case.face_z])
 
     def tool_site(self):
-        return "world", (0.0, self.p.d1, self.case.face_z)
+        return "world", (0.0, self.p.tool_radius, self.case.face_z)
 
     def rotor_parts(self):
-        return [Part("workpiece", "cylinder", (max(1.5 * self.p.d1, 0.01), 0.005), (0, 0, self.case.face_z - 0.005),
+        return [Part("workpiece", "cylinder", (max(1.5 * self.p.tool_radius, 0.01), 0.005), (0, 0, self.case.face_z - 0.005),
                      ALUMINIUM)]
 
     def world_parts(self):
-        return [Part("tool", "box", (0.001, 0.004, 0.004), (0, self.p.d1 + 0.0035, self.case.face_z + 0.003), DIAMOND)]
+        return [Part("tool", "box", (0.001, 0.004, 0.004), (0, self.p.tool_radius + 0.0035, self.case.face_z + 0.003), DIAMOND)]
 
 
 class RasterProcess(Process):
@@ -124,7 +124,7 @@ class RasterProcess(Process):
 
     def contact_point(self, t):
         phi = nominal_spin_angle(self.case, t)
-        d1, z = self.p.d1, self.case.face_z
+        d1, z = self.p.swing_radius, self.case.face_z
         return np.column_stack([d1 * np.cos(phi), d1 * np.sin(phi), np.full_like(phi, z)])
 
     def slide_position(self, t: np.ndarray) -> np.ndarray:
@@ -140,19 +140,19 @@ class RasterProcess(Process):
 
     def tool_tip_wp(self, t, position, rot):
         p = self.p
-        tip = position + np.einsum("nij,j->ni", rot, np.array([p.d1, 0.0, self.case.face_z]))
-        return tip - self.slide_position(t) - np.array([-(p.d1 - p.depth), 0.0, self.case.face_z])
+        tip = position + np.einsum("nij,j->ni", rot, np.array([p.swing_radius, 0.0, self.case.face_z]))
+        return tip - self.slide_position(t) - np.array([-(p.swing_radius - p.depth), 0.0, self.case.face_z])
 
     def tool_site(self):
-        return "rotor", (self.p.d1, 0.0, self.case.face_z)
+        return "rotor", (self.p.swing_radius, 0.0, self.case.face_z)
 
     def rotor_parts(self):
-        d1, z = self.p.d1, self.case.face_z
+        d1, z = self.p.swing_radius, self.case.face_z
         return [Part("flycutter_arm", "box", (d1 / 2, 0.004, 0.004), (d1 / 2, 0, z), BRASS),
                 Part("flycutter_tool", "sphere", (0.0015,), (d1, 0, z), DIAMOND)]
 
     def world_parts(self):
-        surface_x = -(self.p.d1 - self.p.depth)
+        surface_x = -(self.p.swing_radius - self.p.depth)
         return [Part("workpiece", "box", (0.01, 0.02, 0.02), (surface_x - 0.01, 0, self.case.face_z), ALUMINIUM)]
 
     def extra_strategies(self):

@@ -21,7 +21,7 @@ from twin.kinematics import free_joint_state
 from twin.case import Case
 from twin.errors import SimulationError
 from twin.forces import StepForces, step_forces
-from twin.mjcf import ROTOR_BODY, build_model, motor_gain
+from twin.mjcf import Twin, build_twin, motor_gain
 from twin.trajectory import DOFS, Trajectory, trajectory_from_states, trajectory_meta
 
 CHUNK_STEPS = 2000
@@ -128,16 +128,17 @@ def motor_command(case: Case, start: InitialState, wrench: np.ndarray) -> np.nda
     return start.spin_command - wrench[:, 5] / motor_gain(case)
 
 
-def run_states(case: Case, model: mujoco.MjModel, wrench: np.ndarray, start: InitialState,
+def run_states(case: Case, twin: Twin, wrench: np.ndarray, start: InitialState,
                method: Method = "loop",
                on_chunk: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Integrate len(wrench) steps; return qpos (n+1, 7) and qvel (n+1, 6) incl. the start."""
     n = len(wrench)
+    model = twin.model
     data = mujoco.MjData(model)
     data.qpos[:] = start.qpos
     data.qvel[:] = start.qvel
     ctrl = motor_command(case, start, wrench)
-    rotor = model.body(ROTOR_BODY).id
+    rotor = twin.rotor_id
     qpos = np.empty((n + 1, model.nq))
     qvel = np.empty((n + 1, model.nv))
     qpos[0], qvel[0] = start.qpos, start.qvel
@@ -168,9 +169,8 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
     forces = forces or step_forces(case, t_edges)
     if len(forces.force) != n + 1:
         raise ValueError(f"forces: need {n + 1} step rows for {n} steps, got {len(forces.force)}")
-    model = build_model(case)
     start = start or initial_state(case, forces)
-    qpos, qvel = run_states(case, model, forces.wrench[:n], start, method, on_chunk)
+    qpos, qvel = run_states(case, build_twin(case), forces.wrench[:n], start, method, on_chunk)
     every = case.simulation.output_every
     t = t_edges[: n + 1]
     meta = trajectory_meta(case, "twin", method, mujoco_version=mujoco.__version__)

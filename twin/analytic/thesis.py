@@ -155,7 +155,7 @@ def thesis_loads(case: Case, t_edges: np.ndarray) -> tuple[np.ndarray, tuple[Har
         unbalance = np.zeros(5, dtype=complex)
         unbalance[0], unbalance[1] = s.m * s.e * omega**2, -1j * s.m * s.e * omega**2
         # θ: S1 cos Ωt − S2 sin Ωt; φ: S1 sin Ωt + S2 cos Ωt, with S1 = Fr d2 + Ft d1, S2 = Fm d2
-        s1, s2 = fr * p.d2 + ft * p.d1, fm * p.d2
+        s1, s2 = fr * p.d2 + ft * p.tool_radius, fm * p.d2
         torques = np.zeros(5, dtype=complex)
         torques[3], torques[4] = s1 + 1j * s2, s2 - 1j * s1
         harmonics = [Harmonic(omega, unbalance), Harmonic(omega, torques)]
@@ -169,7 +169,7 @@ def pulse_load(case: Case) -> np.ndarray:
     raster −Fr on z; torques Fm·d2 (θ) and Fr·d1 − Ft·d2 (φ)."""
     fm, ft, fr = mean_magnitudes_N(case)
     p = case.process
-    return np.array([-ft, -fm, -fr, fm * p.d2, fr * p.d1 - ft * p.d2])
+    return np.array([-ft, -fm, -fr, fm * p.d2, fr * p.swing_radius - ft * p.d2])
 
 
 def mode_frequencies_Hz(spindle: Spindle, speed_rpm: float) -> dict[str, float]:
