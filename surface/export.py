@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import io
+import os
+from datetime import datetime, timezone
 
 import numpy as np
 import trimesh
@@ -36,11 +38,28 @@ def surface_figure(surface: Heightmap, title: str):
     return fig
 
 
-def x3p_bytes(surface: Heightmap) -> bytes:
-    """ISO 25178-72 file of the heights in metres (no metadata: equal surfaces, equal bytes)."""
+def _record_date() -> datetime:
+    """Now, or SOURCE_DATE_EPOCH where set (reproducible builds' convention: then equal
+    surfaces give equal files)."""
+    epoch = os.environ.get("SOURCE_DATE_EPOCH")
+    return datetime.fromtimestamp(int(epoch), tz=timezone.utc) if epoch else datetime.now(timezone.utc)
+
+
+def x3p_bytes(surface: Heightmap, comment: str = "") -> bytes:
+    """ISO 5436-2 / ISO 25178-72 file of the heights in metres, in the 'ISO5436 - 2000'
+    revision every reader takes (SurfaceTopography, x3pio, verity-x3p), with Record2 (creator
+    spindle-twin and its version, date, comment) and the patch's true position as the axis
+    offsets."""
+    from twin import __version__
+
     dx, dy = surface.spacing
-    layer = x3pio.Surface.from_array(surface.z_m, x_scale=dx, y_scale=dy)
-    layer.metadata = None
+    metadata = x3pio.Metadata(date=_record_date(), creator=f"spindle-twin {__version__}",
+                              instrument=x3pio.Instrument(manufacturer="spindle-twin", model="simulation",
+                                                          serial="none", version=__version__),
+                              comment=comment or None)
+    layer = x3pio.Surface.from_array(surface.z_m, x_scale=dx, y_scale=dy, revision=x3pio.Revision.ISO5436_2000,
+                                     metadata=metadata, coordinate_system=x3pio.CoordinateSystem.VIEW,
+                                     placement=x3pio.Placement(offset=[float(surface.x_m[0]), float(surface.y_m[0]), 0.0]))
     buffer = io.BytesIO()
     layer.save(buffer)
     return buffer.getvalue()

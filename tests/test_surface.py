@@ -152,7 +152,8 @@ def test_areal_metrics_on_a_step_and_a_tilted_plane():
     assert areal_roughness(_grid(tilted))["Sq"] < 1e-20
 
 
-def test_exports_round_trip():
+def test_exports_round_trip(monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1767225600")  # a fixed Record2 date: equal files
     surface = _grid(np.random.default_rng(1).normal(0, 2e-9, (40, 60)))
     back = x3pio.read(io.BytesIO(x3p_bytes(surface))).layers[0].z
     np.testing.assert_allclose(back, surface.z_m, rtol=1e-12)
@@ -173,3 +174,33 @@ def test_bad_geometry_is_refused():
     with pytest.raises(SurfaceError, match="not covered by the trajectory"):
         heightmap(case, simulate(load_case_like(case, {"simulation": {"duration_s": 0.01}})),
                   Patch(name="far", radius_mm=2.0, feed_mm=0.05, cross_mm=0.1))
+
+
+def test_x3p_opens_in_three_readers_with_heights_sizes_and_offsets(tmp_path):
+    """SurfaceTopography, x3pio and verity-x3p (a Rust implementation) read the product's
+    .x3p: the same heights, spacing, offsets and Record2."""
+    import verity_x3p
+    from SurfaceTopography import read_topography
+
+    from twin import __version__
+
+    z = np.random.default_rng(2).normal(0, 3e-9, (30, 50))
+    surface = Heightmap(x_m=1.5e-3 + 0.5e-6 * np.arange(50), y_m=-2e-4 + 1e-6 * np.arange(30), z_m=z)
+    path = tmp_path / "s.x3p"
+    path.write_bytes(x3p_bytes(surface, "updt: r3mm"))
+    topography = read_topography(str(path))
+    assert topography.nb_grid_pts == (50, 30) and topography.unit == "m"
+    np.testing.assert_allclose(topography.physical_sizes, (50 * 0.5e-6, 30 * 1e-6), rtol=1e-12)
+    np.testing.assert_array_equal(topography.heights(), z.T)
+    record = topography.info["raw_metadata"]
+    assert record["Record1"]["Revision"] == "ISO5436 - 2000"
+    assert record["Record1"]["Axes"]["CX"]["Offset"] == pytest.approx(1.5e-3)
+    assert record["Record1"]["Axes"]["CY"]["Offset"] == pytest.approx(-2e-4)
+    assert record["Record2"]["Creator"] == f"spindle-twin {__version__}" and record["Record2"]["Comment"] == "updt: r3mm"
+    other = x3pio.read(path)
+    np.testing.assert_array_equal(other.layers[0].z, z)
+    np.testing.assert_allclose(other.placement.offset[:2], [1.5e-3, -2e-4])
+    third = verity_x3p.read_x3p(str(path))
+    np.testing.assert_array_equal(third.data, z)
+    assert (third.increment_x, third.increment_y) == pytest.approx((0.5e-6, 1e-6), rel=1e-12)
+    assert third.creator == f"spindle-twin {__version__}"

@@ -87,7 +87,7 @@ class RunResult(Result):
 
 def surface_files(name: str, surface: Heightmap, title: str) -> dict[str, bytes]:
     return {f"surface_{name}.npz": surface.npz_payload(), f"surface_{name}.png": png_bytes(surface, title),
-            f"surface_{name}.x3p": x3p_bytes(surface), f"surface_{name}.stl": mesh_bytes(surface, "stl")}
+            f"surface_{name}.x3p": x3p_bytes(surface, title), f"surface_{name}.stl": mesh_bytes(surface, "stl")}
 
 
 def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
