@@ -27,7 +27,9 @@ class Heightmap:
 
     @property
     def spacing(self) -> tuple[float, float]:
-        return float(self.x_m[1] - self.x_m[0]), float(self.y_m[1] - self.y_m[0])
+        """(dx, dy); a profile (one row) reports dy = dx."""
+        dx = float(self.x_m[1] - self.x_m[0])
+        return dx, (float(self.y_m[1] - self.y_m[0]) if len(self.y_m) > 1 else dx)
 
     def levelled(self) -> "Heightmap":
         """Least-squares mean plane removed (ISO 25178 F-operation, plane)."""

@@ -379,6 +379,43 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
 
 
 @main.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--lc-mm", type=click.FloatRange(min=0, max=100), default=None,
+              help="λc cut-off, mm (default: ISO 4288's choice from the surface; 0: off).")
+@click.option("--ls-um", type=click.FloatRange(min=0, max=10000), default=None,
+              help="λs cut-off, µm (default: ISO 3274's for λc; 0: off).")
+@click.option("--form", default="plane", show_default=True,
+              help="Form removal: none, plane, sphere, cylinder, poly1..poly10.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder (default runs/<file>-analysis-<UTC time>).")
+def analyze(file, lc_mm, ls_um, form, out_dir) -> None:
+    """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
+
+    FILE: .opd, .dat, .datx, .x3p, .plu, .sur, matrix/xyz text, a profilometer CSV (Dektak
+    layout) or a spindle-twin surface .npz.
+
+    \b
+    Example:
+      spindle-twin analyze runs/updt/surface_r3mm.x3p --out runs/analysis
+    """
+    from surface.analysis import analysis_files, analyze as run_analysis
+    from surface.iso import remove_form
+    from surface.measured import read_measurement
+
+    surface = read_measurement(file)
+    remove_form(surface.z_m[:2, :2] if surface.z_m.ndim == 2 else surface.z_m, surface.x_m[:2], surface.y_m[:2],
+                form=form)  # an unknown --form is refused before any work
+    out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(file).stem}-analysis")
+    with OutputFolder(out_dir) as folder:
+        result = run_analysis(surface, lc_mm, ls_um, form,
+                              source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
+        folder.commit(analysis_files(surface, result, Path(file).name))
+    r = result.roughness
+    shown = ", ".join(f"{k} {r[k]:.4g}" for k in ("Ra_nm", "Rz_nm", "Sa_nm", "Sq_nm") if r.get(k) is not None)
+    click.echo(f"{shown}; wrote {out_dir}/; open {out_dir / 'report.html'}")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Shorter runs: under a minute.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/bench-<UTC time>).")

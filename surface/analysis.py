@@ -1,0 +1,179 @@
+"""The metrology of one surface (`spindle-twin analyze`): the ISO filters chosen as the
+standards say (or as asked), R-, P- and S-parameters, the thesis's unfiltered values beside
+them, the profile PSD and the surface's dominant wavelengths and lay.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from surface import iso
+from surface.heightmap import Heightmap
+from surface.metrics import areal_roughness, profile_roughness
+from surface.psd import psd
+from twin.errors import SurfaceError
+
+PEAKS = 5
+
+
+def _nm(values: dict) -> dict:
+    """Heights in nm, lengths (RSm, Sal, the evaluation length) in µm, the rest as they are."""
+    out = {}
+    for key, value in values.items():
+        if key in ("RSm", "Sal", "evaluation_length"):
+            out[f"{key}_um"] = None if value is None else value * 1e6
+        elif key in ("Rsk", "Rku", "Psk", "Pku", "Ssk", "Sku", "Sdr", "Str", "sampling_lengths", "Std_deg"):
+            out[key if key != "Sdr" else "Sdr_ratio"] = value
+        elif key == "Sdq":
+            out["Sdq_rad"] = value
+        else:
+            out[f"{key}_nm"] = None if value is None else value * 1e9
+    return out
+
+
+def feed_direction_profile(surface: Heightmap) -> tuple[np.ndarray, float]:
+    """The profile the standards evaluate: across the lay (along the feed) through the
+    middle of the patch, with its spacing. A generated patch knows its feed axis; for a
+    measured one it is the axis along which the heights change fastest (RMS slope)."""
+    axis = surface.meta.get("feed_axis")
+    if axis is None and len(surface.y_m) > 2:
+        dx, dy = surface.spacing
+        slope_x = np.nanmean(np.diff(surface.z_m, axis=1) ** 2) / dx**2
+        slope_y = np.nanmean(np.diff(surface.z_m, axis=0) ** 2) / dy**2
+        axis = "y" if slope_y > slope_x else "x"
+    if axis == "y" and len(surface.y_m) > 1:
+        return surface.z_m[:, len(surface.x_m) // 2], surface.spacing[1]
+    return surface.z_m[len(surface.y_m) // 2], surface.spacing[0]
+
+
+def dominant_wavelengths(z: np.ndarray, spacing: float, count: int = PEAKS) -> list[dict]:
+    """The strongest spatial wavelengths of a profile (Hamming-smoothed periodogram, peaks
+    refined by a parabola through the three bins around each)."""
+    f, p = psd(z[np.isfinite(z)], spacing)
+    peaks = [i for i in range(1, len(p) - 1) if p[i] >= p[i - 1] and p[i] > p[i + 1]]
+    peaks = sorted(peaks, key=lambda i: -p[i])[:count]
+    found = []
+    for i in peaks:
+        a, b, c = np.log(p[i - 1: i + 2] + 1e-300)
+        shift = 0.5 * (a - c) / (a - 2 * b + c) if (a - 2 * b + c) != 0 else 0.0
+        frequency = f[i] + shift * (f[1] - f[0])
+        found.append({"wavelength_um": 1e6 / frequency, "spatial_frequency_per_mm": frequency * 1e-3,
+                      "psd_nm2_mm": float(p[i]) * 1e18 * 1e3})
+    return found
+
+
+@dataclass(frozen=True)
+class Analysis:
+    source: dict
+    filter: dict
+    roughness: dict
+    unfiltered: dict
+    psd: dict
+    patterns: dict
+
+    def to_dict(self) -> dict:
+        return {"source": self.source, "filter": self.filter, "roughness": self.roughness,
+                "unfiltered": self.unfiltered, "psd": self.psd, "patterns": self.patterns}
+
+
+def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None = None, form: str = "plane",
+            source: dict | None = None) -> Analysis:
+    """ISO 4287/4288 and ISO 25178-2/-3 analysis of a surface or profile. lc_mm/ls_um None:
+    the standard's choice from the surface; 0: that filter off."""
+    profile, spacing = feed_direction_profile(surface)
+    if np.isnan(profile).all():
+        raise SurfaceError("surface: no measured point on its middle profile")
+    finite = np.where(np.isfinite(profile), profile, np.nanmean(profile))
+    chosen = iso.profile_defaults(iso.remove_form(finite, np.arange(len(finite)) * spacing, form="line"), spacing)
+    lc = chosen.lc_mm if lc_mm is None else (lc_mm or None)
+    ls = chosen.ls_um if ls_um is None else (ls_um or None)
+    warnings = []
+    waves = dominant_wavelengths(finite, spacing)
+    if ls and waves:
+        feed = waves[0]["wavelength_um"] * 1e-6
+        kept = iso.transmission(feed, ls * 1e-6)
+        if kept < 0.9:
+            warnings.append(f"λs = {ls:g} µm passes {kept:.0%} of the {feed * 1e6:.3g} µm feed marks: their "
+                            "Rz/Rt are lowered; --ls-um 0 turns λs off")
+    length = len(profile) * spacing
+    if lc and length < 2 * lc * 1e-3:
+        warnings.append(f"the profile ({length * 1e3:.3g} mm) is shorter than the 2 λc = {2 * lc:g} mm "
+                        "the filter needs: R-parameters are not given")
+        lc = None
+    standard = chosen.standard if (lc_mm is None and ls_um is None) else "as asked (--lc-mm/--ls-um)"
+    r = iso.profile_parameters(finite, spacing, None if lc is None else lc * 1e-3,
+                               None if ls is None else ls * 1e-6, form="line")
+    if lc and r.get("evaluation_length", 0) < 5 * lc * 1e-3 * (1 - 1e-9):
+        warnings.append(f"{r['sampling_lengths']} sampling lengths instead of ISO 4288's 5")
+    roughness = _nm(r)
+    areal = len(surface.y_m) > 2
+    if areal:
+        dx, dy = surface.spacing
+        z = iso.remove_form(surface.z_m, surface.x_m, surface.y_m, form=form)
+        z = np.where(np.isfinite(z), z, np.nanmean(z))
+        if ls:
+            z = iso.mean_line(iso.mean_line(z, ls * 1e-6, dx, axis=1), ls * 1e-6, dy, axis=0)
+        if lc and min(np.ptp(surface.x_m), np.ptp(surface.y_m)) > 2 * lc * 1e-3:
+            z = z - iso.mean_line(iso.mean_line(z, lc * 1e-3, dx, axis=1), lc * 1e-3, dy, axis=0)
+        roughness.update(_nm(iso.areal_parameters(z, dx, dy)))
+    unfiltered = {f"{k}_nm": (None if v is None else v * 1e9)
+                  for k, v in profile_roughness(finite, np.arange(len(finite)) * spacing).items()
+                  if not k.endswith("bound")}
+    if areal:
+        unfiltered.update({f"{k}_nm": (None if v is None else v * 1e9)
+                           for k, v in areal_roughness(surface).items() if not k.endswith("bound")})
+    f, p = psd(finite, spacing)
+    return Analysis(
+        source={"nb_grid_pts": [len(surface.x_m), len(surface.y_m)],
+                "physical_sizes_m": [len(surface.x_m) * surface.spacing[0], len(surface.y_m) * surface.spacing[1]],
+                **(source or {})},
+        filter={"lc_mm": lc, "ls_um": ls, "form": form, "standard": standard, "warnings": warnings},
+        roughness=roughness, unfiltered=unfiltered,
+        psd={"method": "Hamming-smoothed periodogram of the feed-direction profile (thesis)",
+             "spatial_frequency_per_mm": (f[1:] * 1e-3).tolist(), "psd_nm2_mm": (p[1:] * 1e21).tolist()},
+        patterns={"dominant_wavelengths": waves, "lay_direction_deg": roughness.get("Std_deg")})
+
+
+def psd_figure(analysis: Analysis, title: str):
+    from twin.figures import plt
+
+    fig, ax = plt.subplots(figsize=(9, 4))
+    ax.loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9)
+    for k, wave in enumerate(analysis.patterns["dominant_wavelengths"][:3]):
+        ax.axvline(wave["spatial_frequency_per_mm"], color="0.5", ls="--", lw=0.7)
+        ax.annotate(f"{wave['wavelength_um']:.3g} µm", (wave["spatial_frequency_per_mm"], 1.0),
+                    xycoords=("data", "axes fraction"), rotation=90, va="top", ha="right", fontsize=8)
+    ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title=title)
+    ax.grid(alpha=0.3, which="both")
+    return fig
+
+
+def analysis_files(surface: Heightmap, analysis: Analysis, name: str) -> dict[str, bytes]:
+    """analysis.json, surface.png, psd.png and report.{md,html}."""
+    from surface.export import png_bytes
+    from twin.figures import figure_png
+    from twin.io import json_bytes
+    from twin.report import Figure, Heading, Paragraph, Table, report_files
+
+    f = analysis.filter
+    headline = (f"λc = {f['lc_mm']} mm, λs = {f['ls_um']} µm, form removed: {f['form']} ({f['standard']}).")
+    rows = [[key, value] for key, value in analysis.roughness.items()]
+    unfiltered = [[key, value] for key, value in analysis.unfiltered.items()]
+    blocks = [Paragraph(headline), *[Paragraph(f"Warning: {w}") for w in f["warnings"]],
+              Heading("ISO parameters (filtered)"), Table(["parameter", "value"], rows),
+              Heading("Unfiltered (the thesis's values: P- and S-parameters without λs or λc)"),
+              Table(["parameter", "value"], unfiltered),
+              Heading("Dominant wavelengths"),
+              Table(["wavelength (µm)", "spatial frequency (mm⁻¹)", "PSD (nm²·mm)"],
+                    [[w["wavelength_um"], w["spatial_frequency_per_mm"], w["psd_nm2_mm"]]
+                     for w in analysis.patterns["dominant_wavelengths"]])]
+    files = {}
+    if len(surface.y_m) > 1:
+        files["surface.png"] = png_bytes(surface, name)
+        blocks.append(Figure("surface.png", f"{name} (levelled, nm)", files["surface.png"]))
+    blocks.append(Figure("psd.png", "Feed-direction profile PSD", figure_png(psd_figure(analysis, name))))
+    files.update(report_files(f"spindle-twin analysis: {name}", blocks))
+    files["analysis.json"] = json_bytes(analysis.to_dict())
+    return files

@@ -1,0 +1,249 @@
+"""ISO filters and parameters for measured and simulated surfaces.
+
+Profile (ISO 16610-21 Gaussian filter, ISO 4287 parameters, ISO 4288 rules). The mean
+line is the profile convolved with s(x) = exp(−π(x/(αλc))²)/(αλc), α = √(ln 2/π), whose
+amplitude transmission at wavelength λ is exp(−π(αλc/λ)²): 50 % at λc. The roughness
+profile is the primary profile less its mean line; the primary profile is the measured
+one after form removal and the λs low-pass (the same Gaussian at λs). Half a cut-off at
+each end is given up to the filter's run-in (ISO 4288); the evaluation length is the rest,
+in sampling lengths lr = λc. Defaults as ISO 4288 picks them: λc from RSm for a periodic
+profile (turned and milled ones are), else from Ra; λs from λc (ISO 3274 Table 1).
+
+Areal (ISO 16610-61 Gaussian S- and L-filters, ISO 25178-2 parameters): the same weighting
+in x and y (separable), nesting index from the surface's scale like λc.
+
+The thesis's values are unfiltered: `unfiltered_*` keeps them (primary P- and S-parameters
+without λs or λc), so thesis comparisons still hold.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import convolve1d
+
+from twin.errors import SurfaceError
+
+ALPHA = math.sqrt(math.log(2) / math.pi)
+# ISO 4288 Tables 1-3 (mm): λc by RSm (periodic) and by Ra (non-periodic, µm); ISO 3274 λs (µm).
+CUTOFFS_MM = (0.08, 0.25, 0.8, 2.5, 8.0)
+RSM_UPPER_MM = (0.04, 0.13, 0.4, 1.3, 4.0)
+RA_UPPER_UM = (0.02, 0.1, 2.0, 10.0, 80.0)
+LAMBDA_S_UM = {0.08: 2.5, 0.25: 2.5, 0.8: 2.5, 2.5: 8.0, 8.0: 25.0}
+SAMPLING_LENGTHS = 5
+
+
+def gaussian_weights(cutoff: float, spacing: float) -> np.ndarray:
+    """The ISO 16610-21 weighting function on the sample grid over ±cutoff, normalised."""
+    half = max(1, int(math.ceil(cutoff / spacing)))
+    x = np.arange(-half, half + 1) * spacing
+    w = np.exp(-math.pi * (x / (ALPHA * cutoff)) ** 2)
+    return w / w.sum()
+
+
+def mean_line(z: np.ndarray, cutoff: float, spacing: float, axis: int = -1) -> np.ndarray:
+    """The Gaussian low-pass of z along axis (edges mirrored; give up cutoff/2 each end)."""
+    return convolve1d(np.asarray(z, dtype=float), gaussian_weights(cutoff, spacing), axis=axis, mode="reflect")
+
+
+def transmission(wavelength: float, cutoff: float) -> float:
+    """Amplitude transmission of the Gaussian low-pass (the mean line) at a wavelength."""
+    return math.exp(-math.pi * (ALPHA * cutoff / wavelength) ** 2)
+
+
+def _standard_cutoff(value: float, uppers) -> float:
+    for cutoff, upper in zip(CUTOFFS_MM, uppers):
+        if value <= upper:
+            return cutoff
+    return CUTOFFS_MM[-1]
+
+
+@dataclass(frozen=True)
+class FilterChoice:
+    lc_mm: float | None
+    ls_um: float | None
+    form: str
+    standard: str
+    warnings: tuple[str, ...] = ()
+
+    def to_dict(self) -> dict:
+        return {"lc_mm": self.lc_mm, "ls_um": self.ls_um, "form": self.form, "standard": self.standard,
+                "warnings": list(self.warnings)}
+
+
+def profile_elements_width(r: np.ndarray, spacing: float, sampling_length: float) -> float | None:
+    """RSm (ISO 4287): the mean width of profile elements, an element being a peak and the
+    valley beside it, with ISO 4287's discrimination (height ≥ 10 % of the profile's
+    peak-to-valley, width ≥ 1 % of the sampling length)."""
+    sign = np.signbit(r)
+    crossings = np.flatnonzero(sign[1:] != sign[:-1])
+    if len(crossings) < 3:
+        return None
+    # An element: from an upward crossing to the next upward crossing.
+    upward = crossings[sign[crossings] & ~sign[crossings + 1]]
+    if len(upward) < 2:
+        return None
+    widths, heights = np.diff(upward) * spacing, []
+    for a, b in zip(upward[:-1], upward[1:]):
+        heights.append(r[a:b].max() - r[a:b].min())
+    rz = np.ptp(r)
+    keep = (np.array(heights) >= 0.1 * rz) & (widths >= 0.01 * sampling_length)
+    return float(widths[keep].mean()) if keep.any() else None
+
+
+def profile_defaults(z: np.ndarray, spacing: float) -> FilterChoice:
+    """ISO 4288 / ISO 3274 cut-offs for this profile: from its RSm where it is periodic
+    (RSm found), else from Ra, iterated once from the 0.8 mm start the standard gives."""
+    r = z - mean_line(z, 0.8e-3, spacing) if len(z) * spacing > 1.6e-3 else z - np.mean(z)
+    rsm = profile_elements_width(r, spacing, CUTOFFS_MM[0] * 1e-3)
+    if rsm is not None:
+        lc = _standard_cutoff(rsm * 1e3, RSM_UPPER_MM)
+        basis = f"ISO 4288 (periodic, RSm = {rsm * 1e6:.3g} µm)"
+    else:
+        lc = _standard_cutoff(float(np.mean(np.abs(r))) * 1e6, RA_UPPER_UM)
+        basis = "ISO 4288 (non-periodic, by Ra)"
+    return FilterChoice(lc_mm=lc, ls_um=LAMBDA_S_UM[lc], form="line", standard=f"{basis}; λs by ISO 3274")
+
+
+def _moments(r: np.ndarray) -> tuple[float, float, float, float]:
+    rq = float(np.sqrt(np.mean(r**2)))
+    skew = float(np.mean(r**3) / rq**3) if rq > 0 else 0.0
+    kurt = float(np.mean(r**4) / rq**4) if rq > 0 else 0.0
+    return float(np.mean(np.abs(r))), rq, skew, kurt
+
+
+def remove_form(z: np.ndarray, x: np.ndarray, y: np.ndarray | None = None, form: str = "plane") -> np.ndarray:
+    """F-operator: the residual of a least-squares plane/line ('plane'), polynomial
+    ('polyN', degree N in x and y), sphere or cylinder (axis along y) fit; 'none' keeps z."""
+    z = np.asarray(z, dtype=float)
+    if form == "none":
+        return z
+    if z.ndim == 1:
+        degree = {"plane": 1, "line": 1, "sphere": 2, "cylinder": 2}.get(form) or _poly_degree(form)
+        ok = np.isfinite(z)
+        return z - np.polyval(np.polyfit(x[ok], z[ok], degree), x)
+    xx, yy = np.meshgrid(x - x.mean(), (y - y.mean()))
+    ok = np.isfinite(z)
+    if form in ("plane", "line"):
+        terms = [np.ones_like(xx), xx, yy]
+    elif form == "cylinder":  # axis along y: z = a + b x + c x² (+ tilt d y)
+        terms = [np.ones_like(xx), xx, yy, xx**2]
+    elif form == "sphere":
+        return _remove_sphere(z, xx, yy)
+    else:
+        degree = _poly_degree(form)
+        terms = [xx**i * yy**j for i in range(degree + 1) for j in range(degree + 1 - i)]
+    design = np.column_stack([t[ok] for t in terms])
+    coef, *_ = np.linalg.lstsq(design, z[ok], rcond=None)
+    return z - sum(c * t for c, t in zip(coef, terms))
+
+
+def _poly_degree(form: str) -> int:
+    if form.startswith("poly") and form[4:].isdigit() and 0 < int(form[4:]) <= 10:
+        return int(form[4:])
+    raise SurfaceError(f"--form {form!r}: one of none, plane, sphere, cylinder, poly1..poly10")
+
+
+def _remove_sphere(z, xx, yy):
+    """Least-squares sphere x² + y² + z² + a x + b y + c z + d = 0 (algebraic fit), residual
+    along z from the cap nearest the data."""
+    ok = np.isfinite(z)
+    X, Y, Z = xx[ok], yy[ok], z[ok]
+    design = np.column_stack([X, Y, Z, np.ones_like(X)])
+    coef, *_ = np.linalg.lstsq(design, -(X**2 + Y**2 + Z**2), rcond=None)
+    cx, cy, cz = -coef[0] / 2, -coef[1] / 2, -coef[2] / 2
+    radius = math.sqrt(max(cx**2 + cy**2 + cz**2 - coef[3], 0.0))
+    side = np.sign(np.mean(Z) - cz) or 1.0
+    fitted = cz + side * np.sqrt(np.maximum(radius**2 - (xx - cx) ** 2 - (yy - cy) ** 2, 0.0))
+    return z - fitted
+
+
+def _extremes(r: np.ndarray) -> tuple[float, float]:
+    return float(np.nanmax(r)), float(-np.nanmin(r))
+
+
+def profile_parameters(z: np.ndarray, spacing: float, lc: float | None, ls: float | None,
+                       form: str = "line") -> dict:
+    """ISO 4287 R-parameters (λc, λs) over the evaluation length and P-parameters (λs only)
+    of a profile, in metres; RSm in metres, Rsk/Rku dimensionless."""
+    x = np.arange(len(z)) * spacing
+    primary = remove_form(z, x, form=form)
+    if ls:
+        primary = mean_line(primary, ls, spacing)
+    out = {}
+    trim = int(round((lc or 0.0) / 2 / spacing))
+    if lc:
+        r = (primary - mean_line(primary, lc, spacing))[trim: len(z) - trim]
+        n_lengths = int(len(r) * spacing / lc + 1e-9)
+        if n_lengths < 1:
+            raise SurfaceError(f"profile: {len(z) * spacing * 1e3:.4g} mm is shorter than 2 cut-offs "
+                               f"λc = {lc * 1e3:g} mm (one sampling length plus the filter's run-in)")
+        per = int(round(lc / spacing))
+        r = r[: n_lengths * per]
+        ra, rq, rsk, rku = _moments(r)
+        rp, rv = _extremes(r)
+        segments = r.reshape(n_lengths, per)
+        out.update({"Ra": ra, "Rq": rq, "Rp": rp, "Rv": rv, "Rt": rp + rv,
+                    "Rz": float(np.mean(segments.max(axis=1) - segments.min(axis=1))),
+                    "Rsk": rsk, "Rku": rku, "RSm": profile_elements_width(r, spacing, lc),
+                    "sampling_lengths": n_lengths, "evaluation_length": n_lengths * lc})
+    p = primary[trim: len(z) - trim] if lc else primary
+    p = p - np.mean(p)
+    pa, pq, psk, pku = _moments(p)
+    pp, pv = _extremes(p)
+    out.update({"Pa": pa, "Pq": pq, "Pp": pp, "Pv": pv, "Pt": pp + pv, "Psk": psk, "Pku": pku})
+    return out
+
+
+def areal_parameters(z: np.ndarray, dx: float, dy: float) -> dict:
+    """ISO 25178-2 height, hybrid and spatial parameters of an (already filtered) surface
+    about its mean plane: Sa Sq Sp Sv Sz Ssk Sku Sdq Sdr, and Sal Str Std from the
+    autocorrelation and the angular spectrum (threshold s = 0.2)."""
+    z = np.asarray(z, dtype=float) - np.nanmean(z)
+    z = np.where(np.isfinite(z), z, 0.0)
+    sa, sq, ssk, sku = _moments(z.ravel())
+    sp, sv = _extremes(z)
+    gy, gx = np.gradient(z, dy, dx)
+    slope2 = gx**2 + gy**2
+    out = {"Sa": sa, "Sq": sq, "Sp": sp, "Sv": sv, "Sz": sp + sv, "Ssk": ssk, "Sku": sku,
+           "Sdq": float(np.sqrt(np.mean(slope2))), "Sdr": float(np.mean(np.sqrt(1 + slope2) - 1))}
+    out.update(spatial_parameters(z, dx, dy))
+    return out
+
+
+def spatial_parameters(z: np.ndarray, dx: float, dy: float, threshold: float = 0.2,
+                       directions: int = 180) -> dict:
+    """Sal: the shortest lag at which the autocorrelation (ACF) decays to `threshold`, over
+    all directions; Str: Sal over the longest such lag (1: isotropic, → 0: a lay); Std: the
+    direction (degrees from x) of the strongest line of the angular power spectrum."""
+    from scipy.ndimage import map_coordinates
+
+    ny, nx = z.shape
+    spectrum = np.abs(np.fft.fft2(z, s=(2 * ny, 2 * nx))) ** 2
+    acf = np.fft.fftshift(np.real(np.fft.ifft2(spectrum)))
+    acf /= acf.max()
+    cy, cx = ny, nx  # the zero lag after fftshift of a 2ny × 2nx array
+    step = min(dx, dy) / 2
+    lags = np.arange(1, int(max(nx * dx, ny * dy) / step)) * step
+    decay = []
+    for theta in np.linspace(0, math.pi, directions, endpoint=False):
+        rows = cy + lags * math.sin(theta) / dy
+        cols = cx + lags * math.cos(theta) / dx
+        inside = (rows < 2 * ny - 1) & (cols >= 0) & (cols < 2 * nx - 1) & (rows >= 0)
+        along = map_coordinates(acf, [rows[inside], cols[inside]], order=1)
+        below = np.flatnonzero(along <= threshold)
+        if below.size:
+            decay.append(lags[inside][below[0]])
+    sal = float(min(decay)) if decay else None
+    # A direction that never decays (a perfect lay) has its longest lag unbounded.
+    str_ = (sal / max(decay) if len(decay) == directions else 0.0) if decay else None
+    fy = np.fft.fftshift(np.fft.fftfreq(2 * ny, dy))
+    fx = np.fft.fftshift(np.fft.fftfreq(2 * nx, dx))
+    ffy, ffx = np.meshgrid(fy, fx, indexing="ij")
+    power = np.fft.fftshift(spectrum)
+    angle = np.degrees(np.arctan2(ffy, ffx)) % 180
+    nonzero = (ffx != 0) | (ffy != 0)
+    weights = np.histogram(angle[nonzero], bins=180, range=(0, 180), weights=power[nonzero])[0]
+    return {"Sal": sal, "Str": str_, "Std_deg": float(np.argmax(weights) + 0.5)}

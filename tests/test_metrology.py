@@ -1,0 +1,175 @@
+"""Measured surfaces in, ISO metrology out (issue 12): files written by other programs read
+with SurfaceTopography's own Sq, the ISO 16610-21 Gaussian filter's transmission and an
+independent implementation, the ideal turned profile's Ra, λs on feed marks, the analyze
+command end to end."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import x3pio
+from click.testing import CliRunner
+from scipy.ndimage import gaussian_filter1d
+from SurfaceTopography import Topography, UniformLineScan, read_topography
+
+from surface import iso
+from surface.analysis import analyze
+from surface.measured import read_measurement
+from twin.cli import main
+
+
+def _sq(surface):
+    z = surface.z_m[np.isfinite(surface.z_m)]
+    return float(np.sqrt(np.mean((z - z.mean()) ** 2)))
+
+
+@pytest.fixture
+def rough():
+    rng = np.random.default_rng(7)
+    return gaussian_filter1d(gaussian_filter1d(rng.normal(0, 5e-9, (48, 64)), 2, axis=0), 2, axis=1)
+
+
+def test_surfacetopography_x3p_matrix_and_gwy_files_give_its_own_sq(rough, tmp_path):
+    topography = Topography(rough.T.copy(), physical_sizes=(64e-6, 48e-6), unit="m")
+    writers = {"st.x3p": topography.to_x3p, "st.gwy": topography.to_gwy, "st.txt": topography.to_matrix}
+    for name, write in writers.items():
+        path = tmp_path / name
+        write(str(path))
+        theirs = read_topography(str(path))
+        ours = read_measurement(path)
+        assert _sq(ours) == pytest.approx(theirs.rms_height_from_area() * _unit(theirs.unit), rel=1e-9), name
+        assert ours.z_m.shape == (48, 64), name
+
+
+def _unit(unit):
+    from SurfaceTopography.Support.UnitConversion import get_unit_conversion_factor
+
+    return get_unit_conversion_factor(unit, "m")
+
+
+def test_x3pio_and_numpy_files_give_surfacetopographys_sq(rough, tmp_path):
+    expected = Topography(rough.T.copy(), physical_sizes=(64e-6, 48e-6), unit="m").rms_height_from_area()
+    x3pio.Surface.from_array(rough, x_scale=1e-6, y_scale=1e-6).save(tmp_path / "x.x3p")  # ISO 25178-72 DAM1
+    np.savetxt(tmp_path / "n.txt", rough * 1e6)  # a plain matrix of heights, read as SurfaceTopography does
+    assert _sq(read_measurement(tmp_path / "x.x3p")) == pytest.approx(expected, rel=1e-9)
+    theirs = read_topography(str(tmp_path / "n.txt"), physical_sizes=(64.0, 48.0), unit="um")
+    ours = read_measurement(tmp_path / "n.txt", spacing_m=1e-6, height_unit="um")
+    assert _sq(ours) == pytest.approx(theirs.rms_height_from_area() * 1e-6, rel=1e-9)
+    assert ours.spacing == pytest.approx((1e-6, 1e-6)) and _sq(ours) == pytest.approx(expected, rel=1e-9)
+
+
+def test_dektak_csv_profile_in_angstrom_reads_in_metres(tmp_path):
+    x_um = np.arange(2000) * 0.1
+    z_a = 40 * np.sin(2 * np.pi * x_um / 5.0) + 3 * np.cos(2 * np.pi * x_um / 37.0)
+    lines = ["Meta Data,", "Scan Length,200 µm", "", "Lateral(µm),Total Profile(Å)"]
+    lines += [f"{a:.4f},{b:.6f}" for a, b in zip(x_um, z_a)]
+    (tmp_path / "d.csv").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    profile = read_measurement(tmp_path / "d.csv")
+    assert profile.z_m.shape == (1, 2000) and profile.spacing[0] == pytest.approx(1e-7)
+    theirs = UniformLineScan(np.loadtxt(tmp_path / "d.csv", delimiter=",", skiprows=4)[:, 1] * 1e-10,
+                             physical_sizes=2000 * 1e-7, unit="m").rms_height_from_profile()
+    assert _sq(profile) == pytest.approx(theirs, rel=1e-9)
+
+
+def test_unreadable_files_exit_2(tmp_path):
+    (tmp_path / "junk.opd").write_bytes(b"\x00\x01not a surface")
+    for path in (tmp_path / "junk.opd", tmp_path / "missing.x3p"):
+        result = CliRunner().invoke(main, ["analyze", str(path), "--out", str(tmp_path / "a")])
+        assert result.exit_code == 2 and str(path.name) in result.output
+    assert not (tmp_path / "a").exists()
+
+
+def test_gaussian_filter_transmission_at_the_cutoffs():
+    dx, lc = 0.5e-6, 0.08e-3
+    x = np.arange(40000) * dx
+    trim = int(2 * lc / dx)
+    for wavelength, lo, hi in ((lc, 0.495, 0.505), (10 * lc, 0.99, 1.0), (lc / 5, 0.0, 0.01)):
+        line = iso.mean_line(np.sin(2 * np.pi * x / wavelength), lc, dx)
+        kept = np.ptp(line[trim:-trim]) / 2
+        assert lo <= kept <= hi, (wavelength / lc, kept)
+
+
+def test_gaussian_filter_equals_an_independent_gaussian_on_a_rough_profile():
+    """ISO 16610-21's weighting exp(−π(x/αλc)²) is a normal density of σ = αλc/√(2π):
+    scipy's Gaussian filter, truncated where ours is (±λc), gives the same mean line."""
+    dx, lc = 0.25e-6, 0.08e-3
+    z = gaussian_filter1d(np.random.default_rng(3).normal(0, 1e-9, 20000), 3)
+    sigma = iso.ALPHA * lc / math.sqrt(2 * math.pi) / dx
+    theirs = gaussian_filter1d(z, sigma, mode="reflect", truncate=(lc / dx) / sigma)
+    np.testing.assert_allclose(iso.mean_line(z, lc, dx), theirs, rtol=0, atol=1e-6 * np.ptp(z))
+
+
+def _turned_profile(feed, nose, dx, length):
+    x = np.arange(int(length / dx)) * dx
+    u = (x % feed) - feed / 2
+    return nose - np.sqrt(nose**2 - u * u)
+
+
+def test_ideal_turned_profile_ra_after_lambda_c_is_the_closed_form():
+    feed, nose, dx = 5e-6, 0.762e-3, 0.05e-6  # the grid resolves the cusp: 100 points a feed
+    z = _turned_profile(feed, nose, dx, 0.5e-3)
+    r = iso.profile_parameters(z, dx, 0.08e-3, None)
+    assert r["Ra"] == pytest.approx(feed**2 / (18 * math.sqrt(3) * nose), rel=0.01)
+    assert r["RSm"] == pytest.approx(feed, rel=1e-3) and r["sampling_lengths"] == 5
+
+
+def test_lambda_s_attenuates_the_feed_marks_as_the_gaussian_transmits_them():
+    """ISO 4288 picks λc = 0.08 mm for a 5 µm feed (RSm below its smallest band) and ISO
+    3274 λs = 2.5 µm with it, which passes exp(−π(α·2.5/5)²) = 84 % of the feed marks."""
+    feed, nose, dx = 5e-6, 0.762e-3, 0.05e-6
+    z = _turned_profile(feed, nose, dx, 0.5e-3)
+    choice = iso.profile_defaults(z, dx)
+    assert (choice.lc_mm, choice.ls_um) == (0.08, 2.5)
+    x = np.arange(len(z)) * dx
+
+    trim = slice(int(10e-6 / dx), -int(10e-6 / dx))
+
+    def fundamental(profile):
+        part = profile[trim]
+        return abs(np.sum((part - part.mean()) * np.exp(-2j * np.pi * x[trim] / feed)))
+
+    ratio = fundamental(iso.mean_line(z, 2.5e-6, dx)) / fundamental(z)
+    assert ratio == pytest.approx(iso.transmission(feed, 2.5e-6), rel=0.01)
+    from surface.heightmap import Heightmap
+
+    warned = analyze(Heightmap(x_m=x, y_m=np.array([0.0]), z_m=z[None, :], meta={"feed_axis": "x"}))
+    assert any("feed marks" in w for w in warned.filter["warnings"])
+
+
+def test_form_removal_takes_off_a_sphere_and_a_polynomial():
+    x = np.linspace(-1e-3, 1e-3, 81)
+    y = np.linspace(-0.8e-3, 0.8e-3, 65)
+    xx, yy = np.meshgrid(x, y)
+    ripple = 2e-9 * np.sin(2 * np.pi * xx / 50e-6)
+    sphere = 0.2 - np.sqrt(0.2**2 - xx**2 - yy**2)
+    assert np.std(iso.remove_form(sphere + ripple, x, y, "sphere") - ripple) < 1e-12
+    poly = 1e-6 * xx * yy + 3e-4 * xx**2
+    assert np.std(iso.remove_form(poly + ripple, x, y, "poly2") - ripple) < 1e-12
+
+
+def test_analyze_writes_the_promised_json_and_report(tmp_path):
+    from surface.export import x3p_bytes
+    from surface.heightmap import Heightmap
+
+    rng = np.random.default_rng(5)
+    x, y = np.arange(900) * 0.5e-6, np.arange(120) * 0.5e-6
+    # feed marks across x (the lay along y) and a little smooth noise
+    z = 3e-9 * np.sin(2 * np.pi * x / 7e-6)[None, :] + gaussian_filter1d(rng.normal(0, 0.3e-9, (120, 900)), 2)
+    surface = Heightmap(x_m=x, y_m=y, z_m=z)
+    (tmp_path / "s.x3p").write_bytes(x3p_bytes(surface))
+    result = CliRunner().invoke(main, ["analyze", str(tmp_path / "s.x3p"), "--lc-mm", "0.08", "--ls-um", "0",
+                                       "--out", str(tmp_path / "a")])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "a" / "analysis.json").read_text())
+    assert set(report) == {"source", "filter", "roughness", "unfiltered", "psd", "patterns"}
+    assert report["source"]["nb_grid_pts"] == [900, 120] and report["filter"]["lc_mm"] == 0.08
+    assert {"Ra_nm", "Rq_nm", "Rz_nm", "Rsk", "Rku", "RSm_um", "Sa_nm", "Sq_nm", "Sdq_rad", "Sdr_ratio", "Sal_um",
+            "Str", "Std_deg", "Pt_nm"} <= set(report["roughness"])
+    assert {"Ra_nm", "St_nm", "S10z_nm"} <= set(report["unfiltered"])
+    # the unfiltered areal Sq (least-squares plane removed) is SurfaceTopography's
+    theirs = read_topography(str(tmp_path / "s.x3p")).detrend("height").rms_height_from_area() * 1e9
+    assert report["unfiltered"]["Sq_nm"] == pytest.approx(theirs, rel=1e-9)
+    assert report["patterns"]["dominant_wavelengths"][0]["wavelength_um"] == pytest.approx(7.0, rel=0.01)
+    assert report["roughness"]["RSm_um"] == pytest.approx(7.0, rel=0.01)
+    assert "<img" in (tmp_path / "a" / "report.html").read_text()
