@@ -234,3 +234,27 @@ def pattern_count(surface: Heightmap, radius: float) -> int:
     _, z = surface.circle(radius)
     spectrum = np.abs(np.fft.rfft(z - z.mean()))
     return int(np.argmax(spectrum[1:]) + 1)
+
+
+def radial_patterns(surface: Heightmap, feed_per_rev: float, outer_radius: float, circles: int = 8) -> dict:
+    """The thesis's radial patterns read from a turned face alone (Eq. 5-6, α + ε = f/SRF):
+    α, the strongest circumferential harmonic round circles about the face centre, and ε,
+    the phase shift per revolution of that harmonic between circles one feed apart.
+
+    The tool meets angle θ of the face at t = −θ/Ω + k/SRF on its k-th revolution, so a
+    vibration sin(2πft) leaves sin(−(α+ε)θ + 2π(α+ε)k) there: one feed inward (one
+    revolution later) the α-th harmonic's phase turns by −2πε. Circles from outer_radius
+    inward, `circles` feeds apart in all."""
+    radii = outer_radius - feed_per_rev * np.arange(circles + 1)
+    if radii[-1] <= 0:
+        raise SurfaceError(f"radial patterns: {circles} feeds inward of {outer_radius * 1e3:.4g} mm pass the centre")
+    spectra = [np.fft.rfft(z - z.mean()) for z in (surface.circle(r)[1] for r in radii)]
+    # A circle holds α + ε cycles; its strongest harmonic is the nearest whole number.
+    harmonic = int(np.argmax(np.mean([np.abs(s[1:]) for s in spectra], axis=0)) + 1)
+    turns = np.angle(np.array([s[harmonic] for s in spectra]))
+    steps = np.mod(-np.diff(turns) / (2 * math.pi), 1.0)
+    # ε near 0 ≡ 1: average the steps on the circle, not on the line
+    epsilon = float(np.mod(np.angle(np.mean(np.exp(2j * math.pi * steps))) / (2 * math.pi), 1.0))
+    ratio = harmonic + (epsilon if epsilon < 0.5 else epsilon - 1.0)
+    return {"per_revolution": int(math.floor(ratio + 1e-9)), "phase_shift": epsilon, "frequency_per_srf": ratio,
+            "phase_shift_spread": float(np.abs(np.angle(np.exp(2j * math.pi * (steps - epsilon)))).max() / (2 * math.pi))}

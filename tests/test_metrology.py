@@ -173,3 +173,23 @@ def test_analyze_writes_the_promised_json_and_report(tmp_path):
     assert report["patterns"]["dominant_wavelengths"][0]["wavelength_um"] == pytest.approx(7.0, rel=0.01)
     assert report["roughness"]["RSm_um"] == pytest.approx(7.0, rel=0.01)
     assert "<img" in (tmp_path / "a" / "report.html").read_text()
+
+
+@pytest.mark.parametrize("frequency_Hz", [1234.5, 1010.0, 1975.3])
+def test_radial_patterns_and_the_vibration_frequency_from_the_surface_alone(frequency_Hz):
+    """A face turned with a prescribed vibration (Eq. 5-2) at 3000 rpm: α and ε of Eq. 5-6
+    are read back from the heights, and with them the vibration, (α + ε)·SRF, within 0.5 %."""
+    from surface.generate import heightmap, patch_case
+    from surface.metrics import phase_shift, radial_patterns
+    from surface.prescribed import Vibration, prescribed_trajectory
+    from twin.case import Patch, load_case
+
+    case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0}})
+    patch = Patch(name="c", radius_mm=0.0, feed_mm=0.2, cross_mm=0.2)
+    cut = patch_case(case, patch)
+    surface = heightmap(cut, prescribed_trajectory(cut, [Vibration(8e-9, frequency_Hz)]), patch)
+    found = radial_patterns(surface, case.process.feed_per_rev, 0.08e-3)
+    alpha, epsilon = phase_shift(frequency_Hz, 3000.0)
+    assert found["per_revolution"] == alpha
+    assert found["phase_shift"] == pytest.approx(epsilon, abs=0.01)
+    assert found["frequency_per_srf"] * 50.0 == pytest.approx(frequency_Hz, rel=0.005)
