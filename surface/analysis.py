@@ -177,3 +177,71 @@ def analysis_files(surface: Heightmap, analysis: Analysis, name: str) -> dict[st
     files.update(report_files(f"spindle-twin analysis: {name}", blocks))
     files["analysis.json"] = json_bytes(analysis.to_dict())
     return files
+
+
+def compare(simulated: Heightmap, measured: Heightmap, sim_name: str = "simulated", meas_name: str = "measured",
+            lc_mm: float | None = None, ls_um: float | None = None, form: str = "plane") -> dict:
+    """A simulated patch beside a measured surface, through the same filters (the measured
+    surface's ISO choice unless given): parameters with differences, dominant wavelengths."""
+    meas = analyze(measured, lc_mm, ls_um, form)
+    lc = meas.filter["lc_mm"] if lc_mm is None else lc_mm
+    ls = meas.filter["ls_um"] if ls_um is None else ls_um
+    sim = analyze(simulated, lc or 0.0, ls or 0.0, form)
+
+    def table(a: dict, b: dict) -> list[dict]:
+        rows = []
+        for key in a:
+            if key in b and isinstance(a[key], (int, float)) and isinstance(b[key], (int, float)):
+                rows.append({"parameter": key, meas_name: a[key], sim_name: b[key], "difference": b[key] - a[key],
+                             "relative_difference": (b[key] - a[key]) / a[key] if a[key] else None})
+        return rows
+
+    return {"filter": {**meas.filter, "lc_mm": lc, "ls_um": ls, "applied_to": "both"},
+            "roughness": table(meas.roughness, sim.roughness), "unfiltered": table(meas.unfiltered, sim.unfiltered),
+            "patterns": {meas_name: meas.patterns, sim_name: sim.patterns},
+            "analyses": {meas_name: meas, sim_name: sim}}
+
+
+def comparison_files(simulated: Heightmap, measured: Heightmap, result: dict, names: tuple[str, str]) -> dict[str, bytes]:
+    """compare.json, compare.png (both surfaces on one colour scale, PSDs overlaid) and report."""
+    from twin.figures import figure_png, plt
+    from twin.io import json_bytes
+    from twin.report import Figure, Heading, Paragraph, Table, report_files
+
+    meas_name, sim_name = names
+    pair = ((measured, meas_name), (simulated, sim_name))
+    aspects = [max(np.ptp(s.y_m), s.spacing[1]) / max(np.ptp(s.x_m), s.spacing[0]) for s, _ in pair]
+    heights = [min(max(a, 0.15), 1.0) for a in aspects]
+    fig, axes = plt.subplots(3, 1, figsize=(10, 3.2 + 8 * sum(heights) * 0.55),
+                             gridspec_kw={"height_ratios": [*heights, 0.8]}, layout="constrained")
+    levelled = [s.levelled().z_m * 1e9 for s, _ in pair]
+    lo, hi = np.nanpercentile(np.concatenate([z.ravel() for z in levelled]), [1, 99])
+    for ax, (surface, name), z in zip(axes, pair, levelled):
+        image = ax.imshow(z, origin="lower", cmap="viridis", vmin=lo, vmax=hi, aspect="auto",
+                          interpolation="antialiased",
+                          extent=(0, np.ptp(surface.x_m) * 1e6, 0, max(np.ptp(surface.y_m), surface.spacing[1]) * 1e6))
+        ax.set(title=name, xlabel="x (µm)", ylabel="y (µm)")
+    fig.colorbar(image, ax=axes[:2], shrink=0.9, label="height (nm); one scale, 1–99 % of both")
+    for name, analysis in result["analyses"].items():
+        axes[2].loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9, label=name)
+        for wave in analysis.patterns["dominant_wavelengths"][:1]:
+            axes[2].axvline(wave["spatial_frequency_per_mm"], ls="--", lw=0.7, color="0.4")
+    axes[2].set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction PSDs")
+    axes[2].grid(alpha=0.3, which="both")
+    axes[2].legend()
+    png = figure_png(fig)
+
+    def rows(entries):
+        return [[r["parameter"], r[meas_name], r[sim_name], r["difference"], r["relative_difference"]] for r in entries]
+
+    header = ["parameter", meas_name, sim_name, "difference", "relative difference"]
+    f = result["filter"]
+    blocks = [Paragraph(f"Both surfaces through λc = {f['lc_mm']} mm, λs = {f['ls_um']} µm, form {f['form']} "
+                        f"({f['standard']})."),
+              Figure("compare.png", "Surfaces at one colour scale and their PSDs", png),
+              Heading("ISO parameters"), Table(header, rows(result["roughness"])),
+              Heading("Unfiltered (thesis) values"), Table(header, rows(result["unfiltered"]))]
+    files = report_files(f"spindle-twin comparison: {sim_name} vs {meas_name}", blocks)
+    saved = {k: v for k, v in result.items() if k != "analyses"}
+    files.update({"compare.json": json_bytes(saved), "compare.png": png})
+    return files

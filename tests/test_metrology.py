@@ -193,3 +193,40 @@ def test_radial_patterns_and_the_vibration_frequency_from_the_surface_alone(freq
     assert found["per_revolution"] == alpha
     assert found["phase_shift"] == pytest.approx(epsilon, abs=0.01)
     assert found["frequency_per_srf"] * 50.0 == pytest.approx(frequency_Hz, rel=0.005)
+
+
+def test_compare_a_twin_run_with_a_measured_like_surface(tmp_path):
+    """`compare` puts a twin run's patch beside a surface made by prescribed vibration
+    (Eq. 5-2) and written by x3pio: its areal Sa/Sq are recomputed here with
+    SurfaceTopography, and every difference in its tables from the two columns."""
+    from surface.generate import heightmap, patch_case
+    from surface.prescribed import Vibration, prescribed_trajectory
+    from twin.case import Patch, load_case
+
+    patch = 'surface.patches=[{name="p", radius_mm=1.0, feed_mm=0.04, cross_mm=0.1}]'
+    run = CliRunner().invoke(main, ["run", "updt", "--duration", "0.002", "--no-rrd", "--quiet", "--set", patch,
+                                    "--out", str(tmp_path / "run")])
+    assert run.exit_code == 0, run.output
+    case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0}})
+    region = Patch(name="m", radius_mm=1.0, feed_mm=0.04, cross_mm=0.1)
+    cut = patch_case(case, region)
+    measured = heightmap(cut, prescribed_trajectory(cut, [Vibration(3e-9, 1234.5)]), region)
+    x3pio.Surface.from_array(measured.z_m, x_scale=measured.spacing[0], y_scale=measured.spacing[1],
+                             revision=x3pio.Revision.ISO5436_2000).save(tmp_path / "measured.x3p")
+    result = CliRunner().invoke(main, ["compare", str(tmp_path / "run"), str(tmp_path / "measured.x3p"),
+                                       "--out", str(tmp_path / "c")])
+    assert result.exit_code == 0, result.output
+    report = json.loads((tmp_path / "c" / "compare.json").read_text())
+    simulated = np.load(tmp_path / "run" / "surface_p.npz")["z_m"]
+    theirs = {
+        "measured.x3p": read_topography(str(tmp_path / "measured.x3p")).detrend("height"),
+        "simulated p": Topography(simulated.T.copy(), physical_sizes=(1.0, 1.0)).detrend("height"),
+    }
+    rows = {r["parameter"]: r for r in report["unfiltered"]}
+    for name, topography in theirs.items():
+        assert rows["Sq_nm"][name] == pytest.approx(topography.rms_height_from_area() * 1e9, rel=1e-9)
+        h = topography.heights()
+        assert rows["Sa_nm"][name] == pytest.approx(np.mean(np.abs(h - h.mean())) * 1e9, rel=1e-9)
+    for row in report["unfiltered"] + report["roughness"]:
+        assert row["difference"] == pytest.approx(row["simulated p"] - row["measured.x3p"], rel=1e-12, abs=1e-15)
+    assert (tmp_path / "c" / "compare.png").stat().st_size > 10000

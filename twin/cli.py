@@ -416,6 +416,44 @@ def analyze(file, lc_mm, ls_um, form, out_dir) -> None:
 
 
 @main.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--patch", default=None, help="The run's patch to compare (default: its first).")
+@click.option("--lc-mm", type=click.FloatRange(min=0, max=100), default=None, help="λc, mm (default: ISO 4288's).")
+@click.option("--ls-um", type=click.FloatRange(min=0, max=10000), default=None, help="λs, µm (default: ISO 3274's).")
+@click.option("--form", default="plane", show_default=True, help="Form removal for both.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
+def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir) -> None:
+    """A simulated patch of RUN_DIR beside the measured surface FILE: compare.{json,png}, report.
+
+    \b
+    Example:
+      spindle-twin compare runs/updt measured.opd --out runs/compare
+    """
+    from surface.analysis import compare as run_compare, comparison_files
+    from surface.heightmap import Heightmap
+    from surface.measured import read_measurement
+
+    summary = Path(run_dir) / "summary.json"
+    if not summary.is_file():
+        raise CaseError(f"RUN_DIR {str(run_dir)!r}: no summary.json there (not a spindle-twin run folder)")
+    patches = list(json.loads(summary.read_text()).get("surfaces", {}))
+    if not patches:
+        raise CaseError(f"RUN_DIR {str(run_dir)!r}: the run cut no surface patch (made with --no-surface?)")
+    name = patch or patches[0]
+    if name not in patches:
+        raise CaseError(f"--patch {name!r}: not one of the run's patches ({', '.join(patches)})")
+    simulated = Heightmap.load(Path(run_dir) / f"surface_{name}.npz")
+    measured = read_measurement(file)
+    out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(file).stem}-compare")
+    with OutputFolder(out_dir) as folder:
+        names = (Path(file).name, f"simulated {name}")
+        result = run_compare(simulated, measured, names[1], names[0], lc_mm, ls_um, form)
+        folder.commit(comparison_files(simulated, measured, result, names))
+    click.echo(f"wrote {out_dir}/; open {out_dir / 'report.html'}")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Shorter runs: under a minute.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/bench-<UTC time>).")
