@@ -9,13 +9,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surface import iso
+from surface import iso, spectra
 from surface.heightmap import Heightmap
-from surface.metrics import areal_roughness, profile_roughness
+from surface.metrics import areal_roughness, profile_roughness, radial_patterns
 from surface.psd import psd
 from twin.errors import SurfaceError
+from twin.units import rpm_to_Hz
 
 PEAKS = 5
+# Aliased raster patterns name every (n ± δ)·SRF: list those up to beyond the spindle modes.
+CANDIDATES_UP_TO_HZ = 3000.0
 
 
 def _nm(values: dict) -> dict:
@@ -78,10 +81,51 @@ class Analysis:
                 "unfiltered": self.unfiltered, "psd": self.psd, "patterns": self.patterns}
 
 
+@dataclass(frozen=True)
+class Machining:
+    """How a surface was cut, for reading its patterns as vibrations: the process, the
+    spindle speed and feed, and for a turned face its centre in the surface's coordinates
+    (None: the patch does not hold it) and the radius of the patch's middle."""
+
+    process: str  # "turning" | "raster_milling"
+    speed_rpm: float
+    feed_um_per_rev: float
+    centre_m: tuple[float, float] | None = None
+    radius_m: float | None = None
+
+
+def vibration_patterns(surface: Heightmap, machining: Machining, waves: list[dict]) -> dict:
+    """The vibrations the surface's patterns point to (see surface.spectra)."""
+    feed = machining.feed_um_per_rev * 1e-6
+    found: dict = {"process": machining.process, "speed_rpm": machining.speed_rpm}
+    if machining.process == "raster_milling":
+        found["feed_wavelengths"] = [
+            {"wavelength_um": w["wavelength_um"],
+             "candidate_vibrations_Hz": spectra.raster_candidates(w["wavelength_um"] * 1e-6, machining.speed_rpm, feed,
+                                                                   upto_Hz=CANDIDATES_UP_TO_HZ)}
+            for w in waves if w["wavelength_um"] * 1e-6 > 1.5 * feed]
+        return found
+    if machining.centre_m is not None:
+        cx, cy = machining.centre_m
+        centred = Heightmap(surface.x_m - cx, surface.y_m - cy, surface.z_m, surface.meta)
+        reach = min(abs(centred.x_m[[0, -1]]).min(), abs(centred.y_m[[0, -1]]).min())
+        circles = min(8, int(0.8 * reach / feed) - 1)
+        if circles >= 2:
+            radial = radial_patterns(centred, feed, 0.8 * reach, circles)
+            found["radial_patterns"] = {**radial, "vibration_Hz": radial["frequency_per_srf"] * rpm_to_Hz(machining.speed_rpm)}
+    if machining.radius_m:
+        along = surface.z_m[len(surface.y_m) // 2] if surface.meta.get("feed_axis") == "y" else surface.z_m[:, 0]
+        cut = dominant_wavelengths(np.nan_to_num(along - np.nanmean(along)), surface.spacing[0], 3)
+        found["along_the_cut"] = [{**w, "vibration_Hz": spectra.vibration_from_cut_wavelength(
+            w["wavelength_um"] * 1e-6, machining.speed_rpm, machining.radius_m)} for w in cut]
+    return found
+
+
 def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None = None, form: str = "plane",
-            source: dict | None = None) -> Analysis:
+            source: dict | None = None, machining: Machining | None = None) -> Analysis:
     """ISO 4287/4288 and ISO 25178-2/-3 analysis of a surface or profile. lc_mm/ls_um None:
-    the standard's choice from the surface; 0: that filter off."""
+    the standard's choice from the surface; 0: that filter off. With `machining`, the
+    patterns are also read as the vibrations behind them."""
     profile, spacing = feed_direction_profile(surface)
     if np.isnan(profile).all():
         raise SurfaceError("surface: no measured point on its middle profile")
@@ -133,7 +177,8 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         roughness=roughness, unfiltered=unfiltered,
         psd={"method": "Hamming-smoothed periodogram of the feed-direction profile (thesis)",
              "spatial_frequency_per_mm": (f[1:] * 1e-3).tolist(), "psd_nm2_mm": (p[1:] * 1e21).tolist()},
-        patterns={"dominant_wavelengths": waves, "lay_direction_deg": roughness.get("Std_deg")})
+        patterns={"dominant_wavelengths": waves, "lay_direction_deg": roughness.get("Std_deg"),
+                  **({"vibrations": vibration_patterns(surface, machining, waves)} if machining else {})})
 
 
 def psd_figure(analysis: Analysis, title: str):
@@ -180,13 +225,21 @@ def analysis_files(surface: Heightmap, analysis: Analysis, name: str) -> dict[st
 
 
 def compare(simulated: Heightmap, measured: Heightmap, sim_name: str = "simulated", meas_name: str = "measured",
-            lc_mm: float | None = None, ls_um: float | None = None, form: str = "plane") -> dict:
+            lc_mm: float | None = None, ls_um: float | None = None, form: str = "plane",
+            machining: Machining | None = None) -> dict:
     """A simulated patch beside a measured surface, through the same filters (the measured
     surface's ISO choice unless given): parameters with differences, dominant wavelengths."""
-    meas = analyze(measured, lc_mm, ls_um, form)
+    # Both through the same path: the simulated patch's peaks are not refined by its
+    # generator here, since the measured surface's cannot be.
+    simulated = Heightmap(simulated.x_m, simulated.y_m, simulated.z_m, simulated.meta)
+    if "feed_axis" not in measured.meta and "feed_axis" in simulated.meta:
+        # the same direction on both: the simulated patch knows its feed
+        measured = Heightmap(measured.x_m, measured.y_m, measured.z_m,
+                             {**measured.meta, "feed_axis": simulated.meta["feed_axis"]})
+    meas = analyze(measured, lc_mm, ls_um, form, machining=machining)
     lc = meas.filter["lc_mm"] if lc_mm is None else lc_mm
     ls = meas.filter["ls_um"] if ls_um is None else ls_um
-    sim = analyze(simulated, lc or 0.0, ls or 0.0, form)
+    sim = analyze(simulated, lc or 0.0, ls or 0.0, form, machining=machining)
 
     def table(a: dict, b: dict) -> list[dict]:
         rows = []
@@ -202,8 +255,25 @@ def compare(simulated: Heightmap, measured: Heightmap, sim_name: str = "simulate
             "analyses": {meas_name: meas, sim_name: sim}}
 
 
-def comparison_files(simulated: Heightmap, measured: Heightmap, result: dict, names: tuple[str, str]) -> dict[str, bytes]:
-    """compare.json, compare.png (both surfaces on one colour scale, PSDs overlaid) and report."""
+def feed_marks(machining: Machining | None, modes_Hz: dict[str, float]) -> dict[str, float]:
+    """Where the feed-direction PSD shows the cut (spatial frequency, mm⁻¹): the feed and its
+    harmonic for turning; for raster milling also each mode's aliased pattern (spectra)."""
+    if machining is None:
+        return {}
+    feed = machining.feed_um_per_rev * 1e-6
+    marks = {"1/feed": 1e-3 / feed, "2/feed": 2e-3 / feed}
+    if machining.process == "raster_milling":
+        for mode, f in modes_Hz.items():
+            wavelength = spectra.raster_feed_wavelength(f, machining.speed_rpm, feed)
+            if np.isfinite(wavelength):
+                marks[mode] = 1e-3 / wavelength
+    return marks
+
+
+def comparison_files(simulated: Heightmap, measured: Heightmap, result: dict, names: tuple[str, str],
+                     marks: dict[str, float] | None = None) -> dict[str, bytes]:
+    """compare.json, compare.png (both surfaces on one colour scale, PSDs overlaid with the
+    feed and the modes marked) and report."""
     from twin.figures import figure_png, plt
     from twin.io import json_bytes
     from twin.report import Figure, Heading, Paragraph, Table, report_files
@@ -224,8 +294,10 @@ def comparison_files(simulated: Heightmap, measured: Heightmap, result: dict, na
     fig.colorbar(image, ax=axes[:2], shrink=0.9, label="height (nm); one scale, 1–99 % of both")
     for name, analysis in result["analyses"].items():
         axes[2].loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9, label=name)
-        for wave in analysis.patterns["dominant_wavelengths"][:1]:
-            axes[2].axvline(wave["spatial_frequency_per_mm"], ls="--", lw=0.7, color="0.4")
+    for k, (label, k_mm) in enumerate((marks or {}).items()):
+        axes[2].axvline(k_mm, ls="--", lw=0.7, color="0.4")
+        axes[2].annotate(label, (k_mm, 0.98 - 0.12 * (k % 4)), xycoords=("data", "axes fraction"), fontsize=7,
+                         ha="left", va="top", rotation=0, color="0.3")
     axes[2].set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction PSDs")
     axes[2].grid(alpha=0.3, which="both")
     axes[2].legend()

@@ -90,9 +90,12 @@ def _read_topography(path: Path, spacing_m: float | None, height_unit: str | Non
     if heights.ndim == 1:
         x = np.arange(counts[0]) * sizes[0] / counts[0]
         return Heightmap(x_m=x, y_m=np.array([0.0]), z_m=heights[None, :], meta={**meta, "feed_axis": "x"})
+    # An x3p's axis offsets place the patch on the part (SurfaceTopography keeps them raw).
+    axes = (topography.info.get("raw_metadata") or {}).get("Record1", {}).get("Axes", {})
+    x0, y0 = (float(axes.get(a, {}).get("Offset") or 0.0) for a in ("CX", "CY"))
     # SurfaceTopography indexes heights [x, y]; a Heightmap's rows are y.
-    x = np.arange(counts[0]) * sizes[0] / counts[0]
-    y = np.arange(counts[1]) * sizes[1] / counts[1]
+    x = x0 + np.arange(counts[0]) * sizes[0] / counts[0]
+    y = y0 + np.arange(counts[1]) * sizes[1] / counts[1]
     return Heightmap(x_m=x, y_m=y, z_m=np.ascontiguousarray(heights.T), meta=meta)
 
 

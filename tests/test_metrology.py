@@ -230,3 +230,51 @@ def test_compare_a_twin_run_with_a_measured_like_surface(tmp_path):
     for row in report["unfiltered"] + report["roughness"]:
         assert row["difference"] == pytest.approx(row["simulated p"] - row["measured.x3p"], rel=1e-12, abs=1e-15)
     assert (tmp_path / "c" / "compare.png").stat().st_size > 10000
+
+
+def test_raster_patterns_along_the_feed_are_the_aliased_vibration():
+    """One contact per revolution samples a vibration at the SRF: a raster-milled surface
+    made with a prescribed 1238.3 Hz vibration at 4000 rpm (f/SRF = 18.57) shows a period of
+    feed/0.43 = 35.3 µm along the feed, and reading that period back lists 1238.3 Hz among
+    the candidate vibrations (n ± δ)·SRF."""
+    from surface.analysis import Machining
+    from surface.generate import heightmap, patch_case
+    from surface.prescribed import Vibration, prescribed_trajectory
+    from surface.spectra import raster_feed_wavelength
+    from twin.case import Patch, load_case
+
+    case = load_case("uprm", {"forces": {"model": "none"}})
+    p = case.process
+    patch = Patch(name="p", feed_mm=0.6, cross_mm=0.03)
+    cut = patch_case(case, patch)
+    surface = heightmap(cut, prescribed_trajectory(cut, [Vibration(5e-9, 1238.3)]), patch)
+    expected = raster_feed_wavelength(1238.3, p.speed_rpm, p.feed_per_rev)
+    result = analyze(surface, machining=Machining("raster_milling", p.speed_rpm, p.feed_per_rev * 1e6))
+    found = result.patterns["vibrations"]["feed_wavelengths"][0]
+    assert found["wavelength_um"] == pytest.approx(expected * 1e6, rel=0.01)
+    assert min(abs(f - 1238.3) for f in found["candidate_vibrations_Hz"]) < 0.01 * 1238.3
+
+
+def test_our_own_npz_reads_back_exactly(tmp_path):
+    from surface.heightmap import Heightmap
+
+    surface = Heightmap(x_m=np.arange(20) * 1e-6, y_m=np.arange(10) * 2e-6,
+                        z_m=np.random.default_rng(4).normal(0, 1e-9, (10, 20)), meta={"feed_axis": "y"})
+    (tmp_path / "s.npz").write_bytes(surface.npz_payload())
+    back = read_measurement(tmp_path / "s.npz")
+    np.testing.assert_array_equal(back.z_m, surface.z_m)
+    assert back.meta["feed_axis"] == "y" and back.spacing == pytest.approx((1e-6, 2e-6))
+
+
+def test_a_patch_compared_with_its_own_x3p_differs_by_nothing(tmp_path):
+    """The product's .x3p read back as a measurement: every compared parameter agrees to
+    round-off (the export and the reader lose nothing, the same filters apply to both)."""
+    import twin
+    from surface.export import x3p_bytes
+
+    simulated = twin.cut(twin.Case.preset("updt"), twin.Patch(name="p", radius_mm=1.0, feed_mm=0.04, cross_mm=0.1),
+                         "exact")
+    (tmp_path / "field.x3p").write_bytes(x3p_bytes(simulated))
+    result = twin.compare(simulated, twin.read_measurement(tmp_path / "field.x3p"))
+    for row in result["roughness"] + result["unfiltered"]:
+        assert abs(row["relative_difference"] or 0.0) < 1e-9, row

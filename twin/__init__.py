@@ -10,7 +10,7 @@ try:
 except PackageNotFoundError:  # a source tree that was never installed
     __version__ = "0+unknown"
 
-_API = ("Case", "Patch", "MaterialOffsets", "run", "simulate", "cut", "validate", "campbell", "sweep",
+_API = ("Case", "Patch", "MaterialOffsets", "Machining", "read_measurement", "analyze", "compare", "run", "simulate", "cut", "validate", "campbell", "sweep",
         "optimize", "predict", "bench", "load", "RunResult", "Validation", "CampbellResult", "SweepResult",
         "OptimizeResult", "Prediction", "BenchResult", "Trajectory")
 __all__ = ["__version__", *_API]

@@ -17,6 +17,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
+from surface.analysis import Machining, analyze, compare
+from surface.measured import read_measurement
 from twin.benchmark import BenchResult, bench
 from twin.campbell_diagram import CampbellResult, campbell
 from twin.case import Case, Patch
@@ -28,9 +30,9 @@ from twin.sweeps import SweepResult, sweep
 from twin.trajectory import Trajectory
 from twin.validation import Validation, validate
 
-__all__ = ["Case", "Patch", "MaterialOffsets", "run", "simulate", "cut", "validate", "campbell", "sweep",
-           "optimize", "predict", "bench", "RunResult", "Validation", "CampbellResult", "SweepResult",
-           "OptimizeResult", "Prediction", "BenchResult", "Trajectory"]
+__all__ = ["Case", "Patch", "MaterialOffsets", "Machining", "run", "simulate", "cut", "validate", "campbell",
+           "sweep", "optimize", "predict", "bench", "read_measurement", "analyze", "compare", "RunResult",
+           "Validation", "CampbellResult", "SweepResult", "OptimizeResult", "Prediction", "BenchResult", "Trajectory"]
 
 
 def run(case: Case, surfaces: bool = True, recording: bool = False,

@@ -386,9 +386,21 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
               help="λs cut-off, µm (default: ISO 3274's for λc; 0: off).")
 @click.option("--form", default="plane", show_default=True,
               help="Form removal: none, plane, sphere, cylinder, poly1..poly10.")
+@click.option("--spacing-um", type=click.FloatRange(min=1e-6, max=1e6), default=None,
+              help="Grid spacing, µm, for a file that carries none (a plain matrix).")
+@click.option("--height-unit", type=click.Choice(["m", "mm", "um", "nm"]), default=None,
+              help="Height unit, for a file that carries none.")
+@click.option("--process", type=click.Choice(["turning", "raster_milling"]), default=None,
+              help="How the surface was cut: read its patterns as vibrations (needs --speed-rpm, --feed-um-per-rev).")
+@click.option("--speed-rpm", type=click.FloatRange(min=1, max=1e5), default=None, help="Spindle speed of the cut.")
+@click.option("--feed-um-per-rev", type=click.FloatRange(min=1e-3, max=1e4), default=None, help="Feed of the cut.")
+@click.option("--centre-mm", default=None, help="Turning: the face centre x,y in the file's coordinates, mm.")
+@click.option("--radius-mm", type=click.FloatRange(min=0, max=1e4), default=None,
+              help="Turning: the radius of the patch's middle, mm (maps wavelengths along the cut to Hz).")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<file>-analysis-<UTC time>).")
-def analyze(file, lc_mm, ls_um, form, out_dir) -> None:
+def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
+            radius_mm, out_dir) -> None:
     """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
 
     FILE: .opd, .dat, .datx, .x3p, .plu, .sur, matrix/xyz text, a profilometer CSV (Dektak
@@ -398,16 +410,26 @@ def analyze(file, lc_mm, ls_um, form, out_dir) -> None:
     Example:
       spindle-twin analyze runs/updt/surface_r3mm.x3p --out runs/analysis
     """
-    from surface.analysis import analysis_files, analyze as run_analysis
+    from surface.analysis import Machining, analysis_files, analyze as run_analysis
     from surface.iso import remove_form
     from surface.measured import read_measurement
 
-    surface = read_measurement(file)
+    machining = None
+    if process:
+        if speed_rpm is None or feed_um_per_rev is None:
+            raise CaseError("--process: give --speed-rpm and --feed-um-per-rev with it")
+        centre = _number_list(centre_mm, "--centre-mm", -1e6, 1e6) if centre_mm else None
+        if centre is not None and len(centre) != 2:
+            raise CaseError(f"--centre-mm {centre_mm!r}: expected x,y in mm")
+        machining = Machining(process, speed_rpm, feed_um_per_rev,
+                              None if centre is None else (centre[0] * 1e-3, centre[1] * 1e-3),
+                              None if radius_mm is None else radius_mm * 1e-3)
+    surface = read_measurement(file, None if spacing_um is None else spacing_um * 1e-6, height_unit)
     remove_form(surface.z_m[:2, :2] if surface.z_m.ndim == 2 else surface.z_m, surface.x_m[:2], surface.y_m[:2],
                 form=form)  # an unknown --form is refused before any work
     out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(file).stem}-analysis")
     with OutputFolder(out_dir) as folder:
-        result = run_analysis(surface, lc_mm, ls_um, form,
+        result = run_analysis(surface, lc_mm, ls_um, form, machining=machining,
                               source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
         folder.commit(analysis_files(surface, result, Path(file).name))
     r = result.roughness
@@ -430,7 +452,7 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir) -> None:
     Example:
       spindle-twin compare runs/updt measured.opd --out runs/compare
     """
-    from surface.analysis import compare as run_compare, comparison_files
+    from surface.analysis import Machining, compare as run_compare, comparison_files, feed_marks
     from surface.heightmap import Heightmap
     from surface.measured import read_measurement
 
@@ -445,11 +467,17 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir) -> None:
         raise CaseError(f"--patch {name!r}: not one of the run's patches ({', '.join(patches)})")
     simulated = Heightmap.load(Path(run_dir) / f"surface_{name}.npz")
     measured = read_measurement(file)
+    run_case = json.loads(summary.read_text())["case"]
+    cut, drawn = run_case["process"], simulated.meta.get("patch", {})
+    feed = cut.get("feed_um_per_rev") or cut["feed_mm_per_min"] * 1e3 / cut["speed_rpm"]
+    machining = Machining(cut["kind"], cut["speed_rpm"], feed,
+                          radius_m=(drawn.get("radius_mm") or None) and drawn["radius_mm"] * 1e-3)
     out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(file).stem}-compare")
     with OutputFolder(out_dir) as folder:
         names = (Path(file).name, f"simulated {name}")
-        result = run_compare(simulated, measured, names[1], names[0], lc_mm, ls_um, form)
-        folder.commit(comparison_files(simulated, measured, result, names))
+        result = run_compare(simulated, measured, names[1], names[0], lc_mm, ls_um, form, machining)
+        modes = json.loads(summary.read_text()).get("natural_frequencies_Hz", {})
+        folder.commit(comparison_files(simulated, measured, result, names, feed_marks(machining, modes)))
     click.echo(f"wrote {out_dir}/; open {out_dir / 'report.html'}")
 
 
