@@ -67,6 +67,16 @@ def dominant_wavelengths(z: np.ndarray, spacing: float, count: int = PEAKS) -> l
     return found
 
 
+def _st_psd(profile: np.ndarray, spacing: float) -> dict:
+    """SurfaceTopography's reading of the same profile: C¹ᴰ(q), q = 2π/λ, log-binned."""
+    from SurfaceTopography import UniformLineScan
+
+    q, c = UniformLineScan(profile - np.mean(profile), len(profile) * spacing, unit="m").power_spectrum_from_profile()
+    keep = ~np.ma.getmaskarray(q) & ~np.ma.getmaskarray(c)
+    return {"method": "SurfaceTopography power_spectrum_from_profile (C1D, log-binned)",
+            "q_per_m": np.asarray(q)[keep].tolist(), "C1D_m3": np.asarray(c)[keep].tolist()}
+
+
 @dataclass(frozen=True)
 class Analysis:
     source: dict
@@ -113,6 +123,9 @@ def vibration_patterns(surface: Heightmap, machining: Machining, waves: list[dic
         if circles >= 2:
             radial = radial_patterns(centred, feed, 0.8 * reach, circles)
             found["radial_patterns"] = {**radial, "vibration_Hz": radial["frequency_per_srf"] * rpm_to_Hz(machining.speed_rpm)}
+            circumferential = spectra.circumferential_spectrum(centred, 0.8 * reach)
+            found["circumferential_spectrum"] = {**circumferential,
+                                                 "amplitude_nm": circumferential["amplitude_nm"][:60]}
     if machining.radius_m:
         along = surface.z_m[len(surface.y_m) // 2] if surface.meta.get("feed_axis") == "y" else surface.z_m[:, 0]
         cut = dominant_wavelengths(np.nan_to_num(along - np.nanmean(along)), surface.spacing[0], 3)
@@ -169,6 +182,13 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         unfiltered.update({f"{k}_nm": (None if v is None else v * 1e9)
                            for k, v in areal_roughness(surface).items() if not k.endswith("bound")})
     f, p = psd(finite, spacing)
+    spectra_2d = {}
+    if areal:
+        kx, ky, power = spectra.psd_2d(surface)
+        iy, ix = np.unravel_index(np.argmax(np.where((np.abs(kx)[None, :] + np.abs(ky)[:, None]) > 0, power, 0)),
+                                  power.shape)
+        spectra_2d = {"psd_2d_peak": {"kx_per_mm": float(kx[ix]), "ky_per_mm": float(ky[iy]),
+                                      "wavelength_um": float(1e3 / np.hypot(kx[ix], ky[iy]))}}
     return Analysis(
         source={"nb_grid_pts": [len(surface.x_m), len(surface.y_m)],
                 "physical_sizes_m": [len(surface.x_m) * surface.spacing[0], len(surface.y_m) * surface.spacing[1]],
@@ -176,7 +196,8 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         filter={"lc_mm": lc, "ls_um": ls, "form": form, "standard": standard, "warnings": warnings},
         roughness=roughness, unfiltered=unfiltered,
         psd={"method": "Hamming-smoothed periodogram of the feed-direction profile (thesis)",
-             "spatial_frequency_per_mm": (f[1:] * 1e-3).tolist(), "psd_nm2_mm": (p[1:] * 1e21).tolist()},
+             "spatial_frequency_per_mm": (f[1:] * 1e-3).tolist(), "psd_nm2_mm": (p[1:] * 1e21).tolist(),
+             "surfacetopography": _st_psd(finite, spacing), **spectra_2d},
         patterns={"dominant_wavelengths": waves, "lay_direction_deg": roughness.get("Std_deg"),
                   **({"vibrations": vibration_patterns(surface, machining, waves)} if machining else {})})
 
@@ -203,7 +224,9 @@ def analysis_files(surface: Heightmap, analysis: Analysis, name: str) -> dict[st
     from twin.report import Figure, Heading, Paragraph, Table, report_files
 
     f = analysis.filter
-    headline = (f"λc = {f['lc_mm']} mm, λs = {f['ls_um']} µm, form removed: {f['form']} ({f['standard']}).")
+    lc = f"{f['lc_mm']:g} mm" if f["lc_mm"] else "off"
+    ls = f"{f['ls_um']:g} µm" if f["ls_um"] else "off"
+    headline = f"λc = {lc}, λs = {ls}, form removed: {f['form']} ({f['standard']})."
     rows = [[key, value] for key, value in analysis.roughness.items()]
     unfiltered = [[key, value] for key, value in analysis.unfiltered.items()]
     blocks = [Paragraph(headline), *[Paragraph(f"Warning: {w}") for w in f["warnings"]],
@@ -214,6 +237,17 @@ def analysis_files(surface: Heightmap, analysis: Analysis, name: str) -> dict[st
               Table(["wavelength (µm)", "spatial frequency (mm⁻¹)", "PSD (nm²·mm)"],
                     [[w["wavelength_um"], w["spatial_frequency_per_mm"], w["psd_nm2_mm"]]
                      for w in analysis.patterns["dominant_wavelengths"]])]
+    vibrations = analysis.patterns.get("vibrations", {})
+    if "radial_patterns" in vibrations:
+        r = vibrations["radial_patterns"]
+        blocks.append(Paragraph(f"Radial patterns (Eq. 5-6): α = {r['per_revolution']} per revolution, phase shift "
+                                f"ε = {r['phase_shift']:.3f}: a vibration at {r['vibration_Hz']:.1f} Hz."))
+    for w in vibrations.get("along_the_cut", []):
+        blocks.append(Paragraph(f"Along the cut: {w['wavelength_um']:.4g} µm, a vibration at {w['vibration_Hz']:.1f} Hz."))
+    for w in vibrations.get("feed_wavelengths", [])[:3]:
+        shown = ", ".join(f"{v:.1f}" for v in w["candidate_vibrations_Hz"][:10])
+        blocks.append(Paragraph(f"Along the feed: a {w['wavelength_um']:.4g} µm pattern, left by a vibration at one of "
+                                f"{shown}, … Hz (aliased once per revolution)."))
     files = {}
     if len(surface.y_m) > 1:
         files["surface.png"] = png_bytes(surface, name)

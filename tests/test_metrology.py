@@ -278,3 +278,21 @@ def test_a_patch_compared_with_its_own_x3p_differs_by_nothing(tmp_path):
     result = twin.compare(simulated, twin.read_measurement(tmp_path / "field.x3p"))
     for row in result["roughness"] + result["unfiltered"]:
         assert abs(row["relative_difference"] or 0.0) < 1e-9, row
+
+
+def test_both_psds_find_the_feed_and_the_2d_psd_its_direction():
+    """The thesis's Hamming PSD and SurfaceTopography's C¹ᴰ(q) of the same turned profile
+    peak at the feed (q = 2π/f), and the 2-D PSD puts it across the lay."""
+    from surface.heightmap import Heightmap
+
+    feed, dx = 5e-6, 0.25e-6
+    x = np.arange(400) * dx
+    z = np.tile(_turned_profile(feed, 0.762e-3, dx, 400 * dx)[:, None], (1, 60))  # feed along y
+    surface = Heightmap(x_m=np.arange(60) * dx, y_m=x, z_m=z, meta={"feed_axis": "y"})
+    result = analyze(surface, lc_mm=0, ls_um=0)
+    assert result.patterns["dominant_wavelengths"][0]["wavelength_um"] == pytest.approx(5.0, rel=0.01)
+    st = result.psd["surfacetopography"]
+    q_peak = st["q_per_m"][int(np.argmax(st["C1D_m3"]))]
+    assert 2 * np.pi / q_peak == pytest.approx(feed, rel=0.01)
+    peak = result.psd["psd_2d_peak"]
+    assert peak["kx_per_mm"] == 0 and peak["wavelength_um"] == pytest.approx(5.0, rel=0.01)
