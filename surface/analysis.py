@@ -342,11 +342,17 @@ def comparison_files(simulated: Heightmap, measured: Heightmap, result: dict, na
 
     header = ["parameter", meas_name, sim_name, "difference", "relative difference"]
     f = result["filter"]
-    blocks = [Paragraph(f"Both surfaces through λc = {f['lc_mm']} mm, λs = {f['ls_um']} µm, form {f['form']} "
-                        f"({f['standard']})."),
+    lc = f"{f['lc_mm']:g} mm" if f["lc_mm"] else "off"
+    ls = f"{f['ls_um']:g} µm" if f["ls_um"] else "off"
+    waves = [[name, w["wavelength_um"], w["spatial_frequency_per_mm"], w["psd_nm2_mm"]]
+             for name, found in result["patterns"].items() for w in found["dominant_wavelengths"][:3]]
+    blocks = [Paragraph(f"Both surfaces through λc = {lc}, λs = {ls}, form {f['form']} ({f['standard']})."),
+              *[Paragraph(f"Warning: {w}") for w in f["warnings"]],
               Figure("compare.png", "Surfaces at one colour scale and their PSDs", png),
               Heading("ISO parameters"), Table(header, rows(result["roughness"])),
-              Heading("Unfiltered (thesis) values"), Table(header, rows(result["unfiltered"]))]
+              Heading("Unfiltered (thesis) values"), Table(header, rows(result["unfiltered"])),
+              Heading("Patterns found in each"),
+              Table(["surface", "wavelength (µm)", "spatial frequency (mm⁻¹)", "PSD (nm²·mm)"], waves)]
     files = report_files(f"spindle-twin comparison: {sim_name} vs {meas_name}", blocks)
     saved = {k: v for k, v in result.items() if k != "analyses"}
     files.update({"compare.json": json_bytes(saved), "compare.png": png})
