@@ -102,6 +102,8 @@ class Machining:
     feed_um_per_rev: float
     centre_m: tuple[float, float] | None = None
     radius_m: float | None = None
+    step_um: float | None = None  # raster: the line step
+    line_period_s: float | None = None  # raster: the time from one line to the next
 
 
 def vibration_patterns(surface: Heightmap, machining: Machining, waves: list[dict]) -> dict:
@@ -114,6 +116,24 @@ def vibration_patterns(surface: Heightmap, machining: Machining, waves: list[dic
              "candidate_vibrations_Hz": spectra.raster_candidates(w["wavelength_um"] * 1e-6, machining.speed_rpm, feed,
                                                                    upto_Hz=CANDIDATES_UP_TO_HZ)}
             for w in waves if w["wavelength_um"] * 1e-6 > 1.5 * feed]
+        if machining.step_um and machining.line_period_s and len(surface.y_m) > 2:
+            # Ribbon stripes: across the lines a vibration advances by (f·T_line) mod 1 of a
+            # period per line, so a stripe period of `step/δ` names f = (n ± δ)/T_line.
+            step = machining.step_um * 1e-6
+            feed_along_x = surface.meta.get("feed_axis", "x") == "x"
+            across = surface.z_m[:, len(surface.x_m) // 2] if feed_along_x else surface.z_m[len(surface.y_m) // 2]
+            position = surface.y_m if feed_along_x else surface.x_m
+            # Each line's bottom: the vibration's height at that line, one sample per line.
+            line = np.round((position - position[0]) / step).astype(int)
+            bottoms = np.array([np.nanmin(across[line == j]) for j in range(line.max() + 1) if (line == j).any()])
+            if len(bottoms) >= 8:
+                waves_per_line = dominant_wavelengths(bottoms - bottoms.mean(), 1.0, 1)
+                if waves_per_line:
+                    lines = waves_per_line[0]["wavelength_um"] * 1e-6  # dominant_wavelengths works in metres
+                    found["ribbon_stripes"] = {
+                        "period_lines": lines, "wavelength_um": lines * step * 1e6,
+                        "candidate_vibrations_Hz": spectra.raster_candidates(lines * step, 60 / machining.line_period_s,
+                                                                             step, upto_Hz=CANDIDATES_UP_TO_HZ)}
         return found
     if machining.centre_m is not None:
         cx, cy = machining.centre_m

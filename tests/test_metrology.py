@@ -296,3 +296,29 @@ def test_both_psds_find_the_feed_and_the_2d_psd_its_direction():
     assert 2 * np.pi / q_peak == pytest.approx(feed, rel=0.01)
     peak = result.psd["psd_2d_peak"]
     assert peak["kx_per_mm"] == 0 and peak["wavelength_um"] == pytest.approx(5.0, rel=0.01)
+
+
+def test_ribbon_stripes_across_raster_lines_name_the_vibration():
+    """Across the lines a vibration gains (f·T_line) mod 1 of a period per line: with
+    f·T_line = 0.735 the line bottoms repeat every 1/0.265 = 3.77 lines (ribbon stripes), and
+    the vibration is among the candidates (n ± δ)/T_line read back from them."""
+    from surface.analysis import Machining
+    from surface.generate import heightmap, patch_case
+    from surface.prescribed import Vibration, prescribed_trajectory
+    from surface.raster import layout
+    from surface.spectra import ribbon_phase
+    from twin.case import Patch, load_case
+
+    case = load_case("uprm", {"forces": {"model": "none"}})
+    p = case.process
+    patch = Patch(name="p", feed_mm=0.1, cross_mm=0.4)
+    line_period = layout(case, patch).contacts_per_line * 60 / p.speed_rpm
+    frequency = 1231.0 + 0.3 / line_period
+    cut = patch_case(case, patch)
+    surface = heightmap(cut, prescribed_trajectory(cut, [Vibration(5e-9, frequency)]), patch)
+    result = analyze(surface, machining=Machining("raster_milling", p.speed_rpm, p.feed_per_rev * 1e6,
+                                                  step_um=p.step_um, line_period_s=line_period))
+    stripes = result.patterns["vibrations"]["ribbon_stripes"]
+    phase = ribbon_phase(frequency, line_period)
+    assert stripes["period_lines"] == pytest.approx(1 / min(phase, 1 - phase), rel=0.02)
+    assert min(abs(f - frequency) for f in stripes["candidate_vibrations_Hz"]) < 1e-3 * frequency

@@ -397,10 +397,14 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
 @click.option("--centre-mm", default=None, help="Turning: the face centre x,y in the file's coordinates, mm.")
 @click.option("--radius-mm", type=click.FloatRange(min=0, max=1e4), default=None,
               help="Turning: the radius of the patch's middle, mm (maps wavelengths along the cut to Hz).")
+@click.option("--step-um", type=click.FloatRange(min=1e-3, max=1e4), default=None,
+              help="Raster milling: the line step (with --line-period-s: ribbon stripes as vibrations).")
+@click.option("--line-period-s", type=click.FloatRange(min=1e-6, max=1e5), default=None,
+              help="Raster milling: the time from one line to the next, s.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<file>-analysis-<UTC time>).")
 def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
-            radius_mm, out_dir) -> None:
+            radius_mm, step_um, line_period_s, out_dir) -> None:
     """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
 
     FILE: .opd, .dat, .datx, .x3p, .plu, .sur, matrix/xyz text, a profilometer CSV (Dektak
@@ -423,7 +427,7 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rp
             raise CaseError(f"--centre-mm {centre_mm!r}: expected x,y in mm")
         machining = Machining(process, speed_rpm, feed_um_per_rev,
                               None if centre is None else (centre[0] * 1e-3, centre[1] * 1e-3),
-                              None if radius_mm is None else radius_mm * 1e-3)
+                              None if radius_mm is None else radius_mm * 1e-3, step_um, line_period_s)
     surface = read_measurement(file, None if spacing_um is None else spacing_um * 1e-6, height_unit)
     remove_form(surface.z_m[:2, :2] if surface.z_m.ndim == 2 else surface.z_m, surface.x_m[:2], surface.y_m[:2],
                 form=form)  # an unknown --form is refused before any work
