@@ -222,11 +222,31 @@ def test_compare_a_twin_run_with_a_measured_like_surface(tmp_path):
         "measured.x3p": read_topography(str(tmp_path / "measured.x3p")).detrend("height"),
         "simulated p": Topography(simulated.T.copy(), physical_sizes=(1.0, 1.0)).detrend("height"),
     }
+    assert measured.spacing[0] == pytest.approx(measured.spacing[1], rel=1e-9)
     rows = {r["parameter"]: r for r in report["unfiltered"]}
+    filtered = {r["parameter"]: r for r in report["roughness"]}
+    ls = report["filter"]["ls_um"] * 1e-6
+    assert report["filter"]["lc_mm"] is None  # a 40 µm feed profile is shorter than 2 λc
+    dx = measured.spacing[0]
     for name, topography in theirs.items():
         assert rows["Sq_nm"][name] == pytest.approx(topography.rms_height_from_area() * 1e9, rel=1e-9)
-        h = topography.heights()
+        h = topography.heights()  # [x, y], least-squares plane removed by SurfaceTopography
         assert rows["Sa_nm"][name] == pytest.approx(np.mean(np.abs(h - h.mean())) * 1e9, rel=1e-9)
+        for key, value in (("Sp_nm", h.max() - h.mean()), ("Sv_nm", h.mean() - h.min()), ("St_nm", np.ptp(h))):
+            assert rows[key][name] == pytest.approx(value * 1e9, rel=1e-9), key
+        # the feed profile (along y) through the middle, least-squares line removed by numpy
+        z = h[h.shape[0] // 2]
+        r = z - np.polyval(np.polyfit(np.arange(len(z)), z, 1), np.arange(len(z)))
+        for key, value in (("Ra_nm", np.mean(np.abs(r))), ("Rq_nm", np.sqrt(np.mean(r**2))), ("Rt_nm", np.ptp(r))):
+            assert rows[key][name] == pytest.approx(value * 1e9, rel=1e-9), key
+        # λs as an S-filter on both axes, by scipy's Gaussian (σ = αλs/√(2π), cut at ±λs)
+        sigma = iso.ALPHA * ls / math.sqrt(2 * math.pi) / dx
+        smooth = gaussian_filter1d(gaussian_filter1d(h, sigma, axis=0, mode="reflect", truncate=(ls / dx) / sigma),
+                                   sigma, axis=1, mode="reflect", truncate=(ls / dx) / sigma)
+        smooth = smooth - smooth.mean()
+        for key, value in (("Sa_nm", np.mean(np.abs(smooth))), ("Sq_nm", np.sqrt(np.mean(smooth**2))),
+                           ("Sp_nm", smooth.max()), ("Sv_nm", -smooth.min())):
+            assert filtered[key][name] == pytest.approx(value * 1e9, rel=1e-6), key
     for row in report["unfiltered"] + report["roughness"]:
         assert row["difference"] == pytest.approx(row["simulated p"] - row["measured.x3p"], rel=1e-12, abs=1e-15)
     assert (tmp_path / "c" / "compare.png").stat().st_size > 10000
