@@ -222,21 +222,20 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
                   **({"vibrations": vibration_patterns(surface, machining, waves)} if machining else {})})
 
 
-def psd_figure(analysis: Analysis, title: str):
+def psd_figure(analysis: Analysis, title: str, marks: dict[str, float] | None = None):
     from twin.figures import plt
 
     fig, ax = plt.subplots(figsize=(9, 4))
     ax.loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9)
-    for k, wave in enumerate(analysis.patterns["dominant_wavelengths"][:3]):
-        ax.axvline(wave["spatial_frequency_per_mm"], color="0.5", ls="--", lw=0.7)
-        ax.annotate(f"{wave['wavelength_um']:.3g} µm", (wave["spatial_frequency_per_mm"], 1.0),
-                    xycoords=("data", "axes fraction"), rotation=90, va="top", ha="right", fontsize=8)
+    mark_axis(ax, marks or {f"{w['wavelength_um']:.3g} µm": w["spatial_frequency_per_mm"]
+                            for w in analysis.patterns["dominant_wavelengths"][:3]})
     ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title=title)
     ax.grid(alpha=0.3, which="both")
     return fig
 
 
-def analysis_files(surface: Heightmap, analysis: Analysis, name: str) -> dict[str, bytes]:
+def analysis_files(surface: Heightmap, analysis: Analysis, name: str,
+                   marks: dict[str, float] | None = None) -> dict[str, bytes]:
     """analysis.json, surface.png, psd.png and report.{md,html}."""
     from surface.export import png_bytes
     from twin.figures import figure_png
@@ -272,7 +271,9 @@ def analysis_files(surface: Heightmap, analysis: Analysis, name: str) -> dict[st
     if len(surface.y_m) > 1:
         files["surface.png"] = png_bytes(surface, name)
         blocks.append(Figure("surface.png", f"{name} (levelled, nm)", files["surface.png"]))
-    blocks.append(Figure("psd.png", "Feed-direction profile PSD", figure_png(psd_figure(analysis, name))))
+    blocks.append(Figure("psd.png", "Feed-direction profile PSD" + (" with the feed and the spindle's modes" if marks
+                                                                     else ""),
+                         figure_png(psd_figure(analysis, name, marks))))
     files.update(report_files(f"spindle-twin analysis: {name}", blocks))
     files["analysis.json"] = json_bytes(analysis.to_dict())
     return files
@@ -310,18 +311,26 @@ def compare(simulated: Heightmap, measured: Heightmap, sim_name: str = "simulate
 
 
 def feed_marks(machining: Machining | None, modes_Hz: dict[str, float]) -> dict[str, float]:
-    """Where the feed-direction PSD shows the cut (spatial frequency, mm⁻¹): the feed and its
-    harmonic for turning; for raster milling also each mode's aliased pattern (spectra)."""
+    """Where the feed-direction PSD shows the cut and the spindle (spatial frequency, mm⁻¹):
+    the feed and its harmonic, and each mode (natural, whirl, the thesis's CTFs) where its
+    once-a-revolution samples alias it along the feed (δ/feed; a whole multiple of the SRF,
+    δ = 0, leaves no pattern along the feed)."""
     if machining is None:
         return {}
     feed = machining.feed_um_per_rev * 1e-6
     marks = {"1/feed": 1e-3 / feed, "2/feed": 2e-3 / feed}
-    if machining.process == "raster_milling":
-        for mode, f in modes_Hz.items():
-            wavelength = spectra.raster_feed_wavelength(f, machining.speed_rpm, feed)
-            if np.isfinite(wavelength):
-                marks[mode] = 1e-3 / wavelength
+    for mode, f in modes_Hz.items():
+        wavelength = spectra.raster_feed_wavelength(f, machining.speed_rpm, feed)
+        if np.isfinite(wavelength):
+            marks[mode] = 1e-3 / wavelength
     return marks
+
+
+def mark_axis(ax, marks: dict[str, float]) -> None:
+    for k, (label, k_mm) in enumerate(marks.items()):
+        ax.axvline(k_mm, ls="--", lw=0.7, color="0.4")
+        ax.annotate(label, (k_mm, 0.98 - 0.09 * (k % 6)), xycoords=("data", "axes fraction"), fontsize=7,
+                    ha="left", va="top", color="0.3")
 
 
 def comparison_files(simulated: Heightmap, measured: Heightmap, result: dict, names: tuple[str, str],
@@ -348,10 +357,7 @@ def comparison_files(simulated: Heightmap, measured: Heightmap, result: dict, na
     fig.colorbar(image, ax=axes[:2], shrink=0.9, label="height (nm); one scale, 1–99 % of both")
     for name, analysis in result["analyses"].items():
         axes[2].loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9, label=name)
-    for k, (label, k_mm) in enumerate((marks or {}).items()):
-        axes[2].axvline(k_mm, ls="--", lw=0.7, color="0.4")
-        axes[2].annotate(label, (k_mm, 0.98 - 0.12 * (k % 4)), xycoords=("data", "axes fraction"), fontsize=7,
-                         ha="left", va="top", rotation=0, color="0.3")
+    mark_axis(axes[2], marks or {})
     axes[2].set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction PSDs")
     axes[2].grid(alpha=0.3, which="both")
     axes[2].legend()

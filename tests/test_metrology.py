@@ -342,3 +342,23 @@ def test_ribbon_stripes_across_raster_lines_name_the_vibration():
     phase = ribbon_phase(frequency, line_period)
     assert stripes["period_lines"] == pytest.approx(1 / min(phase, 1 - phase), rel=0.02)
     assert min(abs(f - frequency) for f in stripes["candidate_vibrations_Hz"]) < 1e-3 * frequency
+
+
+def test_modes_are_marked_where_the_feed_aliases_them(tmp_path):
+    """Once a revolution the cut samples a mode f: along the feed it shows at δ/feed,
+    δ = distance of f/SRF to a whole number (the UPDT axial mode, 1125.4 Hz at 3000 rpm:
+    δ = 0.49, so about 98 mm⁻¹ for a 5 µm feed); `analyze --case` marks these on its PSD."""
+    from surface.analysis import Machining, feed_marks
+
+    marks = feed_marks(Machining("turning", 3000.0, 5.0), {"axial": 1125.4, "at_srf_multiple": 1150.0})
+    assert marks["1/feed"] == pytest.approx(200.0)
+    assert marks["axial"] == pytest.approx(abs(1125.4 / 50 - 23) / 5e-3, rel=1e-9)
+    assert "at_srf_multiple" not in marks  # a whole multiple of the SRF leaves no pattern along the feed
+    from surface.export import x3p_bytes
+    from surface.heightmap import Heightmap
+
+    z = 2e-9 * np.sin(2 * np.pi * np.arange(300)[:, None] * 0.5e-6 / 5e-6) * np.ones((1, 40))
+    (tmp_path / "t.x3p").write_bytes(x3p_bytes(Heightmap(np.arange(40) * 0.5e-6, np.arange(300) * 0.5e-6, z)))
+    result = CliRunner().invoke(main, ["analyze", str(tmp_path / "t.x3p"), "--case", "updt", "--out", str(tmp_path / "a")])
+    assert result.exit_code == 0, result.output
+    assert "spindle's modes" in (tmp_path / "a" / "report.md").read_text()

@@ -401,10 +401,13 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
               help="Raster milling: the line step (with --line-period-s: ribbon stripes as vibrations).")
 @click.option("--line-period-s", type=click.FloatRange(min=1e-6, max=1e5), default=None,
               help="Raster milling: the time from one line to the next, s.")
+@click.option("--case", "case_name", default=None,
+              help="The case (preset or TOML) that cut it: process, speed and feed unless given, and the spindle's "
+                   "modes and CTFs marked on the PSD.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<file>-analysis-<UTC time>).")
 def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
-            radius_mm, step_um, line_period_s, out_dir) -> None:
+            radius_mm, step_um, line_period_s, case_name, out_dir) -> None:
     """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
 
     FILE: .opd, .dat, .datx, .x3p, .plu, .sur, matrix/xyz text, a profilometer CSV (Dektak
@@ -414,11 +417,20 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rp
     Example:
       spindle-twin analyze runs/updt/surface_r3mm.x3p --out runs/analysis
     """
-    from surface.analysis import Machining, analysis_files, analyze as run_analysis
+    from surface.analysis import Machining, analysis_files, analyze as run_analysis, feed_marks
     from surface.iso import remove_form
     from surface.measured import read_measurement
 
-    machining = None
+    machining, modes = None, {}
+    if case_name:
+        from twin.analytic.thesis import coupled_tilting_frequencies_Hz
+
+        cut_by = _load(case_name, ())
+        process = process or cut_by.process.kind
+        speed_rpm = speed_rpm or cut_by.process.speed_rpm
+        feed_um_per_rev = feed_um_per_rev or cut_by.process.feed_per_rev * 1e6
+        modes = {k: v for k, v in cut_by.spindle.natural_frequencies_Hz(speed_rpm).items() if k != "tilt"}
+        modes.update(zip(("CTF θ", "CTF φ"), coupled_tilting_frequencies_Hz(cut_by.spindle, speed_rpm)))
     if process:
         if speed_rpm is None or feed_um_per_rev is None:
             raise CaseError("--process: give --speed-rpm and --feed-um-per-rev with it")
@@ -435,7 +447,7 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rp
     with OutputFolder(out_dir) as folder:
         result = run_analysis(surface, lc_mm, ls_um, form, machining=machining,
                               source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
-        folder.commit(analysis_files(surface, result, Path(file).name))
+        folder.commit(analysis_files(surface, result, Path(file).name, feed_marks(machining, modes) or None))
     r = result.roughness
     shown = ", ".join(f"{k} {r[k]:.4g}" for k in ("Ra_nm", "Rz_nm", "Sa_nm", "Sq_nm") if r.get(k) is not None)
     click.echo(f"{shown}; wrote {out_dir}/; open {out_dir / 'report.html'}")
