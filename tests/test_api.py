@@ -78,7 +78,7 @@ def test_results_round_trip_through_their_folders(tmp_path):
 
 LAYERS = [  # lower layers first; a module may import only its own layer or lower ones
     {"twin.errors", "twin.units", "twin.io", "twin.figures", "twin.report"},
-    {"twin.case"},
+    {"twin.case", "twin.signals"},
     {"twin.kinematics", "twin.process"},
     {"twin.forces", "twin.mjcf", "twin.analytic.linear", "twin.analytic.references"},
     {"twin.trajectory"},
@@ -88,7 +88,7 @@ LAYERS = [  # lower layers first; a module may import only its own layer or lowe
      "surface.analysis"},
     {"twin.plots", "twin.record", "twin.summary", "twin.run_report", "twin.results", "twin.preflight"},
     {"twin.checks", "twin.prediction", "twin.campbell_diagram", "twin.sweeps", "twin.optimization", "twin.validation",
-     "twin.job", "twin.benchmark"},
+     "twin.job", "twin.benchmark", "twin.identification"},
     {"twin.api"},
     {"twin.cli"},
 ]

@@ -498,6 +498,33 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir) -> None:
 
 
 @main.command()
+@click.argument("record", type=click.Path(path_type=Path))
+@click.option("--case", "case_name", default="updt", show_default=True,
+              help="The spindle's case (its modes are listed beside the identified ones).")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
+def identify(record, case_name, out_dir) -> None:
+    """Modal frequencies, damping ratios, whirl pairs (free decay) or the 1× component
+    (operating) of a measured record, with standard uncertainties: identify.json.
+
+    RECORD is a signal-record TOML (format: twin/signals.py, README "Measured signals").
+
+    \b
+    Example:
+      spindle-twin identify tap.toml --case my_spindle.toml --out runs/tap
+    """
+    from twin.identification import identify as run_identify
+    from twin.signals import read_signals
+
+    case = _load(case_name, ())
+    signals = read_signals(record)
+    out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(record).stem}-identify")
+    with OutputFolder(out_dir) as folder:
+        result = run_identify(signals, case)
+        folder.commit({"identify.json": json_bytes(result)})
+    click.echo(f"wrote {out_dir}/identify.json")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Shorter runs: under a minute.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/bench-<UTC time>).")

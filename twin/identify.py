@@ -25,19 +25,26 @@ class Mode:
     amplitude: complex
 
 
-def matrix_pencil(signal: np.ndarray, dt: float, order: int) -> list[Mode]:
+def matrix_pencil(signal: np.ndarray, dt: float, order: int, truncated: bool = False) -> list[Mode]:
     """Fit `order` damped exponentials to uniformly sampled `signal` (real or complex).
 
     A real oscillation needs two (its ± frequency pair); a constant offset one more.
     Keep the record to a few thousand samples: stride it so that the sampling rate is
-    a few times the highest frequency present."""
+    a few times the highest frequency present. truncated: compute only the `order`
+    leading singular vectors (ARPACK), the same subspace at a fraction of the cost."""
     y = np.asarray(signal)
     n = len(y)
     pencil = n // 3
     if order < 1 or order > pencil:
         raise ValueError(f"order = {order}: must be in 1..{pencil} for {n} samples")
     hankel = np.lib.stride_tricks.sliding_window_view(y, pencil + 1)  # (n - pencil, pencil + 1)
-    _, _, vh = np.linalg.svd(hankel, full_matrices=False)
+    if truncated and order < pencil // 4:
+        from scipy.sparse.linalg import svds
+
+        _, values, vh = svds(np.ascontiguousarray(hankel), k=order, random_state=0)
+        vh = vh[np.argsort(-values)]
+    else:
+        _, _, vh = np.linalg.svd(hankel, full_matrices=False)
     # Rows of vh span the signal space: its shifted halves are related by T·Z0·T⁻¹.
     signal_space = vh[:order]
     poles = np.linalg.eigvals(signal_space[:, 1:] @ np.linalg.pinv(signal_space[:, :-1]))

@@ -1,0 +1,45 @@
+"""Identification from a measured record (issue 13, first part): a tap test on the twin,
+probed and noisy at 30 dB, gives back the exact model's frequencies and damping ratios."""
+
+import pytest
+from click.testing import CliRunner
+
+from signal_records import tap_record
+from twin.cli import main
+from twin.errors import CaseError
+from twin.identification import identify
+from twin.optimization import exact_mode_frequencies_Hz
+from twin.signals import read_signals
+
+
+def test_a_tap_test_at_speed_gives_back_frequencies_damping_and_the_whirl_pair(tmp_path):
+    case = tap_record(tmp_path, speed_rpm=5000.0, duration=0.2, snr_db=30.0)
+    at_speed = case.with_(process__speed_rpm=5000.0)
+    exact = exact_mode_frequencies_Hz(at_speed)
+    result = identify(read_signals(tmp_path / "tap.toml"), at_speed, max_samples=1500)
+    radial = result["channels"]["front_x"]["modes"][0]
+    assert radial["frequency_Hz"] == pytest.approx(exact["radial_x"], abs=0.1)
+    assert radial["damping_ratio"] == pytest.approx(case.spindle.linear_damping_ratio, rel=0.1)
+    assert result["channels"]["axial"]["modes"][0]["frequency_Hz"] == pytest.approx(exact["axial"], rel=1e-3)
+    whirl = result["whirl"]["50_mm"]
+    forward = max(whirl["forward"], key=lambda m: m["frequency_Hz"])
+    backward = max(whirl["backward"], key=lambda m: m["frequency_Hz"])
+    assert forward["frequency_Hz"] == pytest.approx(exact["tilt_forward"], abs=0.05)
+    assert backward["frequency_Hz"] == pytest.approx(exact["tilt_backward"], abs=0.05)
+    for tilt in (forward, backward):  # ξ = 5e-5, from a 0.2 s ring-down
+        assert tilt["damping_ratio"] == pytest.approx(case.spindle.angular_damping_ratio, rel=0.1)
+    assert radial["frequency_std_Hz"] > 0 and forward["damping_ratio_std"] > 0
+
+
+def test_identify_command_and_bad_records(tmp_path):
+    tap_record(tmp_path, duration=0.05)
+    result = CliRunner().invoke(main, ["identify", str(tmp_path / "tap.toml"), "--out", str(tmp_path / "i")])
+    assert result.exit_code == 0, result.output
+    assert result.exit_code == 0, result.output
+    assert (tmp_path / "i" / "identify.json").stat().st_size > 100
+    (tmp_path / "bad.toml").write_text((tmp_path / "tap.toml").read_text().replace('"front_x_um"', '"nope"'))
+    with pytest.raises(CaseError, match="channels.front_x.column"):
+        read_signals(tmp_path / "bad.toml")
+    (tmp_path / "unit.toml").write_text((tmp_path / "tap.toml").read_text().replace('unit = "um"', 'unit = "N"', 1))
+    with pytest.raises(CaseError, match="channels.front_x.unit"):
+        read_signals(tmp_path / "unit.toml")

@@ -1,0 +1,113 @@
+"""Measured time records from the shop floor: the documented input of `spindle-twin identify`.
+
+A record is a TOML file that describes a data file (CSV with a header row, or NPZ) beside
+it, units in the key names as in cases:
+
+    kind = "free_decay"            # free_decay (impact / tap test) | operating (at speed_rpm)
+    speed_rpm = 0.0
+    data_file = "tap.csv"          # a column t_s, and one column per channel
+    [channels.front_x]
+    column = "front_x_um"          # the data file's column
+    quantity = "displacement"      # displacement | force
+    direction = "x"                # x | y | z, spindle frame
+    axial_position_mm = 50.0       # from the CoM along the spin axis
+    unit = "um"                    # m mm um nm (displacement), N (force)
+
+Probes at two or more axial positions, x and y at one position (a whirl pair), an axial
+probe and dynamometer forces all fit this shape.
+"""
+
+from __future__ import annotations
+
+import csv
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from twin.errors import CaseError
+
+UNIT_SI = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9, "N": 1.0}
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+class Channel(_Section):
+    column: Annotated[str, Field(min_length=1, max_length=200)]
+    quantity: Literal["displacement", "force"]
+    direction: Literal["x", "y", "z"]
+    axial_position_mm: Annotated[float, Field(ge=-1e4, le=1e4)] = 0.0
+    unit: Literal["m", "mm", "um", "nm", "N"]
+
+
+class SignalRecord(_Section):
+    kind: Literal["free_decay", "operating"]
+    speed_rpm: Annotated[float, Field(ge=0, le=1e5)] = 0.0
+    data_file: Annotated[str, Field(min_length=1)]
+    channels: Annotated[dict[str, Channel], Field(min_length=1)]
+
+
+class Signals:
+    """A read record: time, each channel's samples in SI, and the description."""
+
+    def __init__(self, record: SignalRecord, t: np.ndarray, data: dict[str, np.ndarray]):
+        self.record, self.t, self.data = record, t, data
+
+    @property
+    def dt(self) -> float:
+        return float(self.t[1] - self.t[0])
+
+
+def read_signals(path: str | Path) -> Signals:
+    """CaseError naming the field or file for anything that is not a usable record."""
+    path = Path(path)
+    try:
+        record = SignalRecord.model_validate(tomllib.loads(path.read_text(encoding="utf-8")))
+    except FileNotFoundError:
+        raise CaseError(f"signal record {str(path)!r}: no such file") from None
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise CaseError(f"signal record {str(path)!r}: not TOML ({exc})") from None
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
+        raise CaseError(f"signal record {str(path)!r}: {problems}") from None
+    data_path = path.parent / record.data_file
+    columns = _read_columns(data_path)
+    if "t_s" not in columns:
+        raise CaseError(f"{data_path}: needs a t_s column")
+    t = columns["t_s"]
+    steps = np.diff(t)
+    if len(t) < 16 or not np.all(steps > 0) or np.ptp(steps) > 1e-6 * np.mean(steps):
+        raise CaseError(f"{data_path}: t_s must be evenly spaced and increasing, >= 16 samples")
+    data = {}
+    for name, channel in record.channels.items():
+        if channel.column not in columns:
+            raise CaseError(f"channels.{name}.column = {channel.column!r}: not in {data_path.name} "
+                            f"(columns: {', '.join(sorted(columns))})")
+        if (channel.quantity == "force") != (channel.unit == "N"):
+            raise CaseError(f"channels.{name}.unit = {channel.unit!r}: a {channel.quantity} needs "
+                            f"{'N' if channel.quantity == 'force' else 'm, mm, um or nm'}")
+        values = columns[channel.column] * UNIT_SI[channel.unit]
+        if not np.all(np.isfinite(values)):
+            raise CaseError(f"channels.{name}: non-finite samples in {channel.column!r}")
+        data[name] = values
+    return Signals(record, t, data)
+
+
+def _read_columns(path: Path) -> dict[str, np.ndarray]:
+    try:
+        if path.suffix.lower() == ".npz":
+            with np.load(path, allow_pickle=False) as archive:
+                return {k: np.asarray(archive[k], dtype=float) for k in archive.files}
+        with path.open(newline="", encoding="utf-8") as handle:
+            rows = list(csv.reader(handle))
+        header, body = rows[0], [r for r in rows[1:] if r]
+        table = np.array(body, dtype=float)
+        return {name.strip(): table[:, i] for i, name in enumerate(header)}
+    except FileNotFoundError:
+        raise CaseError(f"data_file {str(path)!r}: no such file") from None
+    except (OSError, ValueError, IndexError, EOFError) as exc:
+        raise CaseError(f"data_file {str(path)!r}: cannot be read as columns ({exc})") from None
