@@ -1,53 +1,68 @@
-"""Synthetic shop-floor records: the MuJoCo twin kicked and left to ring, probed at 50 mm, with
-white noise at a chosen signal-to-noise ratio, written as a signal record (TOML + CSV)."""
+"""Synthetic shop-floor records: the MuJoCo twin kicked and left to ring, probed in x and y
+50 mm in front of the bearing midpoint and axially, with white noise at a chosen
+signal-to-noise ratio, written as a signal record (tap.toml + tap.csv)."""
 
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
 
-from twin.case import load_case, load_case_like
+from twin.case import Case, load_case
+from twin.kinematics import rotation_matrices, tilts_and_spin
 from twin.mjcf import build_twin
 from twin.simulation import InitialState, run_states
-from twin.kinematics import rotation_matrices, tilts_and_spin
-def tap_record(tmp, speed_rpm=0.0, duration=0.4, snr_db=30.0, seed=0):
-    """Write tap.toml/tap.csv into tmp; return the case that rang."""
-    case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0},
-                              "simulation": {"duration_s": duration}})
-    omega = 2*math.pi*speed_rpm/60
-    start = InitialState(qpos=np.array([0.0,0,0,1,0,0,0]), qvel=np.array([1e-5,0.6e-5,1e-5,1e-4,0.5e-4,omega]), spin_command=omega)
-    qpos, _ = run_states(case, build_twin(case), np.zeros((case.n_steps, 6)), start)
-    tilt, _ = tilts_and_spin(rotation_matrices(qpos[:, 3:7]), np.zeros(len(qpos)))
-    t = case.dt*np.arange(len(qpos))
-    h = 0.05  # probe plane 50 mm in front of the bearing midpoint
-    x = qpos[:,0] + tilt[:,1]*h; y = qpos[:,1] - tilt[:,0]*h
-    rng = np.random.default_rng(seed)
-    cols = {}
-    for name, sig in (("front_x_um", x), ("front_y_um", y), ("axial_um", qpos[:,2])):
-        noise = np.std(sig) / 10**(snr_db/20)
-        cols[name] = (sig + rng.normal(0, noise, len(sig)))*1e6
-    with open(f"{tmp}/tap.csv","w",newline="") as h_:
-        w = csv.writer(h_); w.writerow(["t_s", *cols]); 
-        for i in range(len(t)): w.writerow([repr(float(t[i])), *[repr(float(cols[c][i])) for c in cols]])
-    open(f"{tmp}/tap.toml","w").write(f'''kind = "free_decay"
+
+PROBE_PLANE_M = 0.05
+KICK = (1e-5, 0.6e-5, 1e-5, 1e-4, 0.5e-4)  # m/s and rad/s: nm-scale ringing
+
+RECORD = """kind = "free_decay"
 speed_rpm = {speed_rpm}
 data_file = "tap.csv"
+
 [channels.front_x]
 column = "front_x_um"
 quantity = "displacement"
 direction = "x"
-axial_position_mm = 50.0
+axial_position_mm = {plane_mm}
 unit = "um"
+
 [channels.front_y]
 column = "front_y_um"
 quantity = "displacement"
 direction = "y"
-axial_position_mm = 50.0
+axial_position_mm = {plane_mm}
 unit = "um"
+
 [channels.axial]
 column = "axial_um"
 quantity = "displacement"
 direction = "z"
 unit = "um"
-''')
+"""
+
+
+def tap_record(folder, speed_rpm: float = 0.0, duration: float = 0.4, snr_db: float = 30.0, seed: int = 0,
+               every: int = 1) -> Case:
+    """Write the record into folder (every `every`-th step of the twin); return the case."""
+    case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0},
+                              "simulation": {"duration_s": duration}})
+    omega = 2 * math.pi * speed_rpm / 60
+    start = InitialState(qpos=np.array([0.0, 0, 0, 1, 0, 0, 0]), qvel=np.array([*KICK, omega]), spin_command=omega)
+    qpos, _ = run_states(case, build_twin(case), np.zeros((case.n_steps, 6)), start)
+    tilt, _ = tilts_and_spin(rotation_matrices(qpos[:, 3:7]), np.zeros(len(qpos)))
+    t = case.dt * np.arange(len(qpos))
+    # a tilt (α, β) moves the axis point at height h by (β·h, −α·h)
+    probes = {"front_x_um": qpos[:, 0] + tilt[:, 1] * PROBE_PLANE_M, "front_y_um": qpos[:, 1] - tilt[:, 0] * PROBE_PLANE_M,
+              "axial_um": qpos[:, 2]}
+    rng = np.random.default_rng(seed)
+    noisy = {name: (signal + rng.normal(0, np.std(signal) / 10 ** (snr_db / 20), len(signal))) * 1e6
+             for name, signal in probes.items()}
+    folder = Path(folder)
+    with open(folder / "tap.csv", "w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(["t_s", *noisy])
+        for i in range(0, len(t), every):
+            writer.writerow([repr(float(t[i])), *(repr(float(noisy[name][i])) for name in noisy)])
+    (folder / "tap.toml").write_text(RECORD.format(speed_rpm=speed_rpm, plane_mm=PROBE_PLANE_M * 1e3))
     return case

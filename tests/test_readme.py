@@ -2,6 +2,7 @@
 
 import re
 import shlex
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -26,11 +27,13 @@ def readme_commands() -> list[str]:
 
 def test_readme_shows_runnable_examples_of_every_command():
     shown = {shlex.split(part)[1] for c in readme_commands() for part in c.split(" && ")}
-    assert shown >= {"check", "run", "mjcf", "validate", "campbell", "sweep", "optimize", "analyze", "compare"}
+    assert shown >= {"check", "run", "mjcf", "validate", "campbell", "sweep", "optimize", "analyze", "compare",
+                     "identify"}
 
 
 @pytest.mark.parametrize("command", readme_commands())
 def test_readme_command_exits_0(command, tmp_path):
+    shutil.copytree(README.parent / "docs" / "examples", tmp_path / "docs" / "examples")  # the files examples name
     spindle_twin = Path(sys.executable).parent / "spindle-twin"
     for part in command.split(" && "):
         result = subprocess.run([str(spindle_twin), *shlex.split(part)[1:]], cwd=tmp_path, capture_output=True,
