@@ -18,7 +18,7 @@ KICK = (1e-5, 0.6e-5, 1e-5, 1e-4, 0.5e-4)  # m/s and rad/s: nm-scale ringing
 
 RECORD = """kind = "free_decay"
 speed_rpm = {speed_rpm}
-data_file = "tap.csv"
+data_file = "{data}.csv"
 
 [channels.front_x]
 column = "front_x_um"
@@ -43,9 +43,10 @@ unit = "um"
 
 
 def tap_record(folder, speed_rpm: float = 0.0, duration: float = 0.4, snr_db: float = 30.0, seed: int = 0,
-               every: int = 1) -> Case:
-    """Write the record into folder (every `every`-th step of the twin); return the case."""
-    case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0},
+               every: int = 1, spindle: dict | None = None, name: str = "tap") -> Case:
+    """Write the record name.toml / name.csv into folder (every `every`-th step of the twin,
+    whose spindle takes the `spindle` overrides); return the case that rang."""
+    case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0, **(spindle or {})},
                               "simulation": {"duration_s": duration}})
     omega = 2 * math.pi * speed_rpm / 60
     start = InitialState(qpos=np.array([0.0, 0, 0, 1, 0, 0, 0]), qvel=np.array([*KICK, omega]), spin_command=omega)
@@ -59,10 +60,10 @@ def tap_record(folder, speed_rpm: float = 0.0, duration: float = 0.4, snr_db: fl
     noisy = {name: (signal + rng.normal(0, np.std(signal) / 10 ** (snr_db / 20), len(signal))) * 1e6
              for name, signal in probes.items()}
     folder = Path(folder)
-    with open(folder / "tap.csv", "w", newline="") as handle:
+    with open(folder / f"{name}.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["t_s", *noisy])
         for i in range(0, len(t), every):
             writer.writerow([repr(float(t[i])), *(repr(float(noisy[name][i])) for name in noisy)])
-    (folder / "tap.toml").write_text(RECORD.format(speed_rpm=speed_rpm, plane_mm=PROBE_PLANE_M * 1e3))
+    (folder / f"{name}.toml").write_text(RECORD.format(speed_rpm=speed_rpm, plane_mm=PROBE_PLANE_M * 1e3, data=name))
     return case

@@ -1,6 +1,8 @@
 """Identification from a measured record (issue 13, first part): a tap test on the twin,
 probed and noisy at 30 dB, gives back the exact model's frequencies and damping ratios."""
 
+import json
+
 import pytest
 from click.testing import CliRunner
 
@@ -16,7 +18,7 @@ def test_a_tap_test_at_speed_gives_back_frequencies_damping_and_the_whirl_pair(t
     case = tap_record(tmp_path, speed_rpm=5000.0, duration=0.2, snr_db=30.0)
     at_speed = case.with_(process__speed_rpm=5000.0)
     exact = exact_mode_frequencies_Hz(at_speed)
-    result = identify(read_signals(tmp_path / "tap.toml"), at_speed, max_samples=1500)
+    result = identify(read_signals(tmp_path / "tap.toml"), at_speed, max_samples=1200, resamples=10)
     radial = result["channels"]["front_x"]["modes"][0]
     assert radial["frequency_Hz"] == pytest.approx(exact["radial_x"], abs=0.1)
     assert radial["damping_ratio"] == pytest.approx(case.spindle.linear_damping_ratio, rel=0.1)
@@ -43,3 +45,37 @@ def test_identify_command_and_bad_records(tmp_path):
     (tmp_path / "unit.toml").write_text((tmp_path / "tap.toml").read_text().replace('unit = "um"', 'unit = "N"', 1))
     with pytest.raises(CaseError, match="channels.front_x.unit"):
         read_signals(tmp_path / "unit.toml")
+
+
+HIDDEN = {"radial_stiffness_N_per_um": 21.0, "axial_stiffness_N_per_um": 24.0, "linear_damping_ratio": 0.03,
+          "angular_damping_ratio": 8e-5, "polar_inertia_g_m2": 0.06}
+
+
+def test_calibration_recovers_a_hidden_spindle_from_tap_tests_at_two_speeds(tmp_path):
+    """The twin rings with a spindle 5 % stiffer radially, 4 % softer axially, 20 % more
+    damped, ξ 60 % higher and J_p 20 % larger than the preset; the fit from the preset
+    recovers stiffness within 1 %, damping within 10 %, J_p/J_t within 5 %, and the
+    calibrated case file passes `check`."""
+    from twin.calibration import calibrate, calibrated_case, to_toml
+    from twin.case import load_case
+
+    prior = load_case("updt")
+    identified = []
+    for speed in (4000.0, 8000.0):
+        tap_record(tmp_path, speed_rpm=speed, duration=0.2, spindle=HIDDEN, name=f"r{speed:.0f}")
+        identified.append(identify(read_signals(tmp_path / f"r{speed:.0f}.toml"), prior, max_samples=1000,
+                                   resamples=10))
+    result = calibrate(prior, identified)
+    fitted = {name: p["fitted"] for name, p in result["parameters"].items()}
+    for name in ("radial_stiffness_N_per_um", "axial_stiffness_N_per_um"):
+        assert fitted[name] == pytest.approx(HIDDEN[name], rel=0.01), name
+    k_tilt = 2 * 21e6 * (0.05**2 + 0.05**2) + 24e6 * 0.025**2  # the hidden spindle's kθ
+    assert fitted["tilt_stiffness_N_m_per_rad"] == pytest.approx(k_tilt, rel=0.01)
+    for name in ("linear_damping_ratio", "angular_damping_ratio"):
+        assert fitted[name] == pytest.approx(HIDDEN[name], rel=0.1), name
+    assert fitted["polar_inertia_g_m2"] / 1.4 == pytest.approx(0.06 / 1.4, rel=0.05)
+    assert any("transverse_inertia" in n for n in result["not_determined"])
+    (tmp_path / "calibrated.toml").write_text(to_toml(calibrated_case(prior, result)))
+    check = CliRunner().invoke(main, ["check", str(tmp_path / "calibrated.toml")])
+    assert check.exit_code == 0, check.output
+    assert json.loads(check.output)["tilt_stiffness_N_m_per_rad"] == pytest.approx(k_tilt, rel=0.01)

@@ -525,6 +525,36 @@ def identify(record, case_name, out_dir) -> None:
 
 
 @main.command()
+@click.argument("case_name", metavar="CASE")
+@click.option("--signal", "signals", multiple=True, required=True, type=click.Path(path_type=Path),
+              help="A measured signal record (repeatable: several speeds fix J_p).")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
+def calibrate(case_name, signals, out_dir) -> None:
+    """Fit CASE's spindle to the features identified from measured records: calibrated.toml
+    (a case every command accepts) and calibration.json (prior, fitted, standard
+    uncertainty per parameter; residual per feature; the fit's condition).
+
+    \b
+    Example:
+      spindle-twin calibrate updt --signal tap_4000.toml --signal tap_8000.toml --out runs/cal
+    """
+    from twin.calibration import calibrate as run_calibrate, calibrated_case, to_toml
+    from twin.identification import identify as run_identify
+    from twin.signals import read_signals
+
+    prior = _load(case_name, ())
+    records = [read_signals(path) for path in signals]
+    out_dir = out_dir or _out_path(None, prior, "-calibration")
+    with OutputFolder(out_dir) as folder:
+        identified = [run_identify(record, prior) for record in records]
+        result = run_calibrate(prior, identified)
+        fitted = calibrated_case(prior, result).updated({"name": f"{prior.name}-calibrated"})
+        folder.commit({"calibrated.toml": to_toml(fitted).encode(), "calibration.json": json_bytes(result)})
+    shown = ", ".join(f"{k} {v['fitted']:.5g} ± {v['standard_uncertainty']:.2g}" for k, v in result["parameters"].items())
+    click.echo(f"{shown}; wrote {out_dir}/calibrated.toml")
+
+
+@main.command()
 @click.option("--quick", is_flag=True, help="Shorter runs: under a minute.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/bench-<UTC time>).")

@@ -30,8 +30,9 @@ from twin.signals import Signals
 from twin.units import rpm_to_rad_per_s
 
 MAX_SAMPLES = 4000  # the pencil's SVD is O(n³/27): stride longer records to this many
-BOOTSTRAP = 30
+BOOTSTRAP = 20
 MAX_ORDER = 12
+ORDER_SAMPLES = 900
 NOISE_GAP = 30.0  # a singular value this far above the noise floor's median is signal
 
 
@@ -43,13 +44,12 @@ def _stride(dt: float, highest_Hz: float) -> int:
 def model_order(signal: np.ndarray) -> int:
     """The number of exponentials the singular values of the record's Hankel matrix show
     above its noise floor (at most MAX_ORDER)."""
-    from scipy.sparse.linalg import svds
-
-    pencil = len(signal) // 3
-    hankel = np.ascontiguousarray(np.lib.stride_tricks.sliding_window_view(np.asarray(signal), pencil + 1))
-    # the leading values and, past them, a stretch of the noise floor
-    values = np.sort(svds(hankel, k=min(4 * MAX_ORDER, pencil - 1), random_state=0, return_singular_vectors=False))[::-1]
-    floor = np.median(values[2 * MAX_ORDER:])
+    # The order shows in the first stretch of the record as well as in all of it.
+    head = np.asarray(signal)[:ORDER_SAMPLES]
+    pencil = len(head) // 3
+    hankel = np.lib.stride_tricks.sliding_window_view(head, pencil + 1)
+    values = np.linalg.svd(hankel, compute_uv=False)
+    floor = np.median(values[2 * MAX_ORDER:]) if len(values) > 4 * MAX_ORDER else values[-1]
     return int(min(MAX_ORDER, max(1, np.sum(values > NOISE_GAP * floor))))
 
 
@@ -63,7 +63,8 @@ def _synthesis(modes: list[Mode], n: int, dt: float) -> np.ndarray:
     return total
 
 
-def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = None, seed: int = 0) -> list[dict]:
+def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = None, seed: int = 0,
+                           resamples: int = BOOTSTRAP) -> list[dict]:
     """Each identified mode (positive frequency for a real signal; signed for a whirl),
     with bootstrap standard uncertainties of frequency and damping ratio."""
     y = np.asarray(signal)
@@ -76,7 +77,7 @@ def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = No
     rng = np.random.default_rng(seed)
     keep = [m for m in modes if (np.iscomplexobj(y) or m.frequency_Hz > 0) and 0 < m.damping_ratio < 1]
     draws = {i: [] for i in range(len(keep))}
-    for _ in range(BOOTSTRAP):
+    for _ in range(resamples):
         again = matrix_pencil(fitted + rng.permutation(residual), dt, order, truncated=True)
         for i, m in enumerate(keep):
             nearest = min(again, key=lambda a: abs(a.frequency_Hz - m.frequency_Hz))
@@ -106,7 +107,7 @@ def one_per_revolution(signal: np.ndarray, t: np.ndarray, speed_rpm: float) -> d
             "phase_rad": math.atan2(b, a), "phase_std_rad": float(math.sqrt(grad_phase @ cov[:2, :2] @ grad_phase))}
 
 
-def identify(signals: Signals, case: Case, max_samples: int = MAX_SAMPLES) -> dict:
+def identify(signals: Signals, case: Case, max_samples: int = MAX_SAMPLES, resamples: int = BOOTSTRAP) -> dict:
     """identify.json: per channel modes (free decay) or the 1× component (operating); whirl
     pairs for x/y probes at one axial position; the case's exact modes beside them."""
     record = signals.record
@@ -129,14 +130,14 @@ def identify(signals: Signals, case: Case, max_samples: int = MAX_SAMPLES) -> di
         return result
     for name in displacement:
         y = signals.data[name][window]
-        result["channels"][name] = {"modes": modes_with_uncertainty(y - y.mean(), dt)}
+        result["channels"][name] = {"modes": modes_with_uncertainty(y - y.mean(), dt, resamples=resamples)}
     by_position: dict = {}
     for name, c in displacement.items():
         by_position.setdefault(c.axial_position_mm, {})[c.direction] = name
     for position, pair in by_position.items():
         if "x" in pair and "y" in pair:
             z = signals.data[pair["x"]][window] + 1j * signals.data[pair["y"]][window]
-            modes = modes_with_uncertainty(z - z.mean(), dt)
+            modes = modes_with_uncertainty(z - z.mean(), dt, resamples=resamples)
             result["whirl"][f"{position:g}_mm"] = {
                 "forward": [m for m in modes if m["frequency_Hz"] > 0],
                 "backward": [{**m, "frequency_Hz": -m["frequency_Hz"]} for m in modes if m["frequency_Hz"] < 0]}

@@ -1,0 +1,145 @@
+"""Calibration (`spindle-twin calibrate`): the case's spindle parameters fitted to the
+features identified from measured records, by weighted least squares on the exact engine.
+
+Features: each identified mode's frequency and damping ratio at each record's speed, weighted
+by its standard uncertainty (twin.identification), matched to the exact model's mode of
+the nearest frequency. Parameters (fitted as log-ratios to the prior, so they stay positive):
+radial, axial and tilt stiffness, the linear and angular damping ratios and, where a record
+spins (the whirl split is J_pΩ/J_t), the polar inertia. J_t stays at the prior: the tilt
+frequencies fix only kθ/J_t. Standard uncertainties and correlations come from the
+linearised fit, cov = (JᵀJ)⁻¹ of the weighted residuals; a parameter whose uncertainty
+exceeds half its value, or that lies in the fit's null space, is reported as not
+determined by the data.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from twin.analytic.exact import classify_modes, exact_rotor
+from twin.case import Case
+from twin.errors import CaseError
+
+PARAMETERS = {  # spindle field -> unit
+    "radial_stiffness_N_per_um": "N/um", "axial_stiffness_N_per_um": "N/um",
+    "tilt_stiffness_N_m_per_rad": "N*m/rad", "linear_damping_ratio": "1", "angular_damping_ratio": "1",
+    "polar_inertia_g_m2": "g*m^2",
+}
+UNDETERMINED_REL = 0.5
+
+
+def features(identified: list[dict], prior: Case) -> list[dict]:
+    """(speed, mode, frequency ± σ, damping ± σ) of every identified mode the prior's model
+    has a mode near (within 5 %)."""
+    found = []
+    for result in identified:
+        speed = result["speed_rpm"]
+        model = {m: f for m, (f, _) in classify_modes(exact_rotor(prior, speed)).items()}
+        candidates = [m for c in result["channels"].values() for m in c.get("modes", [])]
+        for pair in result["whirl"].values():
+            candidates += [{**m, "whirl": "forward"} for m in pair["forward"]]
+            candidates += [{**m, "whirl": "backward"} for m in pair["backward"]]
+        for mode, f_model in model.items():
+            if mode.startswith("tilt"):  # the whirl pair tells forward from backward
+                side = mode.split("_")[1]
+                pool = [c for c in candidates if c.get("whirl") == side]
+            elif mode == "axial":
+                pool = [c for c in candidates if "whirl" not in c]
+            else:
+                pool = [c for c in candidates if c.get("whirl") == ("forward" if mode == "radial_x" else "backward")] \
+                    or [c for c in candidates if "whirl" not in c]
+            near = [c for c in pool if abs(c["frequency_Hz"] - f_model) < 0.05 * f_model]
+            if near:
+                best = min(near, key=lambda c: abs(c["frequency_Hz"] - f_model))
+                found.append({"speed_rpm": speed, "mode": mode, "frequency_Hz": best["frequency_Hz"],
+                              "frequency_std_Hz": max(best["frequency_std_Hz"], 1e-6 * best["frequency_Hz"]),
+                              "damping_ratio": best["damping_ratio"],
+                              "damping_ratio_std": max(best["damping_ratio_std"], 1e-3 * best["damping_ratio"], 1e-9)})
+    if not found:
+        raise CaseError("calibrate: no identified mode lies within 5 % of the case's modes")
+    return found
+
+
+def _with(prior: Case, values: dict) -> Case:
+    return prior.updated({"spindle": values, "surface": {"patches": []}})
+
+
+def calibrate(prior: Case, identified: list[dict]) -> dict:
+    """The fit: per parameter prior, fitted, standard uncertainty; residual per feature;
+    the fit's condition; the parameters the data cannot determine."""
+    found = features(identified, prior)
+    spins = any(f["speed_rpm"] > 0 and f["mode"].startswith("tilt") for f in found)
+    names = [n for n in PARAMETERS if n != "polar_inertia_g_m2" or spins]
+    s = prior.spindle
+    start = {n: (getattr(s, n) if getattr(s, n) is not None else s.k_tilt) for n in names}
+
+    def case_at(x):
+        return _with(prior, {n: float(start[n] * math.exp(v)) for n, v in zip(names, x)})
+
+    def residuals(x):
+        try:
+            case = case_at(x)
+        except CaseError:
+            return np.full(2 * len(found), 1e6)
+        out = []
+        for f in found:
+            f_model, zeta_model = classify_modes(exact_rotor(case, f["speed_rpm"]))[f["mode"]]
+            out += [(f_model - f["frequency_Hz"]) / f["frequency_std_Hz"],
+                    (zeta_model - f["damping_ratio"]) / f["damping_ratio_std"]]
+        return np.array(out)
+
+    fit = least_squares(residuals, np.zeros(len(names)), method="lm", x_scale=1.0)
+    jac = fit.jac
+    singular = np.linalg.svd(jac, compute_uv=False)
+    cov = np.linalg.pinv(jac.T @ jac)
+    sigma_log = np.sqrt(np.clip(np.diag(cov), 0, None))
+    fitted = {n: float(start[n] * math.exp(v)) for n, v in zip(names, fit.x)}
+    null = singular.min() < 1e-8 * singular.max()
+    parameters = {n: {"prior": float(start[n]), "fitted": fitted[n], "standard_uncertainty": fitted[n] * float(sl),
+                      "unit": PARAMETERS[n]} for n, sl in zip(names, sigma_log)}
+    correlations = cov / np.outer(sigma_log, sigma_log) if np.all(sigma_log > 0) else np.eye(len(names))
+    undetermined = [n for n, sl in zip(names, sigma_log) if sl > UNDETERMINED_REL or not np.isfinite(sl)]
+    if null:
+        undetermined = sorted(set(undetermined) | {names[int(np.argmax(np.abs(np.linalg.svd(jac)[2][-1])))]})
+    undetermined += [n for n in PARAMETERS if n not in names]
+    undetermined.append("transverse_inertia_g_m2 (the tilt frequencies fix only kθ/J_t)")
+    final = residuals(fit.x)
+    return {"parameters": parameters, "correlations": {a: {b: float(correlations[i, j]) for j, b in enumerate(names)}
+                                                        for i, a in enumerate(names)},
+            "features": [{**f, "weighted_residual_frequency": float(final[2 * k]),
+                          "weighted_residual_damping": float(final[2 * k + 1])} for k, f in enumerate(found)],
+            "condition_number": float(singular.max() / singular.min()) if singular.min() > 0 else math.inf,
+            "chi2_per_dof": float(final @ final / max(len(final) - len(names), 1)),
+            "not_determined": undetermined, "calibrated_case": fitted}
+
+
+def calibrated_case(prior: Case, result: dict) -> Case:
+    return _with(prior, result["calibrated_case"]).updated({"surface": {"patches": [p.model_dump() for p in
+                                                                                   prior.surface.patches]}})
+
+
+def to_toml(case: Case) -> str:
+    """The case as a TOML case file (every command accepts it)."""
+    data = case.model_dump(mode="json", exclude_none=True)
+
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, (int, float)):
+            return repr(v)
+        return json.dumps(v, ensure_ascii=False)
+
+    lines = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, (dict, list))]
+    for section, body in data.items():
+        if not isinstance(body, dict):
+            continue
+        lines += ["", f"[{section}]"]
+        lines += [f"{k} = {value(v)}" for k, v in body.items() if not isinstance(v, list)]
+        for key, items in ((k, v) for k, v in body.items() if isinstance(v, list)):
+            for item in items:
+                lines += ["", f"[[{section}.{key}]]", *(f"{k} = {value(v)}" for k, v in item.items())]
+    return "\n".join(lines) + "\n"
