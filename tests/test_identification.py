@@ -79,3 +79,29 @@ def test_calibration_recovers_a_hidden_spindle_from_tap_tests_at_two_speeds(tmp_
     check = CliRunner().invoke(main, ["check", str(tmp_path / "calibrated.toml")])
     assert check.exit_code == 0, check.output
     assert json.loads(check.output)["tilt_stiffness_N_m_per_rad"] == pytest.approx(k_tilt, rel=0.01)
+
+
+def test_an_operating_record_gives_the_unbalance_response_at_1x(tmp_path):
+    """At 5000 rpm with e = 1 µm, the twin's steady orbit (probed in the CoM plane, 30 dB)
+    gives back the closed-form unbalance amplitude e·Ω²/√((ωn² − Ω²)² + (2μΩωn)²) within
+    5 %, with its standard uncertainty."""
+    import numpy as np
+
+    from twin.analytic.thesis import unbalance_amplitude
+    from twin.case import load_case
+    from twin.simulation import simulate
+
+    case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 1.0},
+                              "process": {"speed_rpm": 5000.0}, "simulation": {"duration_s": 0.05, "start": "steady"}})
+    run = simulate(case)
+    rng = np.random.default_rng(1)
+    x = run.position_m[:, 0]
+    noisy = (x - x.mean() + rng.normal(0, np.std(x) / 10 ** 1.5, len(x))) * 1e9
+    np.savetxt(tmp_path / "op.csv", np.column_stack([run.t_s, noisy]), delimiter=",", header="t_s,x_nm", comments="")
+    (tmp_path / "op.toml").write_text('kind = "operating"\nspeed_rpm = 5000.0\ndata_file = "op.csv"\n'
+                                      '[channels.x]\ncolumn = "x_nm"\nquantity = "displacement"\ndirection = "x"\n'
+                                      'unit = "nm"\n')
+    found = identify(read_signals(tmp_path / "op.toml"), case)["channels"]["x"]["one_per_revolution_m"]
+    expected = unbalance_amplitude(case.spindle, 5000.0)
+    assert found["amplitude"] == pytest.approx(expected, rel=0.05)
+    assert 0 < found["amplitude_std"] < 0.05 * expected
