@@ -105,3 +105,30 @@ def test_an_operating_record_gives_the_unbalance_response_at_1x(tmp_path):
     expected = unbalance_amplitude(case.spindle, 5000.0)
     assert found["amplitude"] == pytest.approx(expected, rel=0.05)
     assert 0 < found["amplitude_std"] < 0.05 * expected
+
+
+def test_calibration_takes_the_unbalance_from_an_operating_record(tmp_path):
+    """A tap test plus an operating record of a rotor whose CoM sits 1.5 µm off the axis
+    (the preset says 1 µm): the fitted unbalance is within 5 % of 1.5 µm."""
+    import numpy as np
+
+    from twin.calibration import calibrate
+    from twin.case import load_case
+    from twin.simulation import simulate
+
+    prior = load_case("updt")
+    tap_record(tmp_path, speed_rpm=5000.0, duration=0.2, name="tap")
+    spinning = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 1.5},
+                                  "process": {"speed_rpm": 5000.0}, "simulation": {"duration_s": 0.05, "start": "steady"}})
+    run = simulate(spinning)
+    x = run.position_m[:, 0]
+    noisy = (x - x.mean() + np.random.default_rng(2).normal(0, np.std(x) / 10 ** 1.5, len(x))) * 1e9
+    np.savetxt(tmp_path / "op.csv", np.column_stack([run.t_s, noisy]), delimiter=",", header="t_s,x_nm", comments="")
+    (tmp_path / "op.toml").write_text('kind = "operating"\nspeed_rpm = 5000.0\ndata_file = "op.csv"\n'
+                                      '[channels.x]\ncolumn = "x_nm"\nquantity = "displacement"\ndirection = "x"\n'
+                                      'unit = "nm"\n')
+    identified = [identify(read_signals(tmp_path / "tap.toml"), prior, max_samples=1000, resamples=10),
+                  identify(read_signals(tmp_path / "op.toml"), prior)]
+    result = calibrate(prior, identified)
+    assert result["parameters"]["unbalance_um"]["fitted"] == pytest.approx(1.5, rel=0.05)
+    assert result["parameters"]["unbalance_um"]["standard_uncertainty"] < 0.05 * 1.5

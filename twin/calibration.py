@@ -3,9 +3,11 @@ features identified from measured records, by weighted least squares on the exac
 
 Features: each identified mode's frequency and damping ratio at each record's speed, weighted
 by its standard uncertainty (twin.identification), matched to the exact model's mode of
-the nearest frequency. Parameters (fitted as log-ratios to the prior, so they stay positive):
-radial, axial and tilt stiffness, the linear and angular damping ratios and, where a record
-spins (the whirl split is J_pΩ/J_t), the polar inertia. J_t stays at the prior: the tilt
+the nearest frequency; and from operating records the 1× amplitude of a probe in the CoM
+plane, against the unbalance response e·Ω²/√((ωn² − Ω²)² + (2μΩωn)²) (Eq. 4-6 corrected). Parameters (fitted as log-ratios to the prior, so they stay positive):
+radial, axial and tilt stiffness, the linear and angular damping ratios, where a record
+spins (the whirl split is J_pΩ/J_t) the polar inertia, and with an operating record the
+unbalance. J_t stays at the prior: the tilt
 frequencies fix only kθ/J_t. Standard uncertainties and correlations come from the
 linearised fit, cov = (JᵀJ)⁻¹ of the weighted residuals; a parameter whose uncertainty
 exceeds half its value, or that lies in the fit's null space, is reported as not
@@ -21,13 +23,14 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from twin.analytic.exact import classify_modes, exact_rotor
+from twin.analytic.thesis import unbalance_amplitude
 from twin.case import Case
 from twin.errors import CaseError
 
 PARAMETERS = {  # spindle field -> unit
     "radial_stiffness_N_per_um": "N/um", "axial_stiffness_N_per_um": "N/um",
     "tilt_stiffness_N_m_per_rad": "N*m/rad", "linear_damping_ratio": "1", "angular_damping_ratio": "1",
-    "polar_inertia_g_m2": "g*m^2",
+    "polar_inertia_g_m2": "g*m^2", "unbalance_um": "um",
 }
 UNDETERMINED_REL = 0.5
 
@@ -38,6 +41,15 @@ def features(identified: list[dict], prior: Case) -> list[dict]:
     found = []
     for result in identified:
         speed = result["speed_rpm"]
+        if result["kind"] == "operating":
+            # the 1× orbit of a probe in the CoM plane: the unbalance response
+            for name, channel in result["channels"].items():
+                one = channel["one_per_revolution_m"]
+                if one["amplitude"] > 0:
+                    found.append({"speed_rpm": speed, "mode": "unbalance_1x", "channel": name,
+                                  "amplitude_m": one["amplitude"], "amplitude_std_m": max(one["amplitude_std"],
+                                                                                          1e-6 * one["amplitude"])})
+            continue
         model = {m: f for m, (f, _) in classify_modes(exact_rotor(prior, speed)).items()}
         candidates = [m for c in result["channels"].values() for m in c.get("modes", [])]
         for pair in result["whirl"].values():
@@ -73,9 +85,12 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
     the fit's condition; the parameters the data cannot determine."""
     found = features(identified, prior)
     spins = any(f["speed_rpm"] > 0 and f["mode"].startswith("tilt") for f in found)
-    names = [n for n in PARAMETERS if n != "polar_inertia_g_m2" or spins]
+    unbalanced = any(f["mode"] == "unbalance_1x" for f in found)
+    names = [n for n in PARAMETERS if (n != "polar_inertia_g_m2" or spins) and (n != "unbalance_um" or unbalanced)]
     s = prior.spindle
     start = {n: (getattr(s, n) if getattr(s, n) is not None else s.k_tilt) for n in names}
+    if "unbalance_um" in start and start["unbalance_um"] <= 0:
+        start["unbalance_um"] = 1.0  # a log-parameter needs a positive start
 
     def case_at(x):
         return _with(prior, {n: float(start[n] * math.exp(v)) for n, v in zip(names, x)})
@@ -87,6 +102,10 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
             return np.full(2 * len(found), 1e6)
         out = []
         for f in found:
+            if f["mode"] == "unbalance_1x":
+                model = unbalance_amplitude(case.spindle, f["speed_rpm"])
+                out += [(model - f["amplitude_m"]) / f["amplitude_std_m"], 0.0]
+                continue
             f_model, zeta_model = classify_modes(exact_rotor(case, f["speed_rpm"]))[f["mode"]]
             out += [(f_model - f["frequency_Hz"]) / f["frequency_std_Hz"],
                     (zeta_model - f["damping_ratio"]) / f["damping_ratio_std"]]
@@ -110,8 +129,9 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
     final = residuals(fit.x)
     return {"parameters": parameters, "correlations": {a: {b: float(correlations[i, j]) for j, b in enumerate(names)}
                                                         for i, a in enumerate(names)},
-            "features": [{**f, "weighted_residual_frequency": float(final[2 * k]),
-                          "weighted_residual_damping": float(final[2 * k + 1])} for k, f in enumerate(found)],
+            # (frequency, damping) residuals of a mode; (amplitude, 0) of the 1× response
+            "features": [{**f, "weighted_residuals": [float(final[2 * k]), float(final[2 * k + 1])]}
+                         for k, f in enumerate(found)],
             "condition_number": float(singular.max() / singular.min()) if singular.min() > 0 else math.inf,
             "chi2_per_dof": float(final @ final / max(len(final) - len(names), 1)),
             "not_determined": undetermined, "calibrated_case": fitted}
