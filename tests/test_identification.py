@@ -39,6 +39,11 @@ def test_identify_command_and_bad_records(tmp_path):
     assert result.exit_code == 0, result.output
     assert result.exit_code == 0, result.output
     assert (tmp_path / "i" / "identify.json").stat().st_size > 100
+    calibrated = CliRunner().invoke(main, ["calibrate", "updt", "--signal", str(tmp_path / "tap.toml"),
+                                           "--out", str(tmp_path / "c")])
+    assert calibrated.exit_code == 0, calibrated.output
+    assert {"calibrated.toml", "calibration.json", "calibration.png", "report.html"} <= {
+        p.name for p in (tmp_path / "c").iterdir()}
     (tmp_path / "bad.toml").write_text((tmp_path / "tap.toml").read_text().replace('"front_x_um"', '"nope"'))
     with pytest.raises(CaseError, match="channels.front_x.column"):
         read_signals(tmp_path / "bad.toml")

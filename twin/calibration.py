@@ -163,3 +163,44 @@ def to_toml(case: Case) -> str:
             for item in items:
                 lines += ["", f"[[{section}.{key}]]", *(f"{k} = {value(v)}" for k, v in item.items())]
     return "\n".join(lines) + "\n"
+
+
+def calibration_files(prior: Case, fitted: Case, result: dict, records: list, identified: list[dict]) -> dict[str, bytes]:
+    """calibrated.toml, calibration.json, and a report whose figure overlays each free-decay
+    record's spectrum with the prior's and the calibrated model's mode frequencies."""
+    from surface.psd import psd
+    from twin.figures import figure_png, plt
+    from twin.io import json_bytes
+    from twin.report import Figure, Heading, Paragraph, Table, report_files
+
+    decays = [(r, i) for r, i in zip(records, identified) if i["kind"] == "free_decay"]
+    blocks = [Paragraph(f"{prior.name}: {len(result['parameters'])} parameters fitted to {len(result['features'])} "
+                        f"features from {len(records)} records; χ²/dof = {result['chi2_per_dof']:.3g}, condition "
+                        f"number {result['condition_number']:.3g}. Not determined by the data: "
+                        f"{', '.join(result['not_determined'])}."),
+              Heading("Parameters"),
+              Table(["parameter", "prior", "fitted", "standard uncertainty", "unit"],
+                    [[n, p["prior"], p["fitted"], p["standard_uncertainty"], p["unit"]]
+                     for n, p in result["parameters"].items()])]
+    files = {}
+    if decays:
+        fig, axes = plt.subplots(len(decays), 1, figsize=(10, 3.2 * len(decays)), squeeze=False, layout="constrained")
+        for ax, (record, found) in zip(axes[:, 0], decays):
+            name, signal = next(iter(record.data.items()))
+            f, power = psd(signal - signal.mean(), record.dt)
+            ax.semilogy(f[1:], power[1:], lw=0.8, color="0.2", label=f"measured {name}")
+            for case, style, label in ((prior, ":", "prior"), (fitted, "-", "calibrated")):
+                for k, (mode, (frequency, _)) in enumerate(classify_modes(exact_rotor(case, record.record.speed_rpm)).items()):
+                    ax.axvline(frequency, ls=style, lw=1.0, color="#d35400" if label == "prior" else "#1f5fa8",
+                               label=f"{label} modes" if k == 0 else None)
+            top = max(found["case_modes_Hz"].values())
+            ax.set(xlim=(0.5 * min(found["case_modes_Hz"].values()), 1.2 * top), xlabel="frequency (Hz)",
+                   ylabel="PSD", title=f"{record.record.kind} at {record.record.speed_rpm:g} rpm")
+            ax.legend(fontsize=8)
+        files["calibration.png"] = figure_png(fig)
+        blocks.append(Figure("calibration.png", "Measured spectra with the prior's and the calibrated modes",
+                             files["calibration.png"]))
+    files.update(report_files(f"spindle-twin calibration: {prior.name}", blocks))
+    files["calibrated.toml"] = to_toml(fitted).encode()
+    files["calibration.json"] = json_bytes(result)
+    return files

@@ -538,7 +538,7 @@ def calibrate(case_name, signals, out_dir) -> None:
     Example:
       spindle-twin calibrate updt --signal tap_4000.toml --signal tap_8000.toml --out runs/cal
     """
-    from twin.calibration import calibrate as run_calibrate, calibrated_case, to_toml
+    from twin.calibration import calibrate as run_calibrate, calibrated_case, calibration_files
     from twin.identification import identify as run_identify
     from twin.signals import read_signals
 
@@ -549,7 +549,7 @@ def calibrate(case_name, signals, out_dir) -> None:
         identified = [run_identify(record, prior) for record in records]
         result = run_calibrate(prior, identified)
         fitted = calibrated_case(prior, result).updated({"name": f"{prior.name}-calibrated"})
-        folder.commit({"calibrated.toml": to_toml(fitted).encode(), "calibration.json": json_bytes(result)})
+        folder.commit(calibration_files(prior, fitted, result, records, identified))
     shown = ", ".join(f"{k} {v['fitted']:.5g} ± {v['standard_uncertainty']:.2g}" for k, v in result["parameters"].items())
     click.echo(f"{shown}; wrote {out_dir}/calibrated.toml")
 
