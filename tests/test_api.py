@@ -20,8 +20,18 @@ def readme_python_blocks() -> list[str]:
 
 @pytest.mark.parametrize("index", range(len(readme_python_blocks())))
 def test_readme_python_api_example_runs(index, tmp_path, monkeypatch):
+    """Each block runs as written and leaves the result objects it names (no exception,
+    and every name it binds to a twin call holds a value)."""
+    from twin.results import Result
+
     monkeypatch.chdir(tmp_path)
-    exec(compile(readme_python_blocks()[index], f"README.md python block {index}", "exec"), {})
+    block = readme_python_blocks()[index]
+    namespace: dict = {}
+    exec(compile(block, f"README.md python block {index}", "exec"), namespace)
+    bound = re.findall(r"^(\w+) = twin\.", block, flags=re.M)
+    assert bound and all(namespace[name] is not None for name in bound)
+    results = [namespace[name] for name in bound if isinstance(namespace[name], Result)]
+    assert all(isinstance(r.to_dict(), dict) for r in results)
 
 
 def test_a_notebook_session_from_preset_to_figure():

@@ -51,17 +51,14 @@ def _record(kind: str, detail: str) -> None:
             log.write(json.dumps({"kind": kind, "detail": detail[:300]}) + "\n")
 
 
-def _accepted_passes_check(case_text_or_set, invoke_args):
+def _check_outcome(invoke_args) -> tuple[str, str]:
+    """('accepted' | 'refused' | 'crash', what `check` printed); tallied."""
     result = CliRunner().invoke(main, invoke_args)
-    if result.exit_code not in (0, 2) or isinstance(result.exception, Exception) and not isinstance(
-            result.exception, SystemExit):
-        _record("crash", f"{invoke_args}: exit {result.exit_code} {result.exception!r}")
-        pytest.fail(f"{case_text_or_set!r} -> exit {result.exit_code}: {result.output[-500:]}")
-    if result.exit_code == 2:
-        assert NAMES_A_FIELD.search(result.output), result.output
-        _record("refused", result.output.strip().splitlines()[0])
-    else:
-        _record("accepted", "")
+    crashed = result.exit_code not in (0, 2) or (isinstance(result.exception, Exception)
+                                                 and not isinstance(result.exception, SystemExit))
+    outcome = "crash" if crashed else ("refused" if result.exit_code == 2 else "accepted")
+    _record(outcome, f"{invoke_args}: exit {result.exit_code} {result.exception!r} {result.output[-300:]}")
+    return outcome, result.output
 
 
 @FUZZ
@@ -111,7 +108,9 @@ def test_set_strings_are_accepted_or_refused_naming_a_field(preset, assignments)
     args = ["check", preset]
     for key, raw in assignments:
         args += ["--set", f"{key}={raw}"]
-    _accepted_passes_check(assignments, args)
+    outcome, output = _check_outcome(args)
+    assert outcome != "crash", (assignments, output)
+    assert outcome == "accepted" or NAMES_A_FIELD.search(output), output
 
 
 @FUZZ
@@ -135,7 +134,9 @@ def test_mutated_toml_text_is_accepted_or_refused_naming_a_field(preset, positio
         mutated = "".join(lines[: i + 1] + lines[i:])
     path = tmp_path_factory.mktemp("toml") / "case.toml"
     path.write_bytes(mutated.encode("utf-8", errors="replace"))
-    _accepted_passes_check(mutated, ["check", str(path)])
+    outcome, output = _check_outcome(["check", str(path)])
+    assert outcome != "crash", (mutated, output)
+    assert outcome == "accepted" or NAMES_A_FIELD.search(output), output
 
 
 def test_zz_fuzz_tally_has_accepted_and_refused_and_no_crash():
