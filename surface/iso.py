@@ -140,10 +140,18 @@ def remove_form(z: np.ndarray, x: np.ndarray, y: np.ndarray | None = None, form:
     return z - sum(c * t for c, t in zip(coef, terms))
 
 
-def _poly_degree(form: str) -> int:
-    if form.startswith("poly") and form[4:].isdigit() and 0 < int(form[4:]) <= 10:
-        return int(form[4:])
+NAMED_FORMS = ("none", "line", "plane", "sphere", "cylinder")
+
+
+def check_form(form: str) -> str:
+    """The form name, or SurfaceError naming the allowed ones."""
+    if form in NAMED_FORMS or (form.startswith("poly") and form[4:].isdigit() and 0 < int(form[4:]) <= 10):
+        return form
     raise SurfaceError(f"--form {form!r}: one of none, plane, sphere, cylinder, poly1..poly10")
+
+
+def _poly_degree(form: str) -> int:
+    return int(check_form(form)[4:])
 
 
 def _remove_sphere(z, xx, yy):

@@ -65,7 +65,8 @@ def _read_topography(path: Path, spacing_m: float | None, height_unit: str | Non
     from SurfaceTopography.Support.UnitConversion import get_unit_conversion_factor
 
     try:
-        channel = open_topography(str(path)).default_channel
+        reader = open_topography(str(path))
+        channel = reader.default_channel
         given = {}
         if channel.physical_sizes is None or channel.unit is None:
             if spacing_m is None or height_unit is None:
@@ -85,7 +86,7 @@ def _read_topography(path: Path, spacing_m: float | None, height_unit: str | Non
     heights = np.ma.filled(np.ma.masked_invalid(np.ma.asarray(heights, dtype=float)), np.nan) * factor
     sizes = np.atleast_1d(topography.physical_sizes).astype(float) * factor
     counts = np.atleast_1d(topography.nb_grid_pts)
-    meta = {"source": str(path.name), "format": type(getattr(topography, "_reader", None) or topography).__name__,
+    meta = {"source": path.name, "format": type(reader).__name__.removesuffix("Reader"),
             "unit_in_file": topography.unit}
     if heights.ndim == 1:
         x = np.arange(counts[0]) * sizes[0] / counts[0]

@@ -502,10 +502,6 @@ class Case(_Section):
                          "will take minutes")
         return found
 
-    @property
-    def slug(self) -> str:
-        """The case name as one safe path component (for default output folders)."""
-        return safe_name(self.name)
 
     # --- the Python API ---------------------------------------------------------------
     @classmethod

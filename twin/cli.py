@@ -20,7 +20,7 @@ from pathlib import Path
 
 import click
 
-from twin.case import Case, load_case
+from twin.case import Case, load_case, safe_name
 from twin.engines import ENGINES
 from twin.errors import CaseError, OutputError, SimulationError, SurfaceError
 from twin.io import OutputFolder, json_bytes
@@ -108,12 +108,12 @@ def _load(case: str, assignments: tuple[str, ...], **simulation) -> Case:
     return loaded
 
 
-def _out_path(out_dir: Path | None, case: Case | None, suffix: str = "") -> Path:
-    """--out as given, or runs/<safe case name><suffix>-<UTC time>."""
+def _out_path(out_dir: Path | None, stem: str) -> Path:
+    """--out as given, or runs/<stem as a safe name>-<UTC time>."""
     if out_dir is not None:
         return Path(out_dir)
     stamp = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%S")
-    return Path("runs") / f"{case.slug if case else 'bench'}{suffix}-{stamp}"
+    return Path("runs") / f"{safe_name(stem)}-{stamp}"
 
 
 def _progress(total: int, quiet: bool, **options):
@@ -183,7 +183,7 @@ def run(case_name, out_dir, duration_s, dt_s, start, method, assignments, no_sur
     case = _load(case_name, assignments, duration_s=duration_s, dt_s=dt_s, start=start, method=method)
     with_surfaces = not no_surface
     plan = plan_run(case, with_surfaces)
-    out_dir = _out_path(out_dir, case)
+    out_dir = _out_path(out_dir, case.name)
     check_budget(plan, out_dir, max_memory_gb)
     with OutputFolder(out_dir) as folder:
         with _progress(plan.steps, quiet, unit="step", desc=case.name) as bar:
@@ -214,7 +214,7 @@ def validate(case_name, out_dir, assignments) -> None:
     from twin.validation import validate as run_validation
 
     case = _load(case_name, assignments)
-    out_dir = _out_path(out_dir, case, "-validate")
+    out_dir = _out_path(out_dir, f"{case.name}-validate")
     with OutputFolder(out_dir) as folder:
         result = run_validation(case)
         folder.commit(result.files())
@@ -242,7 +242,7 @@ def campbell(case_name, speeds, out_dir, assignments) -> None:
 
     case = _load(case_name, assignments)
     speed_list = parse_speeds(speeds)
-    out_dir = _out_path(out_dir, case, "-campbell")
+    out_dir = _out_path(out_dir, f"{case.name}-campbell")
     with OutputFolder(out_dir) as folder:
         folder.commit(run_campbell(case, speed_list).files())
     click.echo(f"wrote {out_dir}/ (campbell.json, campbell.csv, campbell.png)")
@@ -311,7 +311,7 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
     speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [case.process.speed_rpm]
     depth_list = _number_list(depths_um, "--depths-um", 0, 1e4) if depths_um else [case.process.depth_um]
     offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
-    out_dir = _out_path(out_dir, case, "-sweep")
+    out_dir = _out_path(out_dir, f"{case.name}-sweep")
     client = _client(scheduler)
     try:
         with OutputFolder(out_dir) as folder, _progress(len(speed_list) * len(depth_list), quiet,
@@ -364,7 +364,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     if not 1 <= lo < hi or (hi - lo) / step_rpm + 1 > MAX_SPEEDS:
         raise CaseError(f"--speed-range {lo:g}:{hi:g} --step {step_rpm:g}: need 1 <= lo < hi <= "
                         f"{MAX_SPEED_RPM:g} rpm and at most {MAX_SPEEDS} speeds")
-    out_dir = _out_path(out_dir, case, "-optimize")
+    out_dir = _out_path(out_dir, f"{case.name}-optimize")
     client = _client(scheduler)
     try:
         with OutputFolder(out_dir) as folder, _progress(int((hi - lo) / step_rpm) + 1, quiet, unit="point") as bar:
@@ -418,7 +418,7 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rp
       spindle-twin analyze runs/updt/surface_r3mm.x3p --out runs/analysis
     """
     from surface.analysis import Machining, analysis_files, analyze as run_analysis, feed_marks
-    from surface.iso import remove_form
+    from surface.iso import check_form
     from surface.measured import read_measurement
 
     machining, modes = None, {}
@@ -441,9 +441,8 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rp
                               None if centre is None else (centre[0] * 1e-3, centre[1] * 1e-3),
                               None if radius_mm is None else radius_mm * 1e-3, step_um, line_period_s)
     surface = read_measurement(file, None if spacing_um is None else spacing_um * 1e-6, height_unit)
-    remove_form(surface.z_m[:2, :2] if surface.z_m.ndim == 2 else surface.z_m, surface.x_m[:2], surface.y_m[:2],
-                form=form)  # an unknown --form is refused before any work
-    out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(file).stem}-analysis")
+    check_form(form)  # an unknown --form is refused before any work
+    out_dir = _out_path(out_dir, f"{Path(file).stem}-analysis")
     with OutputFolder(out_dir) as folder:
         result = run_analysis(surface, lc_mm, ls_um, form, machining=machining,
                               source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
@@ -488,7 +487,7 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir) -> None:
     feed = cut.get("feed_um_per_rev") or cut["feed_mm_per_min"] * 1e3 / cut["speed_rpm"]
     machining = Machining(cut["kind"], cut["speed_rpm"], feed,
                           radius_m=(drawn.get("radius_mm") or None) and drawn["radius_mm"] * 1e-3)
-    out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(file).stem}-compare")
+    out_dir = _out_path(out_dir, f"{Path(file).stem}-compare")
     with OutputFolder(out_dir) as folder:
         names = (Path(file).name, f"simulated {name}")
         result = run_compare(simulated, measured, names[1], names[0], lc_mm, ls_um, form, machining)
@@ -517,7 +516,7 @@ def identify(record, case_name, out_dir) -> None:
 
     case = _load(case_name, ())
     signals = read_signals(record)
-    out_dir = out_dir or _out_path(None, None, "").with_name(f"{Path(record).stem}-identify")
+    out_dir = _out_path(out_dir, f"{Path(record).stem}-identify")
     with OutputFolder(out_dir) as folder:
         result = run_identify(signals, case)
         folder.commit({"identify.json": json_bytes(result)})
@@ -544,7 +543,7 @@ def calibrate(case_name, signals, out_dir) -> None:
 
     prior = _load(case_name, ())
     records = [read_signals(path) for path in signals]
-    out_dir = out_dir or _out_path(None, prior, "-calibration")
+    out_dir = _out_path(out_dir, f"{prior.name}-calibration")
     with OutputFolder(out_dir) as folder:
         identified = [run_identify(record, prior) for record in records]
         result = run_calibrate(prior, identified)
@@ -567,7 +566,7 @@ def bench(quick, out_dir) -> None:
     """
     from twin.benchmark import bench as run_bench
 
-    out_dir = _out_path(out_dir, None)
+    out_dir = _out_path(out_dir, "bench")
     with OutputFolder(out_dir) as folder:
         result = run_bench(quick)
         folder.commit(result.files())
