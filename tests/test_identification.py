@@ -18,7 +18,7 @@ def test_a_tap_test_at_speed_gives_back_frequencies_damping_and_the_whirl_pair(t
     case = tap_record(tmp_path, speed_rpm=5000.0, duration=0.2, snr_db=30.0)
     at_speed = case.with_(process__speed_rpm=5000.0)
     exact = exact_mode_frequencies_Hz(at_speed)
-    result = identify(read_signals(tmp_path / "tap.toml"), at_speed, max_samples=1200, resamples=10)
+    result = identify(read_signals(tmp_path / "tap.toml"), at_speed, max_samples=1200)
     radial = result["channels"]["front_x"]["modes"][0]
     assert radial["frequency_Hz"] == pytest.approx(exact["radial_x"], abs=0.1)
     assert radial["damping_ratio"] == pytest.approx(case.spindle.linear_damping_ratio, rel=0.1)
@@ -68,8 +68,7 @@ def test_calibration_recovers_a_hidden_spindle_from_tap_tests_at_two_speeds(tmp_
     identified = []
     for speed in (4000.0, 8000.0):
         tap_record(tmp_path, speed_rpm=speed, duration=0.2, spindle=HIDDEN, name=f"r{speed:.0f}")
-        identified.append(identify(read_signals(tmp_path / f"r{speed:.0f}.toml"), prior, max_samples=1000,
-                                   resamples=10))
+        identified.append(identify(read_signals(tmp_path / f"r{speed:.0f}.toml"), prior, max_samples=1000))
     result = calibrate(prior, identified)
     fitted = {name: p["fitted"] for name, p in result["parameters"].items()}
     for name in ("radial_stiffness_N_per_um", "axial_stiffness_N_per_um"):
@@ -132,8 +131,36 @@ def test_calibration_takes_the_unbalance_from_an_operating_record(tmp_path):
     (tmp_path / "op.toml").write_text('kind = "operating"\nspeed_rpm = 5000.0\ndata_file = "op.csv"\n'
                                       '[channels.x]\ncolumn = "x_nm"\nquantity = "displacement"\ndirection = "x"\n'
                                       'unit = "nm"\n')
-    identified = [identify(read_signals(tmp_path / "tap.toml"), prior, max_samples=1000, resamples=10),
+    identified = [identify(read_signals(tmp_path / "tap.toml"), prior, max_samples=1000),
                   identify(read_signals(tmp_path / "op.toml"), prior)]
     result = calibrate(prior, identified)
     assert result["parameters"]["unbalance_um"]["fitted"] == pytest.approx(1.5, rel=0.05)
     assert result["parameters"]["unbalance_um"]["standard_uncertainty"] < 0.05 * 1.5
+
+
+def test_reported_95_percent_intervals_cover_the_truth_in_90_to_99_percent_of_200_noisy_records():
+    """Two damped modes in closed form (the radial mode, ζ = 0.025, and a tilt mode, ζ = 5e-5),
+    0.02 s at 20 kHz and 20 dB, 200 noise seeds: each frequency's and damping ratio's
+    ±1.96σ interval holds the true value in 90–99 % of records."""
+    import math
+
+    import numpy as np
+
+    from twin.identification import modes_with_uncertainty
+
+    dt, n = 5e-5, 400
+    t = np.arange(n) * dt
+    truth = [(1006.27, 0.025, 1.0), (1975.2, 5e-5, 0.6)]
+    clean = sum(a * np.exp(-z * 2 * math.pi * f / math.sqrt(1 - z * z) * t) * np.cos(2 * math.pi * f * t + 0.3)
+                for f, z, a in truth)
+    inside = np.zeros((2, 2))
+    seeds = 200
+    for seed in range(seeds):
+        y = clean + np.random.default_rng(seed).normal(0, np.std(clean) / 10, n)
+        found = modes_with_uncertainty(y - y.mean(), dt)
+        for k, (f, zeta, _) in enumerate(truth):
+            mode = min(found, key=lambda m: abs(m["frequency_Hz"] - f))
+            inside[k] += [abs(mode["frequency_Hz"] - f) < 1.96 * mode["frequency_std_Hz"],
+                          abs(mode["damping_ratio"] - zeta) < 1.96 * mode["damping_ratio_std"]]
+    coverage = inside / seeds
+    assert np.all((coverage >= 0.90) & (coverage <= 0.99)), coverage

@@ -7,9 +7,10 @@ total-least-squares denoising that makes it robust at 20–40 dB). It beats an F
 resolution is 1/T, and, unlike a rational-fraction FRF fit, it needs no measured force.
 The model order comes from the singular values: those standing clear of the noise floor.
 An x and a y probe at one axial position form the complex whirl x + i·y, whose positive
-frequencies are forward whirls and negative ones backward. Uncertainties: a residual
-bootstrap (the fit's residual, permuted, added back to the fitted signal and refitted),
-whose spread is the standard uncertainty of each frequency and damping ratio.
+frequencies are forward whirls and negative ones backward. Uncertainties: the pencil's
+estimate refined by nonlinear least squares on the samples (maximum likelihood for white
+noise), whose covariance σ²(JᵀJ)⁻¹ gives each frequency's and damping ratio's standard
+uncertainty.
 
 Operating (at a known speed): the 1× (unbalance) amplitude and phase of each channel by
 least squares on cos Ωt, sin Ωt and an offset, with standard uncertainties from the
@@ -22,6 +23,8 @@ import math
 
 import numpy as np
 
+from scipy.optimize import least_squares
+
 from twin.analytic.exact import classify_modes, exact_rotor
 from twin.case import Case
 from twin.errors import CaseError
@@ -30,10 +33,12 @@ from twin.signals import Signals
 from twin.units import rpm_to_rad_per_s
 
 MAX_SAMPLES = 4000  # the pencil's SVD is O(n³/27): stride longer records to this many
-BOOTSTRAP = 20
 MAX_ORDER = 12
 ORDER_SAMPLES = 900
-NOISE_GAP = 30.0  # a singular value this far above the noise floor's median is signal
+NOISE_GAP = 30.0
+# A lightly damped mode in a short noisy record may fit as slightly growing: kept while
+# its decay rate is within 3σ of zero, its damping ratio reported signed.
+LIGHTEST = 0.01  # a singular value this far above the noise floor's median is signal
 
 
 def _stride(dt: float, highest_Hz: float) -> int:
@@ -53,41 +58,64 @@ def model_order(signal: np.ndarray) -> int:
     return int(min(MAX_ORDER, max(1, np.sum(values > NOISE_GAP * floor))))
 
 
-def _synthesis(modes: list[Mode], n: int, dt: float) -> np.ndarray:
-    t = np.arange(n) * dt
-    total = np.zeros(n, dtype=complex)
-    for m in modes:
-        s = complex(-m.damping_ratio * 2 * math.pi * abs(m.frequency_Hz) / math.sqrt(max(1 - m.damping_ratio**2, 1e-12)),
-                    2 * math.pi * m.frequency_Hz)
-        total += m.amplitude * np.exp(s * t)
-    return total
+def _poles(modes: list[Mode]) -> np.ndarray:
+    return np.array([complex(-m.damping_ratio * 2 * math.pi * abs(m.frequency_Hz)
+                             / math.sqrt(max(1 - m.damping_ratio**2, 1e-12)), 2 * math.pi * m.frequency_Hz)
+                     for m in modes])
 
 
-def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = None, seed: int = 0,
-                           resamples: int = BOOTSTRAP) -> list[dict]:
+def _model(params: np.ndarray, t: np.ndarray, real: bool) -> np.ndarray:
+    """Σ (a + ib)·e^{(−σ + iω)t} per mode (4 parameters each); for a real signal its real part."""
+    sigma, omega, a, b = params.reshape(-1, 4).T
+    total = ((a + 1j * b)[None, :] * np.exp(np.outer(t, -sigma + 1j * omega))).sum(axis=1)
+    return total.real if real else total
+
+
+def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = None) -> list[dict]:
     """Each identified mode (positive frequency for a real signal; signed for a whirl),
-    with bootstrap standard uncertainties of frequency and damping ratio."""
+    with standard uncertainties of frequency and damping ratio.
+
+    The matrix pencil gives the start; a nonlinear least-squares fit of the damped
+    exponentials to the samples refines it. For white noise that fit is the maximum-
+    likelihood estimate, and σ²(JᵀJ)⁻¹ at its optimum (σ² from the residual) is its
+    covariance: the pencil's truncated SVD alone is biased at 20 dB by more than its
+    spread, so intervals around it would not cover the truth."""
     y = np.asarray(signal)
+    real = not np.iscomplexobj(y)
     order = order or model_order(y)
-    modes = matrix_pencil(y, dt, order, truncated=True)
-    fitted = _synthesis(modes, len(y), dt)
-    if not np.iscomplexobj(y):
-        fitted = fitted.real
-    residual = y - fitted
-    rng = np.random.default_rng(seed)
-    keep = [m for m in modes if (np.iscomplexobj(y) or m.frequency_Hz > 0) and 0 < m.damping_ratio < 1]
-    draws = {i: [] for i in range(len(keep))}
-    for _ in range(resamples):
-        again = matrix_pencil(fitted + rng.permutation(residual), dt, order, truncated=True)
-        for i, m in enumerate(keep):
-            nearest = min(again, key=lambda a: abs(a.frequency_Hz - m.frequency_Hz))
-            draws[i].append((nearest.frequency_Hz, nearest.damping_ratio))
+    modes = [m for m in matrix_pencil(y, dt, order, truncated=True)
+             if (not real or m.frequency_Hz > 0) and -LIGHTEST < m.damping_ratio < 1]
+    if not modes:
+        return []
+    t = np.arange(len(y)) * dt
+    poles = _poles(modes)
+    # For a real signal a mode's ± pair becomes one cosine: twice the positive pole's amplitude.
+    amplitudes = np.array([m.amplitude for m in modes]) * (2 if real else 1)
+    start = np.column_stack([-poles.real, poles.imag, amplitudes.real, amplitudes.imag]).ravel()
+    scale = np.abs(start) + 1e-30
+
+    def residual(u):
+        r = _model(u * scale, t, real) - y
+        return r if real else np.concatenate([r.real, r.imag])
+
+    fit = least_squares(residual, start / scale, method="lm", x_scale="jac")
+    params = fit.x * scale
+    dof = max(fit.fun.size - params.size, 1)
+    noise = fit.fun @ fit.fun / dof
+    cov = noise * np.linalg.pinv(fit.jac.T @ fit.jac) / np.outer(1 / scale, 1 / scale)
     found = []
-    for i, m in enumerate(keep):
-        spread = np.array(draws[i])
-        found.append({"frequency_Hz": m.frequency_Hz, "frequency_std_Hz": float(spread[:, 0].std(ddof=1)),
-                      "damping_ratio": m.damping_ratio, "damping_ratio_std": float(spread[:, 1].std(ddof=1)),
-                      "amplitude": abs(m.amplitude)})
+    for k, (sigma, omega, a, b) in enumerate(params.reshape(-1, 4)):
+        radius = math.hypot(sigma, omega)
+        block = cov[4 * k:4 * k + 2, 4 * k:4 * k + 2]
+        if radius == 0 or sigma < -3 * math.sqrt(max(block[0, 0], 0.0)):
+            continue  # a static term, or one growing beyond its uncertainty, is not a mode
+        # ζ = σ/|s|: its gradient in (σ, ω)
+        grad_zeta = np.array([omega**2, -sigma * omega]) / radius**3
+        found.append({"frequency_Hz": omega / (2 * math.pi),
+                      "frequency_std_Hz": float(math.sqrt(max(block[1, 1], 0.0)) / (2 * math.pi)),
+                      "damping_ratio": sigma / radius,
+                      "damping_ratio_std": float(math.sqrt(max(grad_zeta @ block @ grad_zeta, 0.0))),
+                      "amplitude": math.hypot(a, b) / (2 if real else 1)})
     return sorted(found, key=lambda f: -f["amplitude"])
 
 
@@ -107,7 +135,7 @@ def one_per_revolution(signal: np.ndarray, t: np.ndarray, speed_rpm: float) -> d
             "phase_rad": math.atan2(b, a), "phase_std_rad": float(math.sqrt(grad_phase @ cov[:2, :2] @ grad_phase))}
 
 
-def identify(signals: Signals, case: Case, max_samples: int = MAX_SAMPLES, resamples: int = BOOTSTRAP) -> dict:
+def identify(signals: Signals, case: Case, max_samples: int = MAX_SAMPLES) -> dict:
     """identify.json: per channel modes (free decay) or the 1× component (operating); whirl
     pairs for x/y probes at one axial position; the case's exact modes beside them."""
     record = signals.record
@@ -130,14 +158,14 @@ def identify(signals: Signals, case: Case, max_samples: int = MAX_SAMPLES, resam
         return result
     for name in displacement:
         y = signals.data[name][window]
-        result["channels"][name] = {"modes": modes_with_uncertainty(y - y.mean(), dt, resamples=resamples)}
+        result["channels"][name] = {"modes": modes_with_uncertainty(y - y.mean(), dt)}
     by_position: dict = {}
     for name, c in displacement.items():
         by_position.setdefault(c.axial_position_mm, {})[c.direction] = name
     for position, pair in by_position.items():
         if "x" in pair and "y" in pair:
             z = signals.data[pair["x"]][window] + 1j * signals.data[pair["y"]][window]
-            modes = modes_with_uncertainty(z - z.mean(), dt, resamples=resamples)
+            modes = modes_with_uncertainty(z - z.mean(), dt)
             result["whirl"][f"{position:g}_mm"] = {
                 "forward": [m for m in modes if m["frequency_Hz"] > 0],
                 "backward": [{**m, "frequency_Hz": -m["frequency_Hz"]} for m in modes if m["frequency_Hz"] < 0]}
