@@ -8,6 +8,10 @@
                    feed it shows as δ = the distance of f/SRF to the nearest whole number,
                    one pattern period every feed/δ (the thesis's lattice); from one δ the
                    candidate vibrations are (n ± δ)·SRF
+  contact bottoms  raster: each contact's scallop bottom along the feed is the tool's height
+                   at that contact, so the bottoms in feed order are the vibration sampled
+                   once per revolution: a time record at 1/SRF (identified in
+                   twin.identification)
   ribbon stripes   across the raster lines: the phase a vibration gains between lines, i.e.
                    (f·T_line) modulo 1 with T_line the time from one line to the next
 """
@@ -18,7 +22,8 @@ import math
 
 import numpy as np
 
-from surface.heightmap import Heightmap
+from surface.heightmap import Heightmap, SurfaceError
+from surface.metrics import feed_profile
 from twin.units import rpm_to_Hz, rpm_to_rad_per_s
 
 
@@ -75,3 +80,25 @@ def ribbon_phase(frequency_Hz: float, line_period_s: float) -> float:
     """Across raster lines: the fraction of a vibration period gained from line to line;
     near 0 or 1 the lines line up, near 0.5 they alternate (ribbon stripes)."""
     return (frequency_Hz * line_period_s) % 1.0
+
+
+def contact_bottoms(surface: Heightmap, feed_per_rev: float) -> np.ndarray:
+    """Raster milling: the height of each scallop bottom along the feed through the middle
+    of the patch, in feed order (+x or +y). A scallop's bottom is the lowest point of one
+    contact's arc: the sampled minimum refined by the parabola through it and its
+    neighbours (exact for the arc's circle to O(spacing²/R²))."""
+    positions, z, _ = feed_profile(surface)
+    spacing = float(np.median(np.diff(positions)))
+    if feed_per_rev < 4 * spacing:
+        raise SurfaceError(f"contact bottoms: the feed {feed_per_rev * 1e6:.4g} µm/rev spans fewer than 4 grid "
+                           f"steps of {spacing * 1e6:.4g} µm")
+    z = np.asarray(z, dtype=float)
+    low = np.flatnonzero((z[1:-1] < z[:-2]) & (z[1:-1] <= z[2:])) + 1
+    # one bottom per feed pitch: the lowest sampled point of each pitch-long stretch
+    pitch = np.floor((positions[low] - positions[low[0]]) / feed_per_rev + 0.5).astype(int)
+    keep = [group[np.argmin(z[group])] for group in np.split(low, np.flatnonzero(np.diff(pitch)) + 1) if len(group)]
+    i = np.array(keep)
+    a, b, c = z[i - 1], z[i], z[i + 1]
+    curvature = a - 2 * b + c
+    shift = np.where(curvature > 0, 0.5 * (a - c) / np.where(curvature > 0, curvature, 1.0), 0.0)
+    return b - 0.25 * (a - c) * shift

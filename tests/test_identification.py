@@ -11,7 +11,9 @@ from twin.cli import main
 from twin.errors import CaseError
 from twin.identification import identify
 from twin.optimization import exact_mode_frequencies_Hz
+from twin.identification import modes_with_uncertainty
 from twin.signals import read_signals
+from twin.trajectory import Trajectory
 
 
 def test_a_tap_test_at_speed_gives_back_frequencies_damping_and_the_whirl_pair(tmp_path):
@@ -83,6 +85,20 @@ def test_calibration_recovers_a_hidden_spindle_from_tap_tests_at_two_speeds(tmp_
     check = CliRunner().invoke(main, ["check", str(tmp_path / "calibrated.toml")])
     assert check.exit_code == 0, check.output
     assert json.loads(check.output)["tilt_stiffness_N_m_per_rad"] == pytest.approx(k_tilt, rel=0.01)
+    # A run of the calibrated case (the cut's force step rings every mode) shows the measured
+    # spectrum peaks at 4000 rpm within 3 standard uncertainties of each measured peak.
+    run = CliRunner().invoke(main, ["run", str(tmp_path / "calibrated.toml"), "--duration", "0.2", "--set",
+                                    "process.speed_rpm=4000", "--no-surface", "--no-rrd", "--quiet",
+                                    "--out", str(tmp_path / "run")])
+    assert run.exit_code == 0, run.output
+    dofs = Trajectory.load(tmp_path / "run" / "trajectory.npz").dofs[::5]
+    dt = 5 * calibrated_case(prior, result).with_(process__speed_rpm=4000.0).dt
+    signals = {"radial_x": dofs[:, 0], "radial_y": dofs[:, 1], "axial": dofs[:, 2], "tilt": dofs[:, 4] - 1j * dofs[:, 3]}
+    peaks = {name: [m["frequency_Hz"] for m in modes_with_uncertainty(y - y.mean(), dt)] for name, y in signals.items()}
+    for f in (f for f in result["features"] if f["speed_rpm"] == 4000.0):
+        pool = peaks["tilt"] if f["mode"].startswith("tilt") else peaks[f["mode"]]
+        pool = [abs(p) for p in pool if (p < 0) == (f["mode"] == "tilt_backward")]
+        assert min(abs(p - f["frequency_Hz"]) for p in pool) < 3 * f["frequency_std_Hz"], f
 
 
 def test_an_operating_record_gives_the_unbalance_response_at_1x(tmp_path):
@@ -164,3 +180,41 @@ def test_reported_95_percent_intervals_cover_the_truth_in_90_to_99_percent_of_20
                           abs(mode["damping_ratio"] - zeta) < 1.96 * mode["damping_ratio_std"]]
     coverage = inside / seeds
     assert np.all((coverage >= 0.90) & (coverage <= 0.99)), coverage
+
+
+def test_raster_surfaces_cut_by_a_hidden_spindle_at_two_speeds_give_back_its_tilt_whirls(tmp_path):
+    """The twin cuts a raster patch (one line, 0.6 mm of feed) at 4300 and 4700 rpm with a
+    spindle whose kθ is 6 % above the preset's and J_p 20 % above; the surfaces, written as
+    .x3p, are read back. The scallop bottoms along the feed sample the vibration at the SRF;
+    the aliases resolved across the two speeds give the hidden forward and backward tilt
+    whirls within 0.5 % (the preset's are 3 % off, one alias step away), and `calibrate
+    --surface` recovers kθ within 1 % and J_p (from the whirl split) within 5 %."""
+    from surface.export import x3p_bytes
+    from surface.generate import heightmap, patch_case
+    from twin.case import Patch, load_case
+    from twin.engines import engine
+
+    prior = load_case("uprm")
+    hidden = {"tilt_stiffness_N_m_per_rad": 1.06 * prior.spindle.k_tilt, "polar_inertia_g_m2": 0.3}
+    case = load_case("uprm", {"spindle": hidden, "process": {"depth_um": 1.0, "step_um": 50.0},
+                              "simulation": {"dt_s": 2e-5}})
+    patch = Patch(name="feed", feed_mm=0.6, cross_mm=0.02)
+    args = ["calibrate", "uprm", "--out", str(tmp_path / "cal")]
+    for speed in (4300.0, 4700.0):
+        cut = patch_case(case.with_(process__speed_rpm=speed), patch)
+        (tmp_path / f"s{speed:.0f}.x3p").write_bytes(x3p_bytes(heightmap(cut, engine("twin")(cut), patch)))
+        args += ["--surface", str(tmp_path / f"s{speed:.0f}.x3p"), "--surface-speed-rpm", str(speed)]
+    result = CliRunner().invoke(main, args)
+    assert result.exit_code == 0, result.output
+    calibration = json.loads((tmp_path / "cal" / "calibration.json").read_text())
+    seen = [f for f in calibration["features"] if f.get("source") == "surface"]
+    assert {(f["speed_rpm"], f["mode"]) for f in seen} == {(s, m) for s in (4300.0, 4700.0)
+                                                           for m in ("tilt_forward", "tilt_backward")}
+    for f in seen:
+        truth = exact_mode_frequencies_Hz(case.with_(process__speed_rpm=f["speed_rpm"]))[f["mode"]]
+        assert f["frequency_Hz"] == pytest.approx(truth, rel=0.005)
+        assert abs(truth - exact_mode_frequencies_Hz(prior.with_(process__speed_rpm=f["speed_rpm"]))[f["mode"]]) > 0.02 * truth
+    fitted = calibration["parameters"]["tilt_stiffness_N_m_per_rad"]["fitted"]
+    assert fitted == pytest.approx(hidden["tilt_stiffness_N_m_per_rad"], rel=0.01)
+    assert calibration["parameters"]["polar_inertia_g_m2"]["fitted"] == pytest.approx(0.3, rel=0.05)
+    assert "radial_stiffness_N_per_um" in " ".join(calibration["not_determined"])

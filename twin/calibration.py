@@ -1,13 +1,17 @@
 """Calibration (`spindle-twin calibrate`): the case's spindle parameters fitted to the
-features identified from measured records, by weighted least squares on the exact engine.
+features identified from measured records and surfaces, by weighted least squares on the
+exact engine.
 
 Features: each identified mode's frequency and damping ratio at each record's speed, weighted
 by its standard uncertainty (twin.identification), matched to the exact model's mode of
 the nearest frequency; and from operating records the 1× amplitude of a probe in the CoM
-plane, against the unbalance response e·Ω²/√((ωn² − Ω²)² + (2μΩωn)²) (Eq. 4-6 corrected). Parameters (fitted as log-ratios to the prior, so they stay positive):
-radial, axial and tilt stiffness, the linear and angular damping ratios, where a record
-spins (the whirl split is J_pΩ/J_t) the polar inertia, and with an operating record the
-unbalance. J_t stays at the prior: the tilt
+plane, against the unbalance response e·Ω²/√((ωn² − Ω²)² + (2μΩωn)²) (Eq. 4-6 corrected).
+From raster-milled surfaces at two or more speeds, the vibrations resolved from their
+aliases (twin.identification.unalias), paired with the prior's nearest modes. Parameters
+(fitted as log-ratios to the prior, so they stay positive), each only where a feature
+informs it: radial, axial and tilt stiffness and the linear and angular damping ratios by
+the modes seen, where a tilt mode is seen spinning (the whirl split is J_pΩ/J_t) the polar
+inertia, and with an operating record the unbalance. J_t stays at the prior: the tilt
 frequencies fix only kθ/J_t. Standard uncertainties and correlations come from the
 linearised fit, cov = (JᵀJ)⁻¹ of the weighted residuals; a parameter whose uncertainty
 exceeds half its value, or that lies in the fit's null space, is reported as not
@@ -20,7 +24,7 @@ import json
 import math
 
 import numpy as np
-from scipy.optimize import least_squares
+from scipy.optimize import least_squares, linear_sum_assignment
 
 from twin.analytic.exact import classify_modes, exact_rotor
 from twin.analytic.thesis import unbalance_amplitude
@@ -40,6 +44,9 @@ def features(identified: list[dict], prior: Case) -> list[dict]:
     has a mode near (within 5 %)."""
     found = []
     for result in identified:
+        if result["kind"] == "surfaces":
+            found += _surface_features(result["vibrations"], prior)
+            continue
         speed = result["speed_rpm"]
         if result["kind"] == "operating":
             # the 1× orbit of a probe in the CoM plane: the unbalance response
@@ -76,6 +83,34 @@ def features(identified: list[dict], prior: Case) -> list[dict]:
     return found
 
 
+def _surface_features(vibrations: list[dict], prior: Case) -> list[dict]:
+    """Each vibration resolved from surfaces at each speed, paired one-to-one with the
+    prior's modes there by the least total squared gap (each within 5 %)."""
+    found = []
+    for speed in sorted({at["speed_rpm"] for v in vibrations for at in v["at_speeds"]}):
+        seen = [at for v in vibrations for at in v["at_speeds"] if at["speed_rpm"] == speed]
+        model = {m: f for m, (f, _) in classify_modes(exact_rotor(prior, speed)).items()}
+        names = list(model)
+        # least total squared gap: keeps the seen and the model frequencies in the same order
+        cost = np.array([[(at["frequency_Hz"] - model[m]) ** 2 for m in names] for at in seen])
+        for i, j in zip(*linear_sum_assignment(cost)):
+            at, mode = seen[i], names[j]
+            if abs(at["frequency_Hz"] - model[mode]) < 0.05 * model[mode]:
+                found.append({"speed_rpm": speed, "mode": mode, "source": "surface",
+                              "frequency_Hz": at["frequency_Hz"],
+                              "frequency_std_Hz": max(at["frequency_std_Hz"], 1e-6 * at["frequency_Hz"]),
+                              "damping_ratio": at["damping_ratio"],
+                              "damping_ratio_std": max(at["damping_ratio_std"], 1e-3 * abs(at["damping_ratio"]), 1e-9)})
+    return found
+
+
+# which parameters a feature of each mode informs
+INFORMS = {"radial": ("radial_stiffness_N_per_um", "linear_damping_ratio"),
+           "axial": ("axial_stiffness_N_per_um", "linear_damping_ratio"),
+           "tilt": ("tilt_stiffness_N_m_per_rad", "angular_damping_ratio"),
+           "unbalance": ("unbalance_um",)}
+
+
 def _with(prior: Case, values: dict) -> Case:
     return prior.updated({"spindle": values, "surface": {"patches": []}})
 
@@ -84,9 +119,10 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
     """The fit: per parameter prior, fitted, standard uncertainty; residual per feature;
     the fit's condition; the parameters the data cannot determine."""
     found = features(identified, prior)
-    spins = any(f["speed_rpm"] > 0 and f["mode"].startswith("tilt") for f in found)
-    unbalanced = any(f["mode"] == "unbalance_1x" for f in found)
-    names = [n for n in PARAMETERS if (n != "polar_inertia_g_m2" or spins) and (n != "unbalance_um" or unbalanced)]
+    informed = {n for f in found for n in INFORMS[f["mode"].split("_")[0]]}
+    if any(f["speed_rpm"] > 0 and f["mode"].startswith("tilt") for f in found):
+        informed.add("polar_inertia_g_m2")  # the whirl split J_pΩ/J_t
+    names = [n for n in PARAMETERS if n in informed]
     s = prior.spindle
     start = {n: (getattr(s, n) if getattr(s, n) is not None else s.k_tilt) for n in names}
     if "unbalance_um" in start and start["unbalance_um"] <= 0:

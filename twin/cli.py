@@ -525,27 +525,44 @@ def identify(record, case_name, out_dir) -> None:
 
 @main.command()
 @click.argument("case_name", metavar="CASE")
-@click.option("--signal", "signals", multiple=True, required=True, type=click.Path(path_type=Path),
+@click.option("--signal", "signals", multiple=True, type=click.Path(path_type=Path),
               help="A measured signal record (repeatable: several speeds fix J_p).")
+@click.option("--surface", "surfaces", multiple=True, type=click.Path(path_type=Path),
+              help="A raster-milled surface cut with CASE's process (repeatable; two or more speeds).")
+@click.option("--surface-speed-rpm", "surface_speeds", multiple=True, type=click.FloatRange(min=1, max=1e5),
+              help="The spindle speed each --surface was cut at, in the same order.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
-def calibrate(case_name, signals, out_dir) -> None:
+def calibrate(case_name, signals, surfaces, surface_speeds, out_dir) -> None:
     """Fit CASE's spindle to the features identified from measured records: calibrated.toml
     (a case every command accepts) and calibration.json (prior, fitted, standard
     uncertainty per parameter; residual per feature; the fit's condition).
 
     \b
-    Example:
+    Examples:
       spindle-twin calibrate updt --signal tap_4000.toml --signal tap_8000.toml --out runs/cal
+      spindle-twin calibrate uprm --surface a.x3p --surface-speed-rpm 4300 --surface b.x3p --surface-speed-rpm 4700
     """
+    from surface.measured import read_measurement
     from twin.calibration import calibrate as run_calibrate, calibrated_case, calibration_files
-    from twin.identification import identify as run_identify
+    from twin.identification import identify as run_identify, identify_surfaces
     from twin.signals import read_signals
 
     prior = _load(case_name, ())
+    if not signals and not surfaces:
+        raise CaseError("calibrate: give at least one --signal or --surface")
+    if len(surface_speeds) != len(surfaces):
+        raise CaseError(f"--surface-speed-rpm: given {len(surface_speeds)} times for {len(surfaces)} --surface files; "
+                        "give one speed per surface")
+    if surfaces and prior.process.kind != "raster_milling":
+        raise CaseError(f"--surface: the surface route reads raster-milled surfaces; CASE's process is "
+                        f"{prior.process.kind!r}")
     records = [read_signals(path) for path in signals]
+    measured = [read_measurement(path) for path in surfaces]
     out_dir = _out_path(out_dir, f"{prior.name}-calibration")
     with OutputFolder(out_dir) as folder:
         identified = [run_identify(record, prior) for record in records]
+        if measured:
+            identified.append(identify_surfaces(measured, list(surface_speeds), prior))
         result = run_calibrate(prior, identified)
         fitted = calibrated_case(prior, result).updated({"name": f"{prior.name}-calibrated"})
         folder.commit(calibration_files(prior, fitted, result, records, identified))

@@ -12,6 +12,12 @@ estimate refined by nonlinear least squares on the samples (maximum likelihood f
 noise), whose covariance σ²(JᵀJ)⁻¹ gives each frequency's and damping ratio's standard
 uncertainty.
 
+Raster-milled surfaces (the thesis's surface route): the scallop bottoms along the feed
+are the tool's height once per revolution (surface.spectra.contact_bottoms), a record
+sampled at the SRF. Its modes are aliases f_a of the vibrations f = n·SRF ± f_a; the decay
+rate survives aliasing, the damping ratio does not (ζ = σ/|2πf| with the true f). Surfaces
+cut at two or more speeds resolve n: the true f is the candidate the speeds agree on.
+
 Operating (at a known speed): the 1× (unbalance) amplitude and phase of each channel by
 least squares on cos Ωt, sin Ωt and an offset, with standard uncertainties from the
 residual covariance.
@@ -67,7 +73,9 @@ def _poles(modes: list[Mode]) -> np.ndarray:
 def _model(params: np.ndarray, t: np.ndarray, real: bool) -> np.ndarray:
     """Σ (a + ib)·e^{(−σ + iω)t} per mode (4 parameters each); for a real signal its real part."""
     sigma, omega, a, b = params.reshape(-1, 4).T
-    total = ((a + 1j * b)[None, :] * np.exp(np.outer(t, -sigma + 1j * omega))).sum(axis=1)
+    # a trial step may make a term grow without bound: cap it where it already fits nothing
+    growth = np.minimum(np.outer(t, -sigma), 50.0)
+    total = ((a + 1j * b)[None, :] * np.exp(growth + 1j * np.outer(t, omega))).sum(axis=1)
     return total.real if real else total
 
 
@@ -112,6 +120,7 @@ def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = No
         # ζ = σ/|s|: its gradient in (σ, ω)
         grad_zeta = np.array([omega**2, -sigma * omega]) / radius**3
         found.append({"frequency_Hz": omega / (2 * math.pi),
+                      "decay_rate_per_s": sigma, "decay_rate_std_per_s": float(math.sqrt(max(block[0, 0], 0.0))),
                       "frequency_std_Hz": float(math.sqrt(max(block[1, 1], 0.0)) / (2 * math.pi)),
                       "damping_ratio": sigma / radius,
                       "damping_ratio_std": float(math.sqrt(max(grad_zeta @ block @ grad_zeta, 0.0))),
@@ -170,3 +179,73 @@ def identify(signals: Signals, case: Case, max_samples: int = MAX_SAMPLES) -> di
                 "forward": [m for m in modes if m["frequency_Hz"] > 0],
                 "backward": [{**m, "frequency_Hz": -m["frequency_Hz"]} for m in modes if m["frequency_Hz"] < 0]}
     return result
+
+
+def identify_surface(surface, feed_per_rev: float, speed_rpm: float) -> dict:
+    """The aliased vibrations of a raster-milled surface: its contact-bottom record's modes
+    at the SRF, and the candidate vibrations n·SRF ± f_a of each."""
+    from surface.spectra import contact_bottoms
+
+    heights = contact_bottoms(surface, feed_per_rev)
+    srf = speed_rpm / 60
+    if len(heights) < 12:
+        raise CaseError(f"surface: {len(heights)} contacts along the feed; the surface route needs >= 12")
+    # The feed may run against the contact order (up-cutting): read the record the way
+    # its strongest mode decays.
+    found = modes_with_uncertainty(heights - heights.mean(), 1 / srf)
+    backwards = modes_with_uncertainty(heights[::-1] - heights.mean(), 1 / srf)
+    if backwards and (not found or backwards[0]["amplitude"] > found[0]["amplitude"]):
+        found = backwards
+    return {"kind": "surface", "speed_rpm": speed_rpm, "contacts": int(len(heights)),
+            "aliases": [m for m in found if 0 < m["frequency_Hz"] < srf / 2]}
+
+
+def unalias(surfaces: list[dict], near_Hz: list[float], window: float = 0.15) -> list[dict]:
+    """The vibrations behind aliases seen at two or more speeds: for each alias at the first
+    speed, the candidate n·SRF ± f_a (within `window` of a mode in near_Hz) whose nearest
+    candidates at every other speed agree best. Returns, per resolved vibration, its
+    frequency at each speed with the alias's standard uncertainty and the agreement."""
+    if len({s["speed_rpm"] for s in surfaces}) < 2:
+        raise CaseError("calibrate --surface: aliases resolve only with surfaces cut at two or more speeds")
+
+    def candidates(alias: dict, speed: float):
+        srf = speed / 60
+        for mode in near_Hz:
+            for n in range(math.floor(mode * (1 - window) / srf), math.ceil(mode * (1 + window) / srf) + 1):
+                for f in (n * srf + alias["frequency_Hz"], n * srf - alias["frequency_Hz"]):
+                    if abs(f - mode) <= window * mode:
+                        yield f
+
+    first, others = surfaces[0], surfaces[1:]
+    resolved = []
+    for alias in first["aliases"]:
+        best = None
+        for f in set(candidates(alias, first["speed_rpm"])):
+            partners = []
+            for other in others:
+                pool = [(abs(g - f), g, a) for a in other["aliases"] for g in candidates(a, other["speed_rpm"])]
+                if not pool:
+                    break
+                partners.append(min(pool, key=lambda p: p[0]))
+            if len(partners) == len(others):
+                spread = max(p[0] for p in partners)
+                if best is None or spread < best[0]:
+                    best = (spread, f, partners)
+        if best is None:
+            continue
+        spread, f, partners = best
+        at = [(first, f, alias)] + [(o, g, a) for o, (_, g, a) in zip(others, partners)]
+        resolved.append({"agreement_Hz": spread, "at_speeds": [
+            {"speed_rpm": s["speed_rpm"], "frequency_Hz": g, "frequency_std_Hz": a["frequency_std_Hz"],
+             "damping_ratio": a["decay_rate_per_s"] / (2 * math.pi * g),
+             "damping_ratio_std": a["decay_rate_std_per_s"] / (2 * math.pi * g)} for s, g, a in at]})
+    return resolved
+
+
+def identify_surfaces(surfaces: list, speeds_rpm: list[float], case: Case) -> dict:
+    """Raster-milled surfaces cut with the case's process at the given speeds: each one's
+    aliases, and the vibrations they resolve to near the case's modes."""
+    aliases = [identify_surface(s, case.with_(process__speed_rpm=rpm).process.feed_per_rev, rpm)
+               for s, rpm in zip(surfaces, speeds_rpm)]
+    modes = [f for f, _ in classify_modes(exact_rotor(case)).values()]
+    return {"kind": "surfaces", "aliases": aliases, "vibrations": unalias(aliases, modes)}
