@@ -432,6 +432,31 @@ class SurfaceSettings(_Section):
         return self
 
 
+class Uncertainty(_Section):
+    """The spindle parameters' standard uncertainties, for optimisation under uncertainty:
+    each `<spindle field>_rel_std` is the standard deviation of the parameter's logarithm
+    (≈ its relative standard uncertainty; log-normal, so a sample stays positive). optimize
+    draws `samples` spindles from them (seeded) and recommends speeds that stay good."""
+
+    samples: Annotated[int, Field(ge=2, le=10000)] = 32
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    mass_kg_rel_std: Span(0, 2) = 0.0
+    radial_stiffness_N_per_um_rel_std: Span(0, 2) = 0.0
+    axial_stiffness_N_per_um_rel_std: Span(0, 2) = 0.0
+    tilt_stiffness_N_m_per_rad_rel_std: Span(0, 2) = 0.0
+    polar_inertia_g_m2_rel_std: Span(0, 2) = 0.0
+    transverse_inertia_g_m2_rel_std: Span(0, 2) = 0.0
+    linear_damping_ratio_rel_std: Span(0, 2) = 0.0
+    angular_damping_ratio_rel_std: Span(0, 2) = 0.0
+    unbalance_um_rel_std: Span(0, 2) = 0.0
+
+    @property
+    def relative_std(self) -> dict[str, float]:
+        """spindle field -> standard deviation of its logarithm, for those uncertain."""
+        return {name.removesuffix("_rel_std"): value for name, value in self
+                if name.endswith("_rel_std") and value > 0}
+
+
 class Case(_Section):
     name: str = "case"
     description: str = ""
@@ -440,6 +465,7 @@ class Case(_Section):
     forces: Forces = Forces()
     simulation: Simulation = Simulation()
     surface: SurfaceSettings = SurfaceSettings()
+    uncertainty: Uncertainty | None = None
 
     @model_validator(mode="after")
     def _time_step(self) -> "Case":
@@ -594,6 +620,7 @@ def _describe(error: dict, known: dict[tuple, list[str]]) -> str:
 
 
 _SECTIONS = {"spindle": Spindle, "forces": Forces, "simulation": Simulation, "surface": SurfaceSettings,
+             "uncertainty": Uncertainty,
              "turning": Turning, "raster_milling": RasterMilling}
 _BOUND_WORDS = (("ge", "{} <= value"), ("gt", "{} < value"), ("le", "value <= {}"), ("lt", "value < {}"))
 
@@ -621,6 +648,7 @@ def _known_keys() -> dict[tuple, list[str]]:
         ("forces",): list(Forces.model_fields),
         ("simulation",): list(Simulation.model_fields),
         ("surface",): list(SurfaceSettings.model_fields),
+        ("uncertainty",): list(Uncertainty.model_fields),
     }
 
 

@@ -340,21 +340,36 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-optimize-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@click.option("--calibration", "calibration_file", type=click.Path(path_type=Path), default=None,
+              help="A calibration.json: optimise across its parameters' uncertainties (CASE: its calibrated.toml).")
 @FRESH_OPTION
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments, fresh,
-             quiet) -> None:
+def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments,
+             calibration_file, fresh, quiet) -> None:
     """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.
 
+    With --calibration or an [uncertainty] section in CASE, also the robust recommendation:
+    expected and worst St over Monte Carlo spindles, per speed, and a sensitivity table.
+
     \b
-    Example:
+    Examples:
       spindle-twin optimize uprm --speed-range 4000:4900 --out runs/opt
+      spindle-twin optimize runs/cal/calibrated.toml --calibration runs/cal/calibration.json
     """
     from twin.campbell_diagram import MAX_SPEEDS
     from twin.case import MAX_SPEED_RPM
     from twin.optimization import optimize as run_optimize
 
     case = _load(case_name, assignments)
+    calibration = None
+    if calibration_file is not None:
+        try:
+            calibration = json.loads(Path(calibration_file).read_text())
+        except (OSError, ValueError) as exc:
+            raise CaseError(f"--calibration {str(calibration_file)!r}: cannot be read ({exc})") from None
+        if not isinstance(calibration, dict) or not {"parameters", "correlations"} <= set(calibration):
+            raise CaseError(f"--calibration {str(calibration_file)!r}: not a calibration.json "
+                            "(needs its parameters and correlations)")
     if speed_range:
         bounds = speed_range.replace(":", ",").split(",")
         lo, hi = _number_list(speed_range.replace(":", ","), "--speed-range", 0, MAX_SPEED_RPM) \
@@ -369,13 +384,16 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     try:
         with OutputFolder(out_dir) as folder, _progress(int((hi - lo) / step_rpm) + 1, quiet, unit="point") as bar:
             result = run_optimize(case, lo, hi, step_rpm, engine, out_dir, workers, client,
-                                  confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh)
+                                  confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh,
+                                  calibration=calibration)
             folder.update(result.files())
     finally:
         if client is not None:
             client.close()
     best = result.result["recommended_rpm"][0]
-    click.echo(f"recommended {best['speed_rpm']:g} rpm (St {best['St_nm']:.3f} nm); wrote {out_dir}/")
+    robust = result.result.get("uncertainty", {}).get("robust_recommended_rpm", [{}])[0]
+    shown = f"; robust {robust['speed_rpm']:g} rpm (expected St {robust['St_expected_nm']:.3f} nm)" if robust else ""
+    click.echo(f"recommended {best['speed_rpm']:g} rpm (St {best['St_nm']:.3f} nm){shown}; wrote {out_dir}/")
 
 
 @main.command()

@@ -1,10 +1,23 @@
 """Pick the spindle speed: a fine sweep's lowest predicted St, the resonances to avoid,
-the half-period rule (Eq. 5-24), the twin's confirmation and the generic strategies."""
+the half-period rule (Eq. 5-24), the twin's confirmation and the generic strategies.
+
+Under uncertainty (a calibration's fitted parameters with their covariance, or the case's
+[uncertainty] section) the spindle is a distribution: Monte Carlo samples of it (log-normal,
+correlated as the calibration says) each give an St curve over the same speeds. Per speed:
+expected, worst and spread of St, the probability that the speed is within 5 % of that
+sample's best, and the probability that a sampled spindle has a tilt resonance within one
+step of it (from 400 draws: it needs only the modes). The robust recommendation minimises the expected St outside the nominal bands
+and outside every speed that one sample in 20 or more finds resonant. A sensitivity table
+moves each uncertain parameter by ±1σ alone and says where the optimum goes and how much
+St still depends on speed. Each recommendation also says whether its St comes from the
+periodic steady state or from the start-of-cut transient (the prediction from rest
+against the steady one at that speed), and how long that transient lasts: the least-
+damped mode's decay to 1 %, ln 100/σ."""
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -114,6 +127,16 @@ class OptimizeResult(Result):
         for k, pick in enumerate(self.result["recommended_rpm"]):
             ax.axvline(pick["speed_rpm"], color="#2e8b57", lw=1.6 if k == 0 else 0.9, ls="-" if k == 0 else "--",
                        label="recommended" if k == 0 else None)
+        spread = self.result.get("uncertainty")
+        if spread:
+            per = spread["per_speed"]
+            v = [p["speed_rpm"] for p in per]
+            ax.fill_between(v, [p["St_p05_nm"] for p in per], [p["St_p95_nm"] for p in per], color="#7f7f7f",
+                            alpha=0.25, label=f"5–95 % over {spread['samples']} samples")
+            ax.plot(v, [p["St_expected_nm"] for p in per], "s-", ms=3, color="#222222", label="expected St")
+            ax.plot(v, [p["St_worst_nm"] for p in per], ":", color="#222222", label="worst St")
+            robust = spread["robust_recommended_rpm"][0]["speed_rpm"]
+            ax.axvline(robust, color="#8e44ad", lw=1.6, label=f"robust ({robust:g} rpm)")
         ax.set(xlabel="spindle speed (rpm)", ylabel="St (nm)",
                title=f"{self.case_name}: speed optimization ({self.result['engine']}, {self.result['start']})")
         ax.grid(alpha=0.3)
@@ -125,20 +148,174 @@ class OptimizeResult(Result):
 
     def headline(self):
         best = self.result["recommended_rpm"][0]
-        return [("case", self.case_name), ("recommended (rpm)", best["speed_rpm"]), ("St there (nm)", best["St_nm"]),
+        rows = [("case", self.case_name), ("recommended (rpm)", best["speed_rpm"]), ("St there (nm)", best["St_nm"]),
+                ("St comes from", f"{best['source']} (transient to 1 %: {best['transient_s']:.3g} s)"),
                 ("bands to avoid", len(self.result["avoid_rpm"]))]
+        spread = self.result.get("uncertainty")
+        if spread:
+            robust = spread["robust_recommended_rpm"][0]
+            rows += [("robust recommendation (rpm)", robust["speed_rpm"]),
+                     ("expected / worst St there (nm)", f"{robust['St_expected_nm']:.4g} / {robust['St_worst_nm']:.4g}"),
+                     ("P(within 5 % of the best)", robust["P_within_5pct_of_best"])]
+        return rows
+
+
+WITHIN = 0.05  # "within 5 % of the best"
+RESONANCE_DRAWS = 400
+TRANSIENT_DIFFERS = 0.05  # St from rest this far from the steady St: the transient decides
+
+
+@dataclass(frozen=True)
+class Spread:
+    """A log-normal distribution of spindle parameters: centre values, standard deviations
+    of their logarithms and the correlation of those logarithms."""
+
+    centre: dict[str, float]
+    sigma_log: dict[str, float]
+    correlation: np.ndarray
+    samples: int
+    seed: int
+
+    @classmethod
+    def of(cls, case: Case, calibration: dict | None = None) -> "Spread | None":
+        """From a calibration result (its fitted values' uncertainties and correlations,
+        centred on the case's values), else from the case's [uncertainty] section."""
+        u = case.uncertainty
+        samples, seed = (u.samples, u.seed) if u else (32, 0)
+        if calibration is not None:
+            params = calibration["parameters"]
+            names = [n for n, p in params.items() if p["standard_uncertainty"] > 0]
+            sigma = {n: params[n]["standard_uncertainty"] / params[n]["fitted"] for n in names}
+            corr = np.array([[calibration["correlations"][a][b] for b in names] for a in names])
+        elif u is not None and u.relative_std:
+            sigma = u.relative_std
+            names, corr = list(sigma), np.eye(len(sigma))
+        else:
+            return None
+        centre = {n: float(getattr(case.spindle, n) if getattr(case.spindle, n) is not None else case.spindle.k_tilt)
+                  for n in names}
+        return cls(centre, {n: float(sigma[n]) for n in names}, corr, samples, seed)
+
+    def draw(self, case: Case) -> tuple[list[Case], int]:
+        """`samples` valid cases (a draw the case rules refuse is redrawn) and the number refused."""
+        rng = np.random.default_rng(self.seed)
+        names = list(self.centre)
+        scale = np.array([self.sigma_log[n] for n in names])
+        cov = np.outer(scale, scale) * self.correlation
+        cases, refused = [], 0
+        while len(cases) < self.samples:
+            z = rng.multivariate_normal(np.zeros(len(names)), cov)
+            values = {n: self.centre[n] * math.exp(v) for n, v in zip(names, z)}
+            try:
+                cases.append(spindle_variant(case, values))
+            except CaseError:
+                refused += 1
+                if refused > 10 * self.samples:
+                    raise CaseError("uncertainty: most draws give invalid spindles; the uncertainties are too "
+                                    "large for the case's rules") from None
+        return cases, refused
+
+
+def spindle_variant(case: Case, values: dict[str, float]) -> Case:
+    return load_case_like(case, {"spindle": values}, plan_patches=False)
+
+
+def transient(case: Case, engine: str, speed_rpm: float, st_nm: float) -> dict:
+    """Whether St at this speed comes from the steady state or the start-of-cut transient,
+    and how long that transient lasts (the least-damped mode to 1 %)."""
+    at = load_case_like(case, {"process": {"speed_rpm": speed_rpm}}, plan_patches=False)
+    rates = [zeta * 2 * math.pi * f / math.sqrt(max(1 - zeta * zeta, 1e-12))
+             for f, zeta in classify_modes(exact_rotor(at)).values()]
+    duration = math.log(100) / min(rates)
+    if case.simulation.start == "steady":
+        source, steady = "steady state", st_nm
+    else:
+        steady = predict(load_case_like(case, {"simulation": {"start": "steady"}}, plan_patches=False), engine,
+                         speed_rpm).roughness[OBJECTIVE]
+        source = "start-of-cut transient" if abs(st_nm - steady) > TRANSIENT_DIFFERS * steady else "steady state"
+    return {"source": source, "St_steady_nm": steady, "transient_s": duration,
+            "transient_revolutions": duration * rpm_to_Hz(speed_rpm)}
+
+
+def _best_outside(st: np.ndarray, speeds: list[float], avoid: list[dict], count: int) -> list[int]:
+    """Up to `count` local minima of st, lowest first, outside the bands to avoid."""
+    def avoided(i: int) -> bool:
+        return any(band["low_rpm"] <= speeds[i] <= band["high_rpm"] for band in avoid)
+
+    finite = np.where(np.isfinite(st), st, np.inf)
+    order = sorted((i for i in local_minima(finite) if not avoided(i) and np.isfinite(finite[i])),
+                   key=lambda i: finite[i])[:count]
+    return order or sorted((i for i in range(len(st)) if not avoided(i) and np.isfinite(finite[i])),
+                           key=lambda i: finite[i])[:1]
+
+
+def _curve(case: Case, speeds: list[float], engine: str, folder: Path, workers: int, client, fresh: bool) -> np.ndarray:
+    rows, _ = run_sweep(case, speeds, [case.process.depth_um], engine, folder, workers, client, fresh=fresh)
+    return np.array([np.nan if r.get("error") else r[OBJECTIVE] for r in rows])
+
+
+def under_uncertainty(case: Case, spread: Spread, speeds: list[float], avoid: list[dict], engine: str, out_dir: Path,
+                      workers: int, client, fresh: bool) -> dict:
+    """Monte Carlo over the spread (each sample's sweep kept in out_dir/uncertainty/ for
+    resuming), the per-speed statistics, the robust picks and the sensitivity table."""
+    cases, refused = spread.draw(case)
+    folder = Path(out_dir) / "uncertainty"
+    st = np.array([_curve(c, speeds, engine, folder / f"sample_{k:04d}", workers, client, fresh)
+                   for k, c in enumerate(cases)])
+    best = np.nanmin(st, axis=1, keepdims=True)
+    with np.errstate(invalid="ignore"):
+        near_best = np.where(np.isfinite(st), st <= (1 + WITHIN) * best, False)
+    expected, worst = np.nanmean(st, axis=0), np.nanmax(st, axis=0)
+    step = speeds[1] - speeds[0] if len(speeds) > 1 else 1.0
+    # Resonances need only the modes, so their probability comes from many more draws.
+    many, _ = replace(spread, samples=RESONANCE_DRAWS, seed=spread.seed + 1).draw(case)
+    resonant = np.array([[any(abs(r["speed_rpm"] - v) <= step for r in resonance_speeds(c, speeds[0] - step,
+                                                                                          speeds[-1] + step, TILT_MODES))
+                          for v in speeds] for c in many])
+    p_resonant = resonant.mean(axis=0)
+    # A speed where one sampled spindle in 20 has a tilt resonance is avoided as well.
+    robust_avoid = [{"low_rpm": v, "high_rpm": v, "P_resonance": float(p)} for v, p in zip(speeds, p_resonant)
+                    if p >= WITHIN]
+    per_speed = [{"speed_rpm": v, "St_expected_nm": float(expected[i]), "St_worst_nm": float(worst[i]),
+                  "P_resonance": float(p_resonant[i]),
+                  "St_std_nm": float(np.nanstd(st[:, i], ddof=1)), "St_p05_nm": float(np.nanpercentile(st[:, i], 5)),
+                  "St_p95_nm": float(np.nanpercentile(st[:, i], 95)),
+                  "P_within_5pct_of_best": float(near_best[:, i].mean())} for i, v in enumerate(speeds)]
+    robust = _best_outside(expected, speeds, avoid + robust_avoid, RECOMMENDED) or [
+        min(range(len(speeds)), key=lambda i: (p_resonant[i], expected[i]))]  # every speed risks one: the least
+    sensitivity = []
+    for name, sigma in spread.sigma_log.items():
+        moved = {}
+        for sign, label in ((-1, "minus"), (1, "plus")):
+            variant = spindle_variant(case, {name: spread.centre[name] * math.exp(sign * sigma)})
+            curve = _curve(variant, speeds, engine, folder / f"sensitivity_{name}_{label}", workers, client, fresh)
+            pick = _best_outside(curve, speeds, avoid, 1)[0]
+            moved[label] = {"value": variant.spindle.model_dump()[name] if name != "tilt_stiffness_N_m_per_rad"
+                            else variant.spindle.k_tilt, "optimum_rpm": speeds[pick], "St_at_optimum_nm": float(curve[pick]),
+                            "St_spread_over_speed_nm": float(np.nanmax(curve) - np.nanmin(curve))}
+        sensitivity.append({"parameter": name, "sigma_log": sigma, "minus_1sigma": moved["minus"],
+                            "plus_1sigma": moved["plus"],
+                            "optimum_shift_rpm_per_sigma": (moved["plus"]["optimum_rpm"] - moved["minus"]["optimum_rpm"]) / 2})
+    return {"samples": len(cases), "refused_draws": refused, "seed": spread.seed,
+            "parameters": {n: {"centre": spread.centre[n], "sigma_log": spread.sigma_log[n]} for n in spread.centre},
+            "per_speed": per_speed,
+            "robust_avoid_rpm": robust_avoid,
+            "robust_recommended_rpm": [{**per_speed[i]} for i in robust],
+            "worst_case_recommended_rpm": per_speed[int(np.nanargmin(worst))],
+            "sensitivity": sensitivity}
 
 
 def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact", out_dir: Path | None = None,
              workers: int = 1, client=None, confirm_with_twin: bool = True,
-             on_row=None, fresh: bool = False) -> OptimizeResult:
+             on_row=None, fresh: bool = False, calibration: dict | None = None) -> OptimizeResult:
     """The optimize study: a sweep of [lo, hi] by step at the case depth (rows kept in
     out_dir, a scratch folder if None), its best speeds outside the resonance bands."""
     if out_dir is None:
         import tempfile
 
         with tempfile.TemporaryDirectory() as scratch:
-            return optimize(case, lo, hi, step, engine, Path(scratch), workers, client, confirm_with_twin, on_row, fresh)
+            return optimize(case, lo, hi, step, engine, Path(scratch), workers, client, confirm_with_twin, on_row, fresh,
+                            calibration)
     speeds = [float(v) for v in np.arange(lo, hi + step / 2, step)]
     swept, _ = run_sweep(case, speeds, [case.process.depth_um], engine, out_dir, workers, client, on_row,
                          fresh=fresh)
@@ -153,13 +330,8 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
               "high_rpm": r["speed_rpm"] + step}
              for r in resonance_speeds(case, lo, hi, TILT_MODES)]
 
-    def avoided(i: int) -> bool:
-        return any(band["low_rpm"] <= rows[i]["speed_rpm"] <= band["high_rpm"] for band in avoid)
-
     # A recommendation never sits in a band the same result says to avoid.
-    order = sorted((i for i in local_minima(st) if not avoided(i)), key=lambda i: st[i])[:RECOMMENDED]
-    if not order:
-        order = sorted((i for i in range(len(rows)) if not avoided(i)), key=lambda i: st[i])[:1]
+    order = _best_outside(st, [r["speed_rpm"] for r in rows], avoid, RECOMMENDED)
     if not order:
         raise CaseError(f"optimize: every speed in {lo:g}..{hi:g} rpm lies in a resonance band; "
                         "widen --speed-range")
@@ -167,7 +339,8 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
     def described(i):
         srf = rpm_to_Hz(rows[i]["speed_rpm"])
         return {"speed_rpm": rows[i]["speed_rpm"], "St_nm": rows[i]["St_nm"], "Rt_nm": rows[i]["Rt_nm"],
-                "Rz_nm": rows[i]["Rz_nm"], "mode_ratios": {m: f / srf for m, f in modes.items()}}
+                "Rz_nm": rows[i]["Rz_nm"], "mode_ratios": {m: f / srf for m, f in modes.items()},
+                **transient(case, engine, rows[i]["speed_rpm"], rows[i]["St_nm"])}
 
     best, worst = order[0], int(np.argmax(st))
     result = {
@@ -181,6 +354,10 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
         "worst": described(worst),
         "failed_rpm": [{"speed_rpm": r["speed_rpm"], "error": r["error"]} for r in failed],
     }
+    spread = Spread.of(case, calibration)
+    if spread is not None:
+        result["uncertainty"] = under_uncertainty(case, spread, [r["speed_rpm"] for r in rows], avoid, engine, out_dir,
+                                                  workers, client, fresh)
     if confirm_with_twin:
         result["twin_confirmation"] = [
             {"speed_rpm": rows[i]["speed_rpm"], f"engine_{OBJECTIVE}": rows[i][OBJECTIVE],
