@@ -571,9 +571,6 @@ def calibrate(case_name, signals, surfaces, surface_speeds, out_dir) -> None:
     if len(surface_speeds) != len(surfaces):
         raise CaseError(f"--surface-speed-rpm: given {len(surface_speeds)} times for {len(surfaces)} --surface files; "
                         "give one speed per surface")
-    if surfaces and prior.process.kind != "raster_milling":
-        raise CaseError(f"--surface: the surface route reads raster-milled surfaces; CASE's process is "
-                        f"{prior.process.kind!r}")
     records = [read_signals(path) for path in signals]
     measured = [read_measurement(path) for path in surfaces]
     out_dir = _out_path(out_dir, f"{prior.name}-calibration")

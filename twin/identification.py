@@ -35,6 +35,7 @@ from twin.analytic.exact import classify_modes, exact_rotor
 from twin.case import Case
 from twin.errors import CaseError
 from twin.identify import Mode, matrix_pencil
+from twin.process import owner
 from twin.signals import Signals
 from twin.units import rpm_to_rad_per_s
 
