@@ -11,7 +11,7 @@ import numpy as np
 
 from surface import iso, spectra
 from surface.heightmap import Heightmap
-from surface.metrics import areal_roughness, profile_roughness, radial_patterns
+from surface.metrics import areal_roughness, parabola_vertex, profile_roughness, radial_patterns
 from surface.psd import psd
 from twin.errors import SurfaceError
 from twin.units import rpm_to_Hz
@@ -59,8 +59,7 @@ def dominant_wavelengths(z: np.ndarray, spacing: float, count: int = PEAKS) -> l
     peaks = sorted(peaks, key=lambda i: -p[i])[:count]
     found = []
     for i in peaks:
-        a, b, c = np.log(p[i - 1: i + 2] + 1e-300)
-        shift = 0.5 * (a - c) / (a - 2 * b + c) if (a - 2 * b + c) != 0 else 0.0
+        shift = float(parabola_vertex(*np.log(p[i - 1: i + 2] + 1e-300))[0])
         frequency = f[i] + shift * (f[1] - f[0])
         found.append({"wavelength_um": 1e6 / frequency, "spatial_frequency_per_mm": frequency * 1e-3,
                       "psd_nm2_mm": float(p[i]) * 1e18 * 1e3})

@@ -39,6 +39,15 @@ REFINE_ITERATIONS = 20  # ±1 spacing shrinks to 2·0.618^20 ≈ 1.3e-4 spacing
 AREAL_CANDIDATES = 64
 
 
+def parabola_vertex(a, b, c):
+    """The vertex of the parabola through (−1, a), (0, b), (1, c): its offset (in steps) and
+    its value; offset 0 and value b where the three do not curve."""
+    a, b, c = np.asarray(a, dtype=float), np.asarray(b, dtype=float), np.asarray(c, dtype=float)
+    curvature = a - 2 * b + c
+    shift = np.where(curvature != 0, 0.5 * (a - c) / np.where(curvature != 0, curvature, 1.0), 0.0)
+    return shift, b - 0.25 * (a - c) * shift
+
+
 def level_profile(z: np.ndarray) -> np.ndarray:
     x = np.arange(len(z))
     return z - np.polyval(np.polyfit(x, z, 1), x)

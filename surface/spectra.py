@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from surface.heightmap import Heightmap, SurfaceError
-from surface.metrics import feed_profile
+from surface.metrics import feed_profile, parabola_vertex
 from twin.units import rpm_to_Hz, rpm_to_rad_per_s
 
 
@@ -98,7 +98,4 @@ def contact_bottoms(surface: Heightmap, feed_per_rev: float) -> np.ndarray:
     pitch = np.floor((positions[low] - positions[low[0]]) / feed_per_rev + 0.5).astype(int)
     keep = [group[np.argmin(z[group])] for group in np.split(low, np.flatnonzero(np.diff(pitch)) + 1) if len(group)]
     i = np.array(keep)
-    a, b, c = z[i - 1], z[i], z[i + 1]
-    curvature = a - 2 * b + c
-    shift = np.where(curvature > 0, 0.5 * (a - c) / np.where(curvature > 0, curvature, 1.0), 0.0)
-    return b - 0.25 * (a - c) * shift
+    return parabola_vertex(z[i - 1], z[i], z[i + 1])[1]

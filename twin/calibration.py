@@ -37,6 +37,7 @@ PARAMETERS = {  # spindle field -> unit
     "polar_inertia_g_m2": "g*m^2", "unbalance_um": "um",
 }
 UNDETERMINED_REL = 0.5
+NEAR = 0.05  # an identified mode is the model's mode within 5 % of it
 
 
 def features(identified: list[dict], prior: Case) -> list[dict]:
@@ -71,13 +72,9 @@ def features(identified: list[dict], prior: Case) -> list[dict]:
             else:
                 pool = [c for c in candidates if c.get("whirl") == ("forward" if mode == "radial_x" else "backward")] \
                     or [c for c in candidates if "whirl" not in c]
-            near = [c for c in pool if abs(c["frequency_Hz"] - f_model) < 0.05 * f_model]
+            near = [c for c in pool if abs(c["frequency_Hz"] - f_model) < NEAR * f_model]
             if near:
-                best = min(near, key=lambda c: abs(c["frequency_Hz"] - f_model))
-                found.append({"speed_rpm": speed, "mode": mode, "frequency_Hz": best["frequency_Hz"],
-                              "frequency_std_Hz": max(best["frequency_std_Hz"], 1e-6 * best["frequency_Hz"]),
-                              "damping_ratio": best["damping_ratio"],
-                              "damping_ratio_std": max(best["damping_ratio_std"], 1e-3 * best["damping_ratio"], 1e-9)})
+                found.append(_mode_feature(speed, mode, min(near, key=lambda c: abs(c["frequency_Hz"] - f_model))))
     if not found:
         raise CaseError("calibrate: no identified mode lies within 5 % of the case's modes")
     return found
@@ -95,13 +92,19 @@ def _surface_features(vibrations: list[dict], prior: Case) -> list[dict]:
         cost = np.array([[(at["frequency_Hz"] - model[m]) ** 2 for m in names] for at in seen])
         for i, j in zip(*linear_sum_assignment(cost)):
             at, mode = seen[i], names[j]
-            if abs(at["frequency_Hz"] - model[mode]) < 0.05 * model[mode]:
-                found.append({"speed_rpm": speed, "mode": mode, "source": "surface",
-                              "frequency_Hz": at["frequency_Hz"],
-                              "frequency_std_Hz": max(at["frequency_std_Hz"], 1e-6 * at["frequency_Hz"]),
-                              "damping_ratio": at["damping_ratio"],
-                              "damping_ratio_std": max(at["damping_ratio_std"], 1e-3 * abs(at["damping_ratio"]), 1e-9)})
+            if abs(at["frequency_Hz"] - model[mode]) < NEAR * model[mode]:
+                found.append(_mode_feature(speed, mode, at, source="surface"))
     return found
+
+
+def _mode_feature(speed: float, mode: str, seen: dict, **tags) -> dict:
+    """An identified mode as a fit feature. Its standard uncertainties are floored (1e-6 of
+    the frequency, 1e-3 of the damping ratio) so that a noise-free record cannot give
+    one feature all the weight."""
+    return {"speed_rpm": speed, "mode": mode, **tags, "frequency_Hz": seen["frequency_Hz"],
+            "frequency_std_Hz": max(seen["frequency_std_Hz"], 1e-6 * seen["frequency_Hz"]),
+            "damping_ratio": seen["damping_ratio"],
+            "damping_ratio_std": max(seen["damping_ratio_std"], 1e-3 * abs(seen["damping_ratio"]), 1e-9)}
 
 
 # which parameters a feature of each mode informs
@@ -124,7 +127,7 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
         informed.add("polar_inertia_g_m2")  # the whirl split J_pΩ/J_t
     names = [n for n in PARAMETERS if n in informed]
     s = prior.spindle
-    start = {n: (getattr(s, n) if getattr(s, n) is not None else s.k_tilt) for n in names}
+    start = {n: s.value(n) for n in names}
     if "unbalance_um" in start and start["unbalance_um"] <= 0:
         start["unbalance_um"] = 1.0  # a log-parameter needs a positive start
 

@@ -147,6 +147,10 @@ class Spindle(_Section):
     def radius(self) -> float:
         return self.rotor_radius_mm * 1e-3
 
+    def value(self, field: str) -> float:
+        """A parameter's value in its field's unit, the tilt stiffness's default included."""
+        return self.k_tilt if field == "tilt_stiffness_N_m_per_rad" else getattr(self, field)
+
     @property
     def k_tilt(self) -> float:
         """Tilt stiffness; default the thesis's kθ = (k2+k3)(l1²+l2²) + k1 R²."""

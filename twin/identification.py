@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 from twin.analytic.exact import classify_modes, exact_rotor
 from twin.case import Case
 from twin.errors import CaseError
-from twin.identify import Mode, matrix_pencil
+from twin.identify import matrix_pencil
 from twin.process import owner
 from twin.signals import Signals
 from twin.units import rpm_to_rad_per_s
@@ -65,12 +65,6 @@ def model_order(signal: np.ndarray) -> int:
     return int(min(MAX_ORDER, max(1, np.sum(values > NOISE_GAP * floor))))
 
 
-def _poles(modes: list[Mode]) -> np.ndarray:
-    return np.array([complex(-m.damping_ratio * 2 * math.pi * abs(m.frequency_Hz)
-                             / math.sqrt(max(1 - m.damping_ratio**2, 1e-12)), 2 * math.pi * m.frequency_Hz)
-                     for m in modes])
-
-
 def _model(params: np.ndarray, t: np.ndarray, real: bool) -> np.ndarray:
     """Σ (a + ib)·e^{(−σ + iω)t} per mode (4 parameters each); for a real signal its real part."""
     sigma, omega, a, b = params.reshape(-1, 4).T
@@ -97,7 +91,7 @@ def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = No
     if not modes:
         return []
     t = np.arange(len(y)) * dt
-    poles = _poles(modes)
+    poles = np.array([m.pole for m in modes])
     # For a real signal a mode's ± pair becomes one cosine: twice the positive pole's amplitude.
     amplitudes = np.array([m.amplitude for m in modes]) * (2 if real else 1)
     start = np.column_stack([-poles.real, poles.imag, amplitudes.real, amplitudes.imag]).ravel()

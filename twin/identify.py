@@ -24,6 +24,12 @@ class Mode:
     damping_ratio: float
     amplitude: complex
 
+    @property
+    def pole(self) -> complex:
+        """s = −σ + iω of the exponential e^{st}: ζ = σ/|s| and |s| = |ω|/√(1 − ζ²)."""
+        omega = 2 * np.pi * self.frequency_Hz
+        return complex(-self.damping_ratio * abs(omega) / np.sqrt(max(1 - self.damping_ratio**2, 1e-12)), omega)
+
 
 def matrix_pencil(signal: np.ndarray, dt: float, order: int, truncated: bool = False) -> list[Mode]:
     """Fit `order` damped exponentials to uniformly sampled `signal` (real or complex).

@@ -192,8 +192,7 @@ class Spread:
             names, corr = list(sigma), np.eye(len(sigma))
         else:
             return None
-        centre = {n: float(getattr(case.spindle, n) if getattr(case.spindle, n) is not None else case.spindle.k_tilt)
-                  for n in names}
+        centre = {n: float(case.spindle.value(n)) for n in names}
         return cls(centre, {n: float(sigma[n]) for n in names}, corr, samples, seed)
 
     def draw(self, case: Case) -> tuple[list[Case], int]:
@@ -290,8 +289,8 @@ def under_uncertainty(case: Case, spread: Spread, speeds: list[float], avoid: li
             variant = spindle_variant(case, {name: spread.centre[name] * math.exp(sign * sigma)})
             curve = _curve(variant, speeds, engine, folder / f"sensitivity_{name}_{label}", workers, client, fresh)
             pick = _best_outside(curve, speeds, avoid, 1)[0]
-            moved[label] = {"value": variant.spindle.model_dump()[name] if name != "tilt_stiffness_N_m_per_rad"
-                            else variant.spindle.k_tilt, "optimum_rpm": speeds[pick], "St_at_optimum_nm": float(curve[pick]),
+            moved[label] = {"value": variant.spindle.value(name), "optimum_rpm": speeds[pick],
+                            "St_at_optimum_nm": float(curve[pick]),
                             "St_spread_over_speed_nm": float(np.nanmax(curve) - np.nanmin(curve))}
         sensitivity.append({"parameter": name, "sigma_log": sigma, "minus_1sigma": moved["minus"],
                             "plus_1sigma": moved["plus"],
