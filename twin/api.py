@@ -20,19 +20,23 @@ from typing import Callable
 from surface.analysis import Machining, analyze, compare
 from surface.measured import read_measurement
 from twin.benchmark import BenchResult, bench
+from twin.calibration import CalibrationResult, calibration as calibrate
 from twin.campbell_diagram import CampbellResult, campbell
 from twin.case import Case, Patch
 from twin.engines import engine
+from twin.identification import identify
 from twin.job import RunResult, run_job
 from twin.optimization import OptimizeResult, optimize
 from twin.prediction import MaterialOffsets, Prediction, predict
+from twin.signals import read_signals
 from twin.sweeps import SweepResult, sweep
 from twin.trajectory import Trajectory
 from twin.validation import Validation, validate
 
 __all__ = ["Case", "Patch", "MaterialOffsets", "Machining", "run", "simulate", "cut", "validate", "campbell",
-           "sweep", "optimize", "predict", "bench", "read_measurement", "analyze", "compare", "RunResult",
-           "Validation", "CampbellResult", "SweepResult", "OptimizeResult", "Prediction", "BenchResult", "Trajectory"]
+           "sweep", "optimize", "predict", "bench", "read_measurement", "analyze", "compare", "read_signals", "identify",
+           "calibrate", "RunResult", "Validation", "CampbellResult", "SweepResult", "OptimizeResult", "Prediction",
+           "BenchResult", "CalibrationResult", "Trajectory"]
 
 
 def run(case: Case, surfaces: bool = True, recording: bool = False,
@@ -59,7 +63,8 @@ def cut(case: Case, patch: Patch, engine_name: str = "twin"):
 def load(directory: str | Path):
     """A saved result folder, whichever study wrote it."""
     directory = Path(directory)
-    for kind in (RunResult, Validation, CampbellResult, SweepResult, OptimizeResult, Prediction, BenchResult):
+    for kind in (RunResult, Validation, CampbellResult, SweepResult, OptimizeResult, Prediction, BenchResult,
+                 CalibrationResult):
         if (directory / kind.FILE).is_file():
             return kind.load(directory)
     from twin.errors import SurfaceError

@@ -20,16 +20,19 @@ determined by the data.
 
 from __future__ import annotations
 
-import json
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import least_squares, linear_sum_assignment
 
 from twin.analytic.exact import classify_modes, exact_rotor
 from twin.analytic.thesis import unbalance_amplitude
-from twin.case import Case
+from twin.case import Case, parse_case
 from twin.errors import CaseError
+from twin.identification import identify, identify_surfaces
+from twin.io import json_bytes
+from twin.results import Result
 
 PARAMETERS = {  # spindle field -> unit
     "radial_stiffness_N_per_um": "N/um", "axial_stiffness_N_per_um": "N/um",
@@ -183,52 +186,55 @@ def calibrated_case(prior: Case, result: dict) -> Case:
 
 def to_toml(case: Case) -> str:
     """The case as a TOML case file (every command accepts it)."""
-    data = case.model_dump(mode="json", exclude_none=True)
+    import tomli_w
 
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, (int, float)):
-            return repr(v)
-        return json.dumps(v, ensure_ascii=False)
-
-    lines = [f"{k} = {value(v)}" for k, v in data.items() if not isinstance(v, (dict, list))]
-    for section, body in data.items():
-        if not isinstance(body, dict):
-            continue
-        lines += ["", f"[{section}]"]
-        lines += [f"{k} = {value(v)}" for k, v in body.items() if not isinstance(v, list)]
-        for key, items in ((k, v) for k, v in body.items() if isinstance(v, list)):
-            for item in items:
-                lines += ["", f"[[{section}.{key}]]", *(f"{k} = {value(v)}" for k, v in item.items())]
-    return "\n".join(lines) + "\n"
+    return tomli_w.dumps(case.model_dump(mode="json", exclude_none=True))
 
 
-def calibration_files(prior: Case, fitted: Case, result: dict, records: list, identified: list[dict]) -> dict[str, bytes]:
-    """calibrated.toml, calibration.json, and a report whose figure overlays each free-decay
-    record's spectrum with the prior's and the calibrated model's mode frequencies."""
-    from surface.psd import psd
-    from twin.figures import figure_png, plt
-    from twin.io import json_bytes
-    from twin.report import Figure, Heading, Paragraph, Table, report_files
+@dataclass(frozen=True, eq=False)
+class CalibrationResult(Result):
+    """The fit (calibration.json), the prior and the calibrated case (calibrated.toml), and
+    the records and surface count it was fitted to (absent on a loaded result)."""
 
-    decays = [(r, i) for r, i in zip(records, identified) if i["kind"] == "free_decay"]
-    blocks = [Paragraph(f"{prior.name}: {len(result['parameters'])} parameters fitted to {len(result['features'])} "
-                        f"features from {len(records)} records; χ²/dof = {result['chi2_per_dof']:.3g}, condition "
-                        f"number {result['condition_number']:.3g}. Not determined by the data: "
-                        f"{', '.join(result['not_determined'])}."),
-              Heading("Parameters"),
-              Table(["parameter", "prior", "fitted", "standard uncertainty", "unit"],
-                    [[n, p["prior"], p["fitted"], p["standard_uncertainty"], p["unit"]]
-                     for n, p in result["parameters"].items()])]
-    files = {}
-    if decays:
+    FILE = "calibration.json"
+    prior: Case
+    result: dict
+    records: tuple = ()
+    identified: tuple = ()
+    surfaces: int = 0
+
+    @property
+    def fitted(self) -> Case:
+        return calibrated_case(self.prior, self.result).updated({"name": f"{self.prior.name}-calibrated"})
+
+    def to_dict(self) -> dict:
+        return {**self.result, "prior_case": self.prior.model_dump(mode="json")}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> "CalibrationResult":
+        data = dict(data)
+        return cls(parse_case(data.pop("prior_case"), plan_patches=False), data)
+
+    def headline(self):
+        return [("case", self.prior.name), *((n, f"{p['fitted']:.6g} ± {p['standard_uncertainty']:.2g} {p['unit']}")
+                                             for n, p in self.result["parameters"].items()),
+                ("χ²/dof", self.result["chi2_per_dof"]), ("not determined", ", ".join(self.result["not_determined"]))]
+
+    def plot(self):
+        """Each free-decay record's spectrum with the prior's and the calibrated modes (None
+        without a free-decay record)."""
+        from surface.psd import psd
+        from twin.figures import plt
+
+        decays = [(r, i) for r, i in zip(self.records, self.identified) if i["kind"] == "free_decay"]
+        if not decays:
+            return None
         fig, axes = plt.subplots(len(decays), 1, figsize=(10, 3.2 * len(decays)), squeeze=False, layout="constrained")
         for ax, (record, found) in zip(axes[:, 0], decays):
             name, signal = next(iter(record.data.items()))
             f, power = psd(signal - signal.mean(), record.dt)
             ax.semilogy(f[1:], power[1:], lw=0.8, color="0.2", label=f"measured {name}")
-            for case, style, label in ((prior, ":", "prior"), (fitted, "-", "calibrated")):
+            for case, style, label in ((self.prior, ":", "prior"), (self.fitted, "-", "calibrated")):
                 for k, (mode, (frequency, _)) in enumerate(classify_modes(exact_rotor(case, record.record.speed_rpm)).items()):
                     ax.axvline(frequency, ls=style, lw=1.0, color="#d35400" if label == "prior" else "#1f5fa8",
                                label=f"{label} modes" if k == 0 else None)
@@ -236,10 +242,44 @@ def calibration_files(prior: Case, fitted: Case, result: dict, records: list, id
             ax.set(xlim=(0.5 * min(found["case_modes_Hz"].values()), 1.2 * top), xlabel="frequency (Hz)",
                    ylabel="PSD", title=f"{record.record.kind} at {record.record.speed_rpm:g} rpm")
             ax.legend(fontsize=8)
-        files["calibration.png"] = figure_png(fig)
-        blocks.append(Figure("calibration.png", "Measured spectra with the prior's and the calibrated modes",
-                             files["calibration.png"]))
-    files.update(report_files(f"spindle-twin calibration: {prior.name}", blocks))
-    files["calibrated.toml"] = to_toml(fitted).encode()
-    files["calibration.json"] = json_bytes(result)
-    return files
+        return fig
+
+    def files(self) -> dict[str, bytes]:
+        """calibrated.toml, calibration.json, and a report with the spectra figure."""
+        from twin.figures import figure_png
+        from twin.report import Figure, Heading, Paragraph, Table, report_files
+
+        result = self.result
+        blocks = [Paragraph(f"{self.prior.name}: {len(result['parameters'])} parameters fitted to "
+                            f"{len(result['features'])} features from {len(self.records)} records and "
+                            f"{self.surfaces} surfaces; χ²/dof = {result['chi2_per_dof']:.3g}, condition number "
+                            f"{result['condition_number']:.3g}. Not determined by the data: "
+                            f"{', '.join(result['not_determined'])}."),
+                  Heading("Parameters"),
+                  Table(["parameter", "prior", "fitted", "standard uncertainty", "unit"],
+                        [[n, p["prior"], p["fitted"], p["standard_uncertainty"], p["unit"]]
+                         for n, p in result["parameters"].items()])]
+        files = {}
+        fig = self.plot()
+        if fig is not None:
+            files["calibration.png"] = figure_png(fig)
+            blocks.append(Figure("calibration.png", "Measured spectra with the prior's and the calibrated modes",
+                                 files["calibration.png"]))
+        files.update(report_files(f"spindle-twin calibration: {self.prior.name}", blocks))
+        files["calibrated.toml"] = to_toml(self.fitted).encode()
+        files[self.FILE] = json_bytes(self.to_dict())
+        return files
+
+
+def calibration(prior: Case, records=(), surfaces=(), surface_speeds_rpm=()) -> CalibrationResult:
+    """The calibrate study: identify each signal record (twin.signals.Signals) and the
+    raster-milled surfaces (Heightmaps, one speed each), and fit the prior to them all."""
+    if not records and not surfaces:
+        raise CaseError("calibrate: give at least one --signal or --surface")
+    if len(surface_speeds_rpm) != len(surfaces):
+        raise CaseError(f"--surface-speed-rpm: given {len(surface_speeds_rpm)} times for {len(surfaces)} --surface "
+                        "files; give one speed per surface")
+    identified = [identify(record, prior) for record in records]
+    if surfaces:
+        identified.append(identify_surfaces(list(surfaces), list(surface_speeds_rpm), prior))
+    return CalibrationResult(prior, calibrate(prior, identified), tuple(records), tuple(identified), len(surfaces))

@@ -358,7 +358,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     """
     from twin.campbell_diagram import MAX_SPEEDS
     from twin.case import MAX_SPEED_RPM
-    from twin.optimization import optimize as run_optimize
+    from twin.optimization import optimize as run_optimize, sweep_points
 
     case = _load(case_name, assignments)
     calibration = None
@@ -382,7 +382,8 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     out_dir = _out_path(out_dir, f"{case.name}-optimize")
     client = _client(scheduler)
     try:
-        with OutputFolder(out_dir) as folder, _progress(int((hi - lo) / step_rpm) + 1, quiet, unit="point") as bar:
+        points = sweep_points(case, int((hi - lo) / step_rpm) + 1, calibration)
+        with OutputFolder(out_dir) as folder, _progress(points, quiet, unit="point") as bar:
             result = run_optimize(case, lo, hi, step_rpm, engine, out_dir, workers, client,
                                   confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh,
                                   calibration=calibration)
@@ -561,28 +562,19 @@ def calibrate(case_name, signals, surfaces, surface_speeds, out_dir) -> None:
       spindle-twin calibrate uprm --surface a.x3p --surface-speed-rpm 4300 --surface b.x3p --surface-speed-rpm 4700
     """
     from surface.measured import read_measurement
-    from twin.calibration import calibrate as run_calibrate, calibrated_case, calibration_files
-    from twin.identification import identify as run_identify, identify_surfaces
+    from twin.calibration import calibration
     from twin.signals import read_signals
 
     prior = _load(case_name, ())
-    if not signals and not surfaces:
-        raise CaseError("calibrate: give at least one --signal or --surface")
-    if len(surface_speeds) != len(surfaces):
-        raise CaseError(f"--surface-speed-rpm: given {len(surface_speeds)} times for {len(surfaces)} --surface files; "
-                        "give one speed per surface")
     records = [read_signals(path) for path in signals]
     measured = [read_measurement(path) for path in surfaces]
     out_dir = _out_path(out_dir, f"{prior.name}-calibration")
     with OutputFolder(out_dir) as folder:
-        identified = [run_identify(record, prior) for record in records]
-        if measured:
-            identified.append(identify_surfaces(measured, list(surface_speeds), prior))
-        result = run_calibrate(prior, identified)
-        fitted = calibrated_case(prior, result).updated({"name": f"{prior.name}-calibrated"})
-        folder.commit(calibration_files(prior, fitted, result, records, identified))
-    shown = ", ".join(f"{k} {v['fitted']:.5g} ± {v['standard_uncertainty']:.2g}" for k, v in result["parameters"].items())
-    click.echo(f"{shown}; wrote {out_dir}/calibrated.toml")
+        result = calibration(prior, records, measured, surface_speeds)
+        folder.commit(result.files())
+    shown = ", ".join(f"{k} {v['fitted']:.5g} ± {v['standard_uncertainty']:.2g}"
+                      for k, v in result.result["parameters"].items())
+    click.echo(f"{shown}; wrote {out_dir}/calibrated.toml; open {out_dir / 'report.html'}")
 
 
 @main.command()

@@ -248,18 +248,26 @@ def _best_outside(st: np.ndarray, speeds: list[float], avoid: list[dict], count:
                            key=lambda i: finite[i])[:1]
 
 
-def _curve(case: Case, speeds: list[float], engine: str, folder: Path, workers: int, client, fresh: bool) -> np.ndarray:
-    rows, _ = run_sweep(case, speeds, [case.process.depth_um], engine, folder, workers, client, fresh=fresh)
+def sweep_points(case: Case, speeds: int, calibration: dict | None = None) -> int:
+    """How many sweep points optimize computes for this many speeds: the nominal sweep, and
+    under uncertainty one per sample and two per uncertain parameter (for progress bars)."""
+    spread = Spread.of(case, calibration)
+    return speeds * (1 + (spread.samples + 2 * len(spread.centre) if spread else 0))
+
+
+def _curve(case: Case, speeds: list[float], engine: str, folder: Path, workers: int, client, fresh: bool,
+           on_row=None) -> np.ndarray:
+    rows, _ = run_sweep(case, speeds, [case.process.depth_um], engine, folder, workers, client, on_row, fresh=fresh)
     return np.array([np.nan if r.get("error") else r[OBJECTIVE] for r in rows])
 
 
 def under_uncertainty(case: Case, spread: Spread, speeds: list[float], avoid: list[dict], engine: str, out_dir: Path,
-                      workers: int, client, fresh: bool) -> dict:
+                      workers: int, client, fresh: bool, on_row=None) -> dict:
     """Monte Carlo over the spread (each sample's sweep kept in out_dir/uncertainty/ for
     resuming), the per-speed statistics, the robust picks and the sensitivity table."""
     cases, refused = spread.draw(case)
     folder = Path(out_dir) / "uncertainty"
-    st = np.array([_curve(c, speeds, engine, folder / f"sample_{k:04d}", workers, client, fresh)
+    st = np.array([_curve(c, speeds, engine, folder / f"sample_{k:04d}", workers, client, fresh, on_row)
                    for k, c in enumerate(cases)])
     best = np.nanmin(st, axis=1, keepdims=True)
     with np.errstate(invalid="ignore"):
@@ -287,7 +295,8 @@ def under_uncertainty(case: Case, spread: Spread, speeds: list[float], avoid: li
         moved = {}
         for sign, label in ((-1, "minus"), (1, "plus")):
             variant = spindle_variant(case, {name: spread.centre[name] * math.exp(sign * sigma)})
-            curve = _curve(variant, speeds, engine, folder / f"sensitivity_{name}_{label}", workers, client, fresh)
+            curve = _curve(variant, speeds, engine, folder / f"sensitivity_{name}_{label}", workers, client, fresh,
+                           on_row)
             pick = _best_outside(curve, speeds, avoid, 1)[0]
             moved[label] = {"value": variant.spindle.value(name), "optimum_rpm": speeds[pick],
                             "St_at_optimum_nm": float(curve[pick]),
@@ -299,7 +308,7 @@ def under_uncertainty(case: Case, spread: Spread, speeds: list[float], avoid: li
             "parameters": {n: {"centre": spread.centre[n], "sigma_log": spread.sigma_log[n]} for n in spread.centre},
             "per_speed": per_speed,
             "robust_avoid_rpm": robust_avoid,
-            "robust_recommended_rpm": [{**per_speed[i]} for i in robust],
+            "robust_recommended_rpm": [per_speed[i] for i in robust],
             "worst_case_recommended_rpm": per_speed[int(np.nanargmin(worst))],
             "sensitivity": sensitivity}
 
@@ -356,7 +365,7 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
     spread = Spread.of(case, calibration)
     if spread is not None:
         result["uncertainty"] = under_uncertainty(case, spread, [r["speed_rpm"] for r in rows], avoid, engine, out_dir,
-                                                  workers, client, fresh)
+                                                  workers, client, fresh, on_row)
     if confirm_with_twin:
         result["twin_confirmation"] = [
             {"speed_rpm": rows[i]["speed_rpm"], f"engine_{OBJECTIVE}": rows[i][OBJECTIVE],
