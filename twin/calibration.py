@@ -251,8 +251,8 @@ class CalibrationResult(Result):
 
         result = self.result
         blocks = [Paragraph(f"{self.prior.name}: {len(result['parameters'])} parameters fitted to "
-                            f"{len(result['features'])} features from {len(self.records)} records and "
-                            f"{self.surfaces} surfaces; χ²/dof = {result['chi2_per_dof']:.3g}, condition number "
+                            f"{len(result['features'])} features from {_count(len(self.records), 'signal record')} and "
+                            f"{_count(self.surfaces, 'surface')}; χ²/dof = {result['chi2_per_dof']:.3g}, condition number "
                             f"{result['condition_number']:.3g}. Not determined by the data: "
                             f"{', '.join(result['not_determined'])}."),
                   Heading("Parameters"),
@@ -269,6 +269,10 @@ class CalibrationResult(Result):
         files["calibrated.toml"] = to_toml(self.fitted).encode()
         files[self.FILE] = json_bytes(self.to_dict())
         return files
+
+
+def _count(n: int, thing: str) -> str:
+    return f"{n} {thing}{'' if n == 1 else 's'}"
 
 
 def calibration(prior: Case, records=(), surfaces=(), surface_speeds_rpm=()) -> CalibrationResult:
