@@ -16,7 +16,9 @@ def readme_commands() -> list[str]:
     """spindle-twin command lines in the README's code blocks; a line may chain commands
     with `&&` (run in order, in one folder). The install line's bare main job is
     test_run_outputs.py's fixture, run there once."""
-    blocks = re.findall(r"```(?:bash)?\n(.*?)```", README.read_text(), flags=re.S)
+    # fences paired line by line, so a ```python block cannot shift the pairing of later ones
+    blocks = [body for lang, body in re.findall(r"^```(\w*)\n(.*?)^```", README.read_text(), flags=re.S | re.M)
+              if lang in ("", "bash")]
     found = []
     for line in (raw.strip() for block in blocks for raw in block.splitlines()):
         parts = [p.strip() for p in line.split("&&") if p.strip().startswith("spindle-twin ")]
