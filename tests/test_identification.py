@@ -46,6 +46,13 @@ def test_identify_command_and_bad_records(tmp_path):
     assert calibrated.exit_code == 0, calibrated.output
     assert {"calibrated.toml", "calibration.json", "calibration.png", "report.html"} <= {
         p.name for p in (tmp_path / "c").iterdir()}
+    import numpy as np
+    import x3pio
+
+    x3pio.Surface.from_array(np.zeros((8, 8)), x_scale=1e-6, y_scale=1e-6).save(tmp_path / "face.x3p")
+    turned = CliRunner().invoke(main, ["calibrate", "updt", "--surface", str(tmp_path / "face.x3p"),
+                                       "--surface-speed-rpm", "3000", "--out", str(tmp_path / "t")])
+    assert turned.exit_code == 2 and "raster milling" in turned.output and not (tmp_path / "t").exists()
     (tmp_path / "bad.toml").write_text((tmp_path / "tap.toml").read_text().replace('"front_x_um"', '"nope"'))
     with pytest.raises(CaseError, match="channels.front_x.column"):
         read_signals(tmp_path / "bad.toml")

@@ -240,6 +240,9 @@ def unalias(surfaces: list[dict], near_Hz: list[float], window: float = 0.15) ->
 def identify_surfaces(surfaces: list, speeds_rpm: list[float], case: Case) -> dict:
     """Raster-milled surfaces cut with the case's process at the given speeds: each one's
     aliases, and the vibrations they resolve to near the case's modes."""
+    if not owner(case).intermittent:
+        raise CaseError(f"--surface: the surface route reads surfaces cut one contact per revolution (raster "
+                        f"milling); the case's process is {case.process.kind!r}")
     aliases = [identify_surface(s, case.with_(process__speed_rpm=rpm).process.feed_per_rev, rpm)
                for s, rpm in zip(surfaces, speeds_rpm)]
     modes = [f for f, _ in classify_modes(exact_rotor(case)).values()]
