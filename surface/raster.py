@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from surface.heightmap import Heightmap, SurfaceError, grid
-from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, half_chord, nearby_passes
+from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward, nearby_passes, parabolic_floor
 from twin.case import Case, Patch, RasterMilling
 from twin.trajectory import Trajectory, dof_trajectory
 
@@ -152,42 +152,98 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     first = plan.centre_line
     centre_k = plan.centre_k
 
-    # A point's candidate contacts (line and feed neighbours) are evaluated together along
-    # two leading axes: one numpy pass instead of one per candidate. Every element sees the
-    # same operations in the same order, and a minimum does not depend on the order it is
-    # taken in, so the heights are the same bits.
-    line_steps = np.arange(-line_neighbours, line_neighbours + 1)
-    feed_steps = np.arange(-feed_neighbours, feed_neighbours + 1)
     r_swing, r_nose, depth = p.swing_radius, p.nose_radius, p.depth
 
-    def heights_at(feed, cross):
-        tail = (1,) * np.ndim(feed)
+    def line_of(feed, cross, line_step):
+        """The line line_step lines from each point's nearest: its index, shift, the
+        nearest contact along it and the point's offset across to it (steps broadcast)."""
         line_centre = np.round(cross / (line_sign * line_pitch)) + first
-        j = np.clip(line_centre + line_steps.reshape((-1, 1) + tail), 0, plan.lines - 1)
+        j = np.clip(line_centre + line_step, 0, plan.lines - 1)
         line_offset = (j - first) * line_sign * line_pitch
         shift = np.mod((j - first) * p.shift_um * 1e-6, feed_pitch)
         k_centre = np.round((feed - shift) / (feed_sign * feed_pitch)) + centre_k
-        k = np.clip(k_centre + feed_steps.reshape((1, -1) + tail), 0, plan.contacts_per_line - 1)
-        c = (j * plan.contacts_per_line + k).astype(int)
+        return j, shift, k_centre, cross - line_offset
+
+    def contact_index(line, sub, feed_step):
+        j, _, k_centre, _ = line
+        return (j[sub] * plan.contacts_per_line + np.clip(k_centre[sub] + feed_step, 0, plan.contacts_per_line - 1)
+                ).astype(int)
+
+    def contact(feed, line, feed_step):
+        """Contact index and the point's offsets (dy, dz) from its arc bottom, for the
+        contact feed_step contacts along the line from the nearest."""
+        j, shift, k_centre, across = line
+        k = np.clip(k_centre + feed_step, 0, plan.contacts_per_line - 1)
         feed_c = (k - centre_k) * feed_sign * feed_pitch + shift
-        along, across = feed - feed_c, np.broadcast_to(cross - line_offset, k.shape)
-        dy, dz = (along, across) if horizontal else (across, along)
+        along, across = feed - feed_c, np.broadcast_to(across, k.shape)
+        return ((j * plan.contacts_per_line + k).astype(int), *((along, across) if horizontal else (across, along)))
+
+    # one contiguous column per axis: a gather from it is several times faster
+    bottom_columns, rate_columns = ([np.ascontiguousarray(a[:, i]) for i in range(3)] for a in (at_bottom, rate))
+
+    def height(c, dy, dz):
         # The tip moves along −y: it passes y_c + dy at asin(dy/d1)/Ω before the bottom.
         lead = -np.arcsin(np.clip(dy / r_swing, -1, 1)) / omega
-        vib = [at_bottom[c, i] + rate[c, i] * lead for i in range(3)]
+        vib = [bottom_columns[i][c] + rate_columns[i][c] * lead for i in range(3)]
         dy, dz = dy - vib[1], dz - vib[2]
         arc = r_swing - np.sqrt(np.maximum(r_swing**2 - dy**2, 0.0))
         nose = r_nose - np.sqrt(np.maximum(r_nose**2 - dz**2, 0.0))
         reach = (np.abs(dy) < r_swing) & (np.abs(dz) < r_nose)
-        return np.where(reach, arc + nose - depth + vib[0], np.inf).min(axis=(0, 1))
+        return np.where(reach, arc + nose - depth + vib[0], np.inf)
+
+    line_steps = np.arange(-line_neighbours, line_neighbours + 1)
+    feed_steps = np.arange(-feed_neighbours, feed_neighbours + 1)
+
+    def heights_at(feed, cross):
+        """Every candidate of every point at once, along two leading axes."""
+        tail = (1,) * np.ndim(feed)
+        line = line_of(feed, cross, line_steps.reshape((-1, 1) + tail))
+        return height(*contact(feed, line, feed_steps.reshape((1, -1) + tail))).min(axis=(0, 1))
+
+    # How far the vibration can move a cut (|lead| ≤ π/2Ω) and how low it can take it.
+    lead_max = math.pi / (2 * omega)
+    spread_y, spread_z = (float(np.max(np.abs(at_bottom[:, i])) + np.max(np.abs(rate[:, i])) * lead_max)
+                          for i in (1, 2))
+    deepest = at_bottom[:, 0] - np.abs(rate[:, 0]) * lead_max - depth  # per contact
+    lowest = float(np.min(deepest))
+    floor_y = lambda d: parabolic_floor(d, spread_y, r_swing)  # noqa: E731
+    floor_z = lambda d: parabolic_floor(d, spread_z, r_nose)  # noqa: E731
+    floor_along, floor_across = (floor_y, floor_z) if horizontal else (floor_z, floor_y)
+
+    def grid_heights(feed, cross):
+        """heights_at's minimum, nearest contact first. A contact s pitches from a point's
+        nearest is at least |s|·pitch − |offset to the nearest| away, across the lines and
+        along the feed alike, which bounds its height from below."""
+        everyone = np.arange(len(feed))
+
+        def line_minimum(points, line_step):
+            """The lowest cut of this line (nearest contact first) and each point's offset
+            across to it."""
+            at = feed[points]
+            line = line_of(at, cross[points], line_step)
+            c, dy, dz = contact(at, line, 0)
+            along, across = (np.abs(dy), np.abs(dz)) if horizontal else (np.abs(dz), np.abs(dy))
+            base = floor_across(across)
+            low = np.minimum(best[points], height(c, dy, dz))
+            # Along a line the arc rises only ~f²/2d1 per contact, less than the vibration
+            # spreads the contacts: each contact's own deepest reach bounds it instead.
+            return lower_outward(low, np.arange(len(points)), both_ways(feed_neighbours),
+                                 lambda sub, s: (base[sub] + floor_along(abs(s) * feed_pitch - along[sub])
+                                                 + deepest[contact_index(line, sub, s)]),
+                                 lambda sub, s: height(*contact(at[sub], [a[sub] for a in line], s))), across
+
+        best = np.full(len(feed), np.inf)
+        best, across = line_minimum(everyone, 0)
+        return lower_outward(best, everyone, both_ways(line_neighbours),
+                             lambda sub, s: floor_across(abs(s) * line_pitch - across[sub]) + lowest,
+                             lambda sub, s: line_minimum(sub, s)[0])
 
     # Rows along the feed direction's cross axis; columns along the feed.
     z = np.empty((len(cross_axis), len(feed_axis)))
-    # the candidates multiply each block's temporaries: blocks as much smaller
-    rows = max(1, CHUNK_POINTS // (len(feed_axis) * len(line_steps) * len(feed_steps)))
+    rows = max(1, CHUNK_POINTS // len(feed_axis))
     for start in range(0, len(cross_axis), rows):
         ff, cc = np.meshgrid(feed_axis, cross_axis[start: start + rows])
-        z[start: start + rows] = heights_at(ff, cc)
+        z[start: start + rows] = grid_heights(ff.ravel(), cc.ravel()).reshape(ff.shape)
     if not np.isfinite(z).all():
         raise SurfaceError(f"surface.patches[{patch.name}]: some points were not cut; widen the layout")
     meta = {"process": "raster_milling", "feed_axis": "x", "strategy": p.strategy, "direction": p.direction,

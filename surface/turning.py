@@ -19,6 +19,9 @@ from twin.case import Case, Patch, Turning
 from twin.trajectory import Trajectory
 
 ENVELOPE_SLACK_M = 1e-10  # candidates beyond the heights' spread: rounding and the step in between
+# What a candidate's lower bound may fall short of its height by through rounding alone:
+# heights are ~1e-6 m, their rounding ~1e-22 m.
+BOUND_SLACK_M = 1e-15
 CHUNK_POINTS = 131072  # grid points per vectorised block: big enough to amortise Python
 
 
@@ -28,6 +31,34 @@ def nearby_passes(nose_radius: float, pitch: float, height_range: float) -> int:
     return max(2, math.ceil(math.sqrt(2 * nose_radius * height_range) / pitch) + 1)
 
 
+def lower_outward(best: np.ndarray, points: np.ndarray, ways, bound, height) -> np.ndarray:
+    """Lower best[points] by further candidates, nearest first. Each way is a sequence of
+    candidate steps along which the lower bound bound(points, step) never decreases, so a
+    point drops out of a way at the first step whose bound is not below its best.
+    height(points, step) is then evaluated only for the candidates that can still be
+    lowest, and the minimum is the same bits as over them all."""
+    for way in ways:
+        active = points
+        for step in way:
+            active = active[bound(active, step) < best[active] + BOUND_SLACK_M]
+            if not active.size:
+                break
+            best[active] = np.minimum(best[active], height(active, step))
+    return best
+
+
+def both_ways(reach: int) -> tuple[range, range]:
+    """Steps ±1 … ±reach from the nearest candidate."""
+    return range(1, reach + 1), range(-1, -reach - 1, -1)
+
+
+def parabolic_floor(distance: np.ndarray, spread: float, radius: float) -> np.ndarray:
+    """A lower bound of radius − √(radius² − d²) (≥ d²/2·radius) wherever |d| ≥ distance −
+    spread; distance may be a bound that says nothing (≤ 0)."""
+    gap = np.maximum(distance - spread, 0.0)
+    return gap * gap / (2 * radius)
+
+
 def patch_grid(patch: Patch, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """x along the cut (tangential), y along the feed (radial), centred on (0, radius)."""
     half_cut, half_feed = patch.cross_mm * 5e-4, patch.feed_mm * 5e-4
@@ -35,20 +66,15 @@ def patch_grid(patch: Patch, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     return grid(-half_cut, half_cut, spacing), grid(centre - half_feed, centre + half_feed, spacing)
 
 
-def _envelope(r, side_angle, signed, rev, tip_r, tip_z, psi0, nose, candidates):
-    """Lowest height over the candidate passes for points at angle side_angle."""
-    frac = np.mod((psi0 - side_angle) / (2 * math.pi), 1.0)
-    best = np.full(r.shape, np.inf)
-    for k in candidates(frac):
-        n = frac + k
-        valid = (n >= 0) & (n <= rev[-1])
-        rho = np.interp(n, rev, tip_r)
-        z = np.interp(n, rev, tip_z)
-        d = signed - rho
-        inside = valid & (np.abs(d) < nose)
-        height = np.where(inside, z + nose - np.sqrt(np.maximum(nose * nose - d * d, 0.0)), np.inf)
-        best = np.minimum(best, height)
-    return best
+def _pass_height(signed, n, rev, tip_r, tip_z, nose):
+    """Height the pass number n leaves at signed radius (negative: across the centre) and
+    the offset from its nose centre; inf where it does not exist or cannot reach."""
+    valid = (n >= 0) & (n <= rev[-1])
+    rho = np.interp(n, rev, tip_r)
+    z = np.interp(n, rev, tip_z)
+    d = signed - rho
+    inside = valid & (np.abs(d) < nose)
+    return np.where(inside, z + nose - np.sqrt(np.maximum(nose * nose - d * d, 0.0)), np.inf), np.where(valid, d, np.inf)
 
 
 def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
@@ -73,23 +99,65 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     rho_start, rho_end = float(tip_r[0]), float(tip_r[-1])
     reached_centre = rho_end < pitch / 2
 
-    def heights_at(xx: np.ndarray, yy: np.ndarray) -> np.ndarray:
+    def passes(xx, yy):
+        """Per point: its radius and angle, the fraction of a turn from the tool's start
+        angle to it and the number of the pass nearest it (the pass at radius r)."""
         r = np.hypot(xx, yy)
         phi = np.arctan2(yy, xx)
-        # Same side: the passes around the one at radius r.
+        frac = np.mod((psi0 - phi) / (2 * math.pi), 1.0)
         centre_k = np.round((rho_start - r) / pitch)
-        near = _envelope(r, phi, r, rev, tip_r, tip_z, psi0, nose,
-                         lambda frac: (np.round(centre_k - frac) + dk for dk in range(-K, K + 1)))
-        # Across the centre: the last passes, nearest the axis.
-        across = _envelope(r, phi + math.pi, -r, rev, tip_r, tip_z, psi0, nose,
-                           lambda frac: (np.floor(rev[-1] - frac) - dk for dk in range(0, K + 1)))
-        covered = (rho_start >= r + span) & (reached_centre | (rho_end <= r - span))
-        return np.where(covered, np.minimum(near, across), np.nan)
+        return r, phi, frac, np.round(centre_k - frac)
+
+    def near(r, frac, base, step):
+        return _pass_height(r, frac + (base + step), rev, tip_r, tip_z, nose)
+
+    def across(r, phi, step):
+        """The pass `step` before the last on the opposite ray."""
+        frac = np.mod((psi0 - (phi + math.pi)) / (2 * math.pi), 1.0)
+        return _pass_height(-r, frac + (np.floor(rev[-1] - frac) - step), rev, tip_r, tip_z, nose)
+
+    def covered(r, heights):
+        inside = (rho_start >= r + span) & (reached_centre | (rho_end <= r - span))
+        return np.where(inside, heights, np.nan)
+
+    def heights_at(xx: np.ndarray, yy: np.ndarray) -> np.ndarray:
+        """Every candidate pass of every point."""
+        r, phi, frac, base = passes(xx, yy)
+        best = np.full(r.shape, np.inf)
+        for dk in range(-K, K + 1):
+            best = np.minimum(best, near(r, frac, base, dk)[0])
+        for dk in range(0, K + 1):
+            best = np.minimum(best, across(r, phi, dk)[0])
+        return covered(r, best)
+
+    # Bounds: a pass's radius is within `wander` of the straight feed line ρ_0 − f·n, its
+    # height at least the lowest tool height, so a pass s pitches from a point's nearest
+    # is at least |s|·f − |offset to the nearest| − 2·wander from it; across the centre
+    # the pass is at least r + ρ(n) ≥ r from it.
+    wander = float(np.max(np.abs(tip_r - (rho_start - pitch * rev))))
+    lowest = float(np.min(tip_z))
+    line_end = rho_start - pitch * rev[-1]
+
+    def grid_heights(xx, yy):
+        """heights_at's minimum, nearest pass first."""
+        r, phi, frac, base = passes(xx, yy)
+        best, offset = near(r, frac, base, 0)
+        offset = np.abs(offset)
+        everyone = np.arange(r.size)
+        best = lower_outward(best, everyone, both_ways(K),
+                             lambda i, s: lowest + parabolic_floor(abs(s) * pitch - offset[i], 2 * wander, nose),
+                             lambda i, s: near(r[i], frac[i], base[i], s)[0])
+        best = lower_outward(best, everyone, (range(0, K + 1),),
+                             lambda i, s: lowest + parabolic_floor(r[i] + max(line_end + s * pitch - wander, 0.0), 0.0,
+                                                                   nose),
+                             lambda i, s: across(r[i], phi[i], s)[0])
+        return covered(r, best)
 
     heights = np.empty((len(y), len(x)))
     rows = max(1, CHUNK_POINTS // len(x))
     for start in range(0, len(y), rows):
-        heights[start: start + rows] = heights_at(*np.meshgrid(x, y[start: start + rows]))
+        xx, yy = np.meshgrid(x, y[start: start + rows])
+        heights[start: start + rows] = grid_heights(xx.ravel(), yy.ravel()).reshape(xx.shape)
     if np.isnan(heights).any():
         raise SurfaceError(
             f"surface.patches[{patch.name}]: not covered by the trajectory, whose tool radius runs "

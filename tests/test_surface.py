@@ -1,5 +1,6 @@
 """Surface generation and metrology against geometry, hand calculations and a second engine."""
 
+import dataclasses
 import io
 import math
 
@@ -16,6 +17,7 @@ from surface.prescribed import Vibration, prescribed_trajectory
 from surface.raster import raster_cusp_height
 from twin.analytic.exact import simulate_exact
 from twin.case import CaseError, Patch, load_case, load_case_like
+from twin.process import owner
 from twin.simulation import simulate
 
 
@@ -110,6 +112,32 @@ def test_centre_patch_shows_23_radial_patterns_at_1150_hz():
     surface = heightmap(cut, prescribed_trajectory(cut, [Vibration(8e-9, 1150.0)]), patch)
     assert phase_shift(1150.0, 3000.0) == (23, pytest.approx(0.0, abs=1e-9))
     assert pattern_count(surface, 0.05e-3) == 23
+
+
+def _shaken(case):
+    """The ideal path with the tip shaken on all three axes, tens of nm across and up:
+    far more than a spindle's vibration, so that each pass or contact lands off the
+    lattice and the candidates' lower bounds are tested where they are tight."""
+    traj = prescribed_trajectory(case, [])
+    t = traj.t_s[:, None]
+    shake = np.array([40e-9, 150e-9, 90e-9]) * np.sin(2 * np.pi * np.array([733.0, 1310.0, 2290.0]) * t + 0.4)
+    return dataclasses.replace(traj, tool_tip_wp_m=traj.tool_tip_wp_m + np.roll(shake, owner(case).normal_axis, axis=1))
+
+
+@pytest.mark.parametrize("preset, overrides, patch", [
+    ("updt", {}, Patch(name="r3", radius_mm=3.0, feed_mm=0.04, cross_mm=0.2)),
+    ("updt", {}, Patch(name="centre", radius_mm=0.0, feed_mm=0.06, cross_mm=0.06)),
+    ("uprm", {}, Patch(name="h", feed_mm=0.06, cross_mm=0.04)),
+    ("uprm", {"strategy": "vertical"}, Patch(name="v", feed_mm=0.04, cross_mm=0.05)),
+    ("uprm", {"direction": "down", "shift_um": 7.0}, Patch(name="d", feed_mm=0.05, cross_mm=0.04)),
+], ids=["turning", "turning_centre", "raster", "raster_vertical", "raster_down_shifted"])
+def test_nearest_first_heights_are_every_candidates_minimum_bit_for_bit(preset, overrides, patch):
+    """The grid visits a point's candidates nearest first and skips those whose lower
+    bound cannot undercut it; the sampler evaluates them all. Same bits, or a bound is
+    wrong."""
+    cut = patch_case(load_case(preset, {"process": overrides, "surface": {"spacing_um": 1.0}}), patch)
+    surface = heightmap(cut, _shaken(cut), patch)
+    assert np.array_equal(surface.z_m, surface.sampler(*np.meshgrid(surface.x_m, surface.y_m)))
 
 
 def test_twin_and_exact_surfaces_agree():

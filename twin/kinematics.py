@@ -74,13 +74,14 @@ def free_joint_state(case: Case, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def rotations(alpha: np.ndarray, beta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3)."""
+    """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3), multiplied out in closed form."""
     ca, sa, cb, sb, cp, sp = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta), np.cos(phi), np.sin(phi)
-    zero, one = np.zeros_like(alpha), np.ones_like(alpha)
-    rx = np.stack([np.stack([one, zero, zero], -1), np.stack([zero, ca, -sa], -1), np.stack([zero, sa, ca], -1)], 1)
-    ry = np.stack([np.stack([cb, zero, sb], -1), np.stack([zero, one, zero], -1), np.stack([-sb, zero, cb], -1)], 1)
-    rz = np.stack([np.stack([cp, -sp, zero], -1), np.stack([sp, cp, zero], -1), np.stack([zero, zero, one], -1)], 1)
-    return rx @ ry @ rz
+    sa_sb, ca_sb = sa * sb, ca * sb
+    rot = np.empty((len(alpha), 3, 3))
+    rot[:, 0, 0], rot[:, 0, 1], rot[:, 0, 2] = cb * cp, -cb * sp, sb
+    rot[:, 1, 0], rot[:, 1, 1], rot[:, 1, 2] = sa_sb * cp + ca * sp, ca * cp - sa_sb * sp, -sa * cb
+    rot[:, 2, 0], rot[:, 2, 1], rot[:, 2, 2] = sa * sp - ca_sb * cp, ca_sb * sp + sa * cp, ca * cb
+    return rot
 
 
 def axis_point(case: Case, position: np.ndarray, tilt: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:

@@ -189,7 +189,7 @@ def _offset_coupling(case: Case, rotor: LinearRotor, t: np.ndarray, state: np.nd
     s = case.spindle
     q, qd = state[:, :5], state[:, 5:]
     applied = np.vstack([drive, drive[-1:]]) + sum((h.at(t) for h in unbalance(case)), 0.0)
-    qdd = np.linalg.solve(rotor.mass, (applied - qd @ rotor.damping.T - q @ rotor.stiffness.T).T).T
+    qdd = (applied - qd @ rotor.damping.T - q @ rotor.stiffness.T) @ np.linalg.inv(rotor.mass).T
     w = case.omega
     sin, cos = np.sin(w * t), np.cos(w * t)
     alpha, beta = q[:, 3], q[:, 4]

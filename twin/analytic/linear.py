@@ -2,7 +2,8 @@
 
 Inputs are split into what each part solves exactly:
   piecewise-constant on the time grid (zero-order hold, the twin's step-averaged wrench)
-      -> modal recursion with e^{λ·dt}, run by scipy's IIR filter at C speed;
+      -> modal recursion with e^{λ·dt}, one compiled pass over the grid (numba) that also
+         sums the modes and the harmonics into the state, so each sample is written once;
   harmonic Re[F̂ e^{iΩt}] (unbalance, the thesis's rotating-frame torques)
       -> the particular solution (iΩ − A)⁻¹ B F̂;
   the initial state -> the homogeneous modal solution.
@@ -12,8 +13,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
-from scipy.signal import lfilter
 
 
 @dataclass(frozen=True)
@@ -77,12 +78,15 @@ class LinearRotor:
         weight = np.where(lam.imag[keep] > 0, 2.0, 1.0)
         return lam[keep], vec[:, keep] * weight, vec_inv[keep], vec_inv[keep] @ self.input_matrix
 
+    def harmonic_phasor(self, harmonic: Harmonic) -> np.ndarray:
+        """p of the steady state Re(p·e^{iωt}) under one harmonic force, (2n,) complex."""
+        a, b = self.state_matrix, self.input_matrix
+        return np.linalg.solve(1j * harmonic.omega * np.eye(len(a)) - a, b @ harmonic.amplitude)
+
     def harmonic_state(self, harmonic: Harmonic, t: np.ndarray) -> np.ndarray:
         """Steady response state (N, 2n) to one harmonic force."""
-        a, b = self.state_matrix, self.input_matrix
-        phasor = np.linalg.solve(1j * harmonic.omega * np.eye(len(a)) - a, b @ harmonic.amplitude)
-        # Re(e^{iωt}·p) in real arithmetic: BLAS-fast for long records
-        w = harmonic.omega * t
+        phasor = self.harmonic_phasor(harmonic)
+        w = harmonic.omega * np.atleast_1d(t)
         return np.outer(np.cos(w), phasor.real) - np.outer(np.sin(w), phasor.imag)
 
     def response(self, t: np.ndarray, x0: np.ndarray, zoh_force: np.ndarray | None = None,
@@ -91,23 +95,18 @@ class LinearRotor:
 
         zoh_force (N-1, n): force held constant over [t_k, t_k+1]."""
         lam, vec, vec_inv, modal_input = self.modes()
-        size = len(x0)
-        particular = sum((self.harmonic_state(h, t) for h in harmonics), np.zeros((len(t), size)))
-        eta0 = vec_inv @ (x0 - particular[0])
-        modal = np.empty((len(t), len(lam)), dtype=complex)
-        if zoh_force is None:
-            modal[:] = np.exp(np.outer(t, lam)) * eta0
-        else:
-            dt = t[1] - t[0]
-            z = np.exp(lam * dt)
-            # ∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt
-            gain = np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
-            drive = (zoh_force @ modal_input.real.T + 1j * (zoh_force @ modal_input.imag.T)) * gain
-            modal[0] = eta0
-            for j in range(len(lam)):
-                # η[k+1] = z·η[k] + drive[k]; the filter state z·η[0] carries the start.
-                modal[1:, j], _ = lfilter([1.0], [1.0, -z[j]], drive[:, j], zi=[z[j] * eta0[j]])
-        return modal.real @ vec.real.T - modal.imag @ vec.imag.T + particular
+        dt = t[1] - t[0] if len(t) > 1 else 0.0
+        phasors = np.array([self.harmonic_phasor(h) for h in harmonics], dtype=complex).reshape(-1, len(x0))
+        force = np.zeros((0, self.n_dof)) if zoh_force is None else np.ascontiguousarray(zoh_force, dtype=float)
+        # Columns: Re η, Im η, cos ω_h·t, sin ω_h·t; the state is one product with their weights.
+        modes, count = len(lam), len(harmonics)
+        basis = np.empty((len(t), 2 * modes + 2 * count))
+        for i, h in enumerate(harmonics):
+            np.cos(h.omega * t, out=basis[:, 2 * modes + i])
+            np.sin(h.omega * t, out=basis[:, 2 * modes + count + i])
+        _modal_recursion(np.exp(lam * dt), modal_input * _zoh_gain(lam, dt)[:, None],
+                         vec_inv @ (x0 - phasors.real.sum(axis=0)), force, basis)
+        return basis @ np.vstack([vec.real.T, -vec.imag.T, phasors.real, -phasors.imag])
 
     def periodic_state(self, dt: float, zoh_force: np.ndarray,
                        harmonics: tuple[Harmonic, ...] = ()) -> np.ndarray:
@@ -115,12 +114,37 @@ class LinearRotor:
         step-held forces) repeats forever, plus the harmonics (periodic with it)."""
         lam, vec, _, modal_input = self.modes()
         z = np.exp(lam * dt)
-        gain = np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
-        drive = (zoh_force @ modal_input.T) * gain
+        drive = (zoh_force @ modal_input.T) * _zoh_gain(lam, dt)
         steps = len(zoh_force)
         # η* = Σ_k z^(N−1−k)·drive_k / (1 − z^N): the fixed point of one period's map.
         powers = z[None, :] ** np.arange(steps - 1, -1, -1)[:, None]
         eta = (powers * drive).sum(axis=0) / (1 - z**steps)
-        zero = np.zeros(1)
-        particular = sum((self.harmonic_state(h, zero)[0] for h in harmonics), np.zeros(len(vec)))
+        particular = sum((self.harmonic_phasor(h).real for h in harmonics), np.zeros(len(vec)))
         return np.real(vec @ eta) + particular
+
+
+def _zoh_gain(lam: np.ndarray, dt: float) -> np.ndarray:
+    """∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt."""
+    return np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
+
+
+@numba.njit(cache=True, nogil=True)
+def _modal_recursion(z, drive_gain, eta, force, basis):
+    """basis[k, :m], basis[k, m:2m] = Re η_k, Im η_k, with η_k+1 = z·η_k + drive_gain·force_k
+    (no drive past the last force row): the one sequential part, in a compiled pass."""
+    modes, inputs = len(z), force.shape[1]
+    er, ei = eta.real.copy(), eta.imag.copy()
+    gr, gi = drive_gain.real.copy(), drive_gain.imag.copy()
+    for k in range(basis.shape[0]):
+        for j in range(modes):
+            basis[k, j], basis[k, modes + j] = er[j], ei[j]
+        driven = k < force.shape[0]
+        for j in range(modes):
+            dr, di = 0.0, 0.0
+            if driven:
+                for m in range(inputs):
+                    dr += gr[j, m] * force[k, m]
+                    di += gi[j, m] * force[k, m]
+            real = z[j].real * er[j] - z[j].imag * ei[j] + dr
+            ei[j] = z[j].real * ei[j] + z[j].imag * er[j] + di
+            er[j] = real
