@@ -7,9 +7,13 @@ import math
 import os
 from datetime import datetime, timezone
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import trimesh
 import x3pio
+
+if TYPE_CHECKING:
+    import trimesh
 
 from surface.heightmap import Heightmap
 from twin.figures import figure_png, plt
@@ -109,6 +113,8 @@ def mesh(surface: Heightmap, exaggeration: float = 1.0, unit_scale: float = 1.0)
     corner = (np.arange(ny - 1)[:, None] * nx + np.arange(nx - 1)[None, :]).ravel()
     faces = np.vstack([np.column_stack([corner, corner + 1, corner + nx + 1]),
                        np.column_stack([corner, corner + nx + 1, corner + nx])])
+    import trimesh  # ~0.5 s of imports, for the runs that write a mesh
+
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 

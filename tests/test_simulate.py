@@ -28,7 +28,7 @@ def test_rollout_matches_the_step_loop(preset):
 def test_same_inputs_give_bit_identical_trajectories():
     case = load_case("uprm", {"simulation": {"duration_s": 0.01},
                               "forces": {"fluctuation_rms_percent": 5.0}})
-    assert simulate(case).npz_payload() == simulate(case).npz_payload()
+    assert bytes(simulate(case).npz_payload()) == bytes(simulate(case).npz_payload())
 
 
 def test_trajectory_round_trips_through_npz(tmp_path):

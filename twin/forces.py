@@ -43,6 +43,10 @@ class StepForces:
         """(n, 6) rows as MuJoCo's xfrc_applied expects: force then torque."""
         return np.hstack([self.force, self.moment])
 
+    def wrench_rows(self, begin: int, end: int) -> np.ndarray:
+        """Rows begin … end − 1 of `wrench`, without building all of it."""
+        return np.hstack([self.force[begin:end], self.moment[begin:end]])
+
     def impulse(self) -> np.ndarray:
         return (self.force * np.diff(self.t_edges)[:, None]).sum(axis=0)
 
@@ -202,6 +206,8 @@ def recorded_force(case: Case, t_edges: np.ndarray) -> np.ndarray:
 
 # --- the wrench --------------------------------------------------------------------
 
+BLOCK_STEPS = 65536
+
 def step_forces(case: Case, t_edges: np.ndarray) -> StepForces:
     """The step-averaged wrench for every step between consecutive t_edges."""
     n = len(t_edges) - 1
@@ -212,5 +218,10 @@ def step_forces(case: Case, t_edges: np.ndarray) -> StepForces:
         mean = mean_magnitudes_N(case) @ owner(case).force_axes
         force = engagement(case, t_edges)[:, None] * mean[None, :]
     force = force * fluctuation_factor(case, n, case.dt)[:, None]
-    lever = owner(case).contact_point(t_mid) - nominal_com(case, t_mid)
-    return StepForces(t_edges=t_edges, force=force, moment=np.cross(lever, force))
+    moment = np.empty_like(force)
+    process = owner(case)
+    for start in range(0, n, BLOCK_STEPS):  # the levers' temporaries stay small in long runs
+        block = slice(start, start + BLOCK_STEPS)
+        lever = process.contact_point(t_mid[block]) - nominal_com(case, t_mid[block])
+        moment[block] = np.cross(lever, force[block])
+    return StepForces(t_edges=t_edges, force=force, moment=moment)

@@ -19,6 +19,7 @@ import os
 import shutil
 import tempfile
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -26,19 +27,48 @@ import numpy as np
 from twin.errors import OutputError
 
 
-def npz_bytes(arrays: dict[str, np.ndarray], compress: bool = False) -> bytes:
-    # np.savez stamps the current time into the zip; a fixed stamp keeps equal inputs
-    # byte-identical on disk.
-    buffer = io.BytesIO()
+def write_npz(handle, arrays: dict[str, np.ndarray], compress: bool = False) -> None:
+    """An .npz archive of the arrays, streamed into a binary file (each array in 16 MiB
+    pieces: no copy of the payload is ever held). np.savez stamps the current time into
+    the zip; a fixed stamp keeps equal inputs byte-identical on disk."""
     method = zipfile.ZIP_DEFLATED if compress else zipfile.ZIP_STORED
-    with zipfile.ZipFile(buffer, "w", compression=method) as archive:
+    with zipfile.ZipFile(handle, "w", compression=method) as archive:
         for name, array in arrays.items():
             info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             info.compress_type = method
-            payload = io.BytesIO()
-            np.lib.format.write_array(payload, array, allow_pickle=False)
-            archive.writestr(info, payload.getvalue())
+            with archive.open(info, "w", force_zip64=array.nbytes > 2**31 - 2**24) as entry:
+                np.lib.format.write_array(entry, array, allow_pickle=False)
+
+
+def npz_bytes(arrays: dict[str, np.ndarray], compress: bool = False) -> bytes:
+    buffer = io.BytesIO()
+    write_npz(buffer, arrays, compress)
     return buffer.getvalue()
+
+
+@dataclass(frozen=True, eq=False)
+class NpzPayload:
+    """A file's content that is written when the folder is, not held as bytes: a long
+    run's trajectory would otherwise sit in memory twice (arrays and archive)."""
+
+    arrays: dict[str, np.ndarray]
+    compress: bool = False
+
+    def write_to(self, handle) -> None:
+        write_npz(handle, self.arrays, self.compress)
+
+    def __bytes__(self) -> bytes:
+        return npz_bytes(self.arrays, self.compress)
+
+
+Payload = bytes | NpzPayload
+
+
+def _write_payload(handle, payload: Payload) -> None:
+    if isinstance(payload, NpzPayload):
+        payload.write_to(handle)
+    else:
+        handle.write(payload)
 
 
 def _umask() -> int:
@@ -53,7 +83,7 @@ def _io_error(path: Path, exc: OSError) -> OutputError:
     return OutputError(f"{path}: cannot write there ({exc.strerror or exc})")
 
 
-def atomic_write_bytes(path: Path, payload: bytes) -> None:
+def atomic_write_bytes(path: Path, payload: Payload) -> None:
     """Write via a temporary file in the same folder and rename: never a partial file."""
     path = Path(path)
     try:
@@ -63,7 +93,7 @@ def atomic_write_bytes(path: Path, payload: bytes) -> None:
         raise _io_error(path, exc) from None
     try:
         with os.fdopen(handle, "wb") as out:
-            out.write(payload)
+            _write_payload(out, payload)
             out.flush()
             os.fsync(out.fileno())
         os.chmod(tmp, 0o666 & ~_umask())
@@ -164,7 +194,7 @@ class OutputFolder:
             self._lock.close()
             self._lock = None
 
-    def commit(self, files: dict[str, bytes]) -> None:
+    def commit(self, files: dict[str, Payload]) -> None:
         staging = self._sibling(f"staging-{os.getpid()}")
         old = self._sibling(f"old-{os.getpid()}")
         try:
@@ -172,7 +202,7 @@ class OutputFolder:
             os.mkdir(staging)
             for name, payload in files.items():
                 with open(staging / name, "wb") as out:
-                    out.write(payload)
+                    _write_payload(out, payload)
                     out.flush()
                     os.fsync(out.fileno())
             if self.path.exists():
@@ -188,7 +218,7 @@ class OutputFolder:
             raise
         shutil.rmtree(old, ignore_errors=True)
 
-    def update(self, files: dict[str, bytes]) -> None:
+    def update(self, files: dict[str, Payload]) -> None:
         for name, payload in files.items():
             atomic_write_bytes(self.path / name, payload)
 

@@ -18,7 +18,6 @@ from twin import plots
 from twin.case import Case, parse_case
 from twin.io import json_bytes
 from twin.preflight import RunPlan, plan_run
-from twin.record import recording_bytes
 from twin.report import report_files
 from twin.results import Result, rows_dataframe
 from twin.run_report import characteristic_marks, run_blocks
@@ -127,6 +126,8 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
     files.update(report_files(f"spindle-twin run: {case.name}",
                               run_blocks(case, trajectory, surfaces, summary, pngs)))
     if with_recording:
+        from twin.record import recording_bytes  # Rerun and the meshes load only for a recording
+
         phase("recording")
         files["recording.rrd"] = recording_bytes(case, trajectory, surfaces)
     return RunResult(case=case, trajectory=trajectory, surfaces=surfaces, summary=summary, outputs=files)

@@ -49,7 +49,7 @@ def envelope(t: np.ndarray, y: np.ndarray, points: int = DRAWN_POINTS) -> tuple[
 def time_histories(runs: dict[str, Trajectory], title: str) -> "plt.Figure":
     def draw(ax, i, label, unit, scale):
         for name, traj in runs.items():
-            ax.plot(*envelope(traj.t_s, traj.dofs[:, i] * scale), label=name, **_STYLES.get(name, {}))
+            ax.plot(*envelope(traj.t_s, traj.dof(i) * scale), label=name, **_STYLES.get(name, {}))
         return f"{label} ({unit})"
 
     return _per_dof(title, "t (s)", draw)
@@ -58,19 +58,36 @@ def time_histories(runs: dict[str, Trajectory], title: str) -> "plt.Figure":
 def differences(reference: Trajectory, others: dict[str, Trajectory], title: str) -> "plt.Figure":
     def draw(ax, i, label, unit, scale):
         for name, traj in others.items():
-            ax.plot(*envelope(reference.t_s, (traj.dofs[:, i] - reference.dofs[:, i]) * scale), label=name, lw=0.8)
+            ax.plot(*envelope(reference.t_s, (traj.dof(i) - reference.dof(i)) * scale), label=name, lw=0.8)
         return f"Δ{label} ({unit})"
 
     return _per_dof(title, "t (s)", draw)
 
 
+def fast_length(n: int) -> int:
+    """The longest record ≤ n samples whose FFT is fast (n = 2^a·3^b·5^c): a run of n + 1
+    samples is often a product of large primes, whose FFT (Bluestein) takes 10x the time
+    and 150 MB more at 1e6 samples."""
+    best, five = 1, 1
+    while five <= n:
+        three = five
+        while three <= n:
+            best = max(best, three << (n // three).bit_length() - 1)
+            three *= 3
+        five *= 5
+    return best
+
+
 def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str) -> "plt.Figure":
+    """PSDs of each DOF over the last fast_length(N) samples of each run (all but < 2 %)."""
+    span = 2.5 * max(marks_Hz.values()) if marks_Hz else None
+
     def draw(ax, i, label, unit, scale):
         for name, traj in runs.items():
-            f, p = psd(traj.dofs[:, i] * scale, traj.t_s[1] - traj.t_s[0])
-            if np.any(p[1:] > 0):  # a DOF that never moved has no spectrum to draw on a log axis
-                ax.semilogy(f[1:], p[1:], label=name, **_STYLES.get(name, {}))
-        span = 2.5 * max(marks_Hz.values()) if marks_Hz else None
+            f, p = psd(traj.dof(i)[-fast_length(len(traj.t_s)):] * scale, traj.t_s[1] - traj.t_s[0])
+            shown = slice(1, None if span is None else int(np.searchsorted(f, span)) + 2)
+            if np.any(p[shown] > 0):  # a DOF that never moved has no spectrum to draw on a log axis
+                ax.semilogy(*envelope(f[shown], p[shown]), label=name, **_STYLES.get(name, {}))
         if marks_Hz:
             mark_frequencies(ax, marks_Hz, (0.0, span))
         ax.set_xlim(0, span)
@@ -81,10 +98,14 @@ def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str)
 
 def orbits(runs: dict[str, Trajectory], title: str, fraction: float = 0.5) -> "plt.Figure":
     """Rotor-centre and spin-axis orbits over the last `fraction` of each run (the steady
-    part, as rotordynamics reports them; 1.0 keeps the start-up transient)."""
+    part, as rotordynamics reports them; 1.0 keeps the start-up transient), and of that
+    at most the last DRAWN_POINTS samples: a path cannot be thinned like a time history
+    without cutting its corners, and a steady orbit retraces itself."""
     fig, (left, right) = plt.subplots(1, 2, figsize=(11, 5.2), layout="constrained")
+    longest = 0.0
     for name, traj in runs.items():
-        part = traj.window(fraction)
+        part = traj.window(min(fraction, DRAWN_POINTS / len(traj.t_s)))
+        longest = max(longest, float(part.t_s[-1] - part.t_s[0]))
         left.plot(part.position_m[:, 0] * 1e9, part.position_m[:, 1] * 1e9, label=name, **_STYLES.get(name, {}))
         right.plot(part.tilt_rad[:, 1] * 1e6, -part.tilt_rad[:, 0] * 1e6, label=name, **_STYLES.get(name, {}))
     left.set(xlabel="x (nm)", ylabel="y (nm)", title="rotor-centre orbit")
@@ -94,6 +115,8 @@ def orbits(runs: dict[str, Trajectory], title: str, fraction: float = 0.5) -> "p
         ax.grid(alpha=0.3)
     left.legend()
     shown = "whole run" if fraction >= 1 else f"last {fraction:.0%} of the run (the cut-start transient left out)"
+    if any(DRAWN_POINTS < fraction * len(traj.t_s) for traj in runs.values()):
+        shown = f"last {longest:.3g} s of the run"
     fig.suptitle(f"{title}: {shown}")
     return fig
 

@@ -10,7 +10,7 @@ DOF) and can report progress.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Literal
+from typing import Callable, Iterator, Literal
 
 import mujoco
 import numpy as np
@@ -22,7 +22,7 @@ from twin.case import Case
 from twin.errors import SimulationError
 from twin.forces import StepForces, step_forces
 from twin.mjcf import Twin, build_twin, motor_gain
-from twin.trajectory import DOFS, Trajectory, trajectory_from_states, trajectory_meta
+from twin.trajectory import DOFS, Trajectory, state_fields, trajectory_meta
 
 CHUNK_STEPS = 2000
 Method = Literal["loop", "rollout"]
@@ -128,29 +128,42 @@ def motor_command(case: Case, start: InitialState, wrench: np.ndarray) -> np.nda
     return start.spin_command - wrench[:, 5] / motor_gain(case)
 
 
-def run_states(case: Case, twin: Twin, wrench: np.ndarray, start: InitialState,
-               method: Method = "loop",
-               on_chunk: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Integrate len(wrench) steps; return qpos (n+1, 7) and qvel (n+1, 6) incl. the start."""
-    n = len(wrench)
+def state_chunks(case: Case, twin: Twin, wrench: np.ndarray | StepForces, start: InitialState,
+                 method: Method = "loop",
+                 on_chunk: Callable[[int], None] | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
+    """Integrate a step per wrench row (StepForces: all but its last row, built chunk by
+    chunk), CHUNK_STEPS at a time: yields (k, qpos, qvel) with the states after steps
+    k … k + len(qpos) − 1 (the start is state 0), each chunk checked before it is handed on."""
+    if isinstance(wrench, StepForces):
+        n, rows = len(wrench.force) - 1, wrench.wrench_rows
+    else:
+        n, rows = len(wrench), lambda begin, end: wrench[begin:end]
     model = twin.model
     data = mujoco.MjData(model)
     data.qpos[:] = start.qpos
     data.qvel[:] = start.qvel
-    ctrl = motor_command(case, start, wrench)
-    rotor = twin.rotor_id
-    qpos = np.empty((n + 1, model.nq))
-    qvel = np.empty((n + 1, model.nv))
-    qpos[0], qvel[0] = start.qpos, start.qvel
     runner = _CHUNK_RUNNERS[method]
     dt = model.opt.timestep
     for begin in range(0, n, CHUNK_STEPS):
         end = min(begin + CHUNK_STEPS, n)
-        runner(model, data, rotor, wrench[begin:end], ctrl[begin:end],
-               qpos[begin + 1: end + 1], qvel[begin + 1: end + 1])
-        excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos[begin + 1: end + 1])
+        qpos, qvel = np.empty((end - begin, model.nq)), np.empty((end - begin, model.nv))
+        chunk = rows(begin, end)
+        runner(model, data, twin.rotor_id, chunk, motor_command(case, start, chunk), qpos, qvel)
+        excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos)
         if on_chunk is not None:
             on_chunk(end - begin)
+        yield begin + 1, qpos, qvel
+
+
+def run_states(case: Case, twin: Twin, wrench: np.ndarray, start: InitialState,
+               method: Method = "loop",
+               on_chunk: Callable[[int], None] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate len(wrench) steps; return qpos (n+1, 7) and qvel (n+1, 6) incl. the start."""
+    qpos = np.empty((len(wrench) + 1, twin.model.nq))
+    qvel = np.empty((len(wrench) + 1, twin.model.nv))
+    qpos[0], qvel[0] = start.qpos, start.qvel
+    for k, p, v in state_chunks(case, twin, wrench, start, method, on_chunk):
+        qpos[k: k + len(p)], qvel[k: k + len(v)] = p, v
     return qpos, qvel
 
 
@@ -161,7 +174,9 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
 
     forces: the step wrenches (n+1 rows for n steps; the last row is the wrench that
     would act after the end, kept so each state sample has its force). Default: the
-    case's force law. start: default initial_state(case, forces)."""
+    case's force law. start: default initial_state(case, forces). Each chunk of states
+    becomes trajectory samples as it arrives, so a long run holds the trajectory and
+    not the raw states beside it."""
     method = method or case.simulation.method
     n = case.n_steps
     dt = case.dt
@@ -170,10 +185,17 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
     if len(forces.force) != n + 1:
         raise ValueError(f"forces: need {n + 1} step rows for {n} steps, got {len(forces.force)}")
     start = start or initial_state(case, forces)
-    qpos, qvel = run_states(case, build_twin(case), forces.wrench[:n], start, method, on_chunk)
     every = case.simulation.output_every
-    t = t_edges[: n + 1]
+    t = t_edges[: n + 1: every]
+    first = state_fields(case, t[:1], start.qpos[None, :], start.qvel[None, :])
+    fields = {name: np.empty((len(t), *value.shape[1:])) for name, value in first.items()}
+    for name, value in first.items():
+        fields[name][0] = value[0]
+    for k, qpos, qvel in state_chunks(case, build_twin(case), forces, start, method, on_chunk):
+        keep = slice((-k) % every, None, every)  # the chunk's samples on the output grid
+        rows = slice((k + every - 1) // every, (k + len(qpos) - 1) // every + 1)
+        for name, value in state_fields(case, t[rows], qpos[keep], qvel[keep]).items():
+            fields[name][rows] = value
     meta = trajectory_meta(case, "twin", method, mujoco_version=mujoco.__version__)
-    return trajectory_from_states(case, t[::every], qpos[::every], qvel[::every],
-                                  forces.force[::every], forces.moment[::every], meta)
-
+    return Trajectory(t_s=t, **fields, force_N=forces.force[: n + 1: every], moment_N_m=forces.moment[: n + 1: every],
+                      meta=meta)

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.case import Case
-from twin.io import atomic_write_bytes, npz_bytes
+from twin.io import NpzPayload, atomic_write_bytes
 from twin.kinematics import nominal_spin_angle, origin_position, rotation_matrices, rotations, tilts_and_spin
 from twin.process import owner
 from twin.units import DOF_TABLE, DOFS, dof_scales
@@ -48,6 +48,10 @@ class Trajectory:
     def dofs(self) -> np.ndarray:
         """(N, 5): x, y, z in m and α, β in rad, in the order of DOFS."""
         return np.column_stack([self.position_m, self.tilt_rad])
+
+    def dof(self, i: int) -> np.ndarray:
+        """Column i of `dofs`, without stacking the other four (long runs)."""
+        return self.position_m[:, i] if i < 3 else self.tilt_rad[:, i - 3]
 
     def window(self, fraction: float) -> "Trajectory":
         """The last `fraction` of the run (the steady part, once transients have died)."""
@@ -81,12 +85,14 @@ class Trajectory:
             }
         return summary
 
-    def npz_payload(self, compress: bool = False) -> bytes:
-        """The .npz file's bytes: equal trajectories give equal bytes; compress: deflated
-        (smaller, slower to write; np.load reads either)."""
-        arrays = {name: np.ascontiguousarray(getattr(self, name)) for name in _ARRAYS}
+    def npz_payload(self, compress: bool = False) -> NpzPayload:
+        """The .npz file, written when its folder is: equal trajectories give equal
+        bytes; compress: deflated (smaller, slower to write; np.load reads either)."""
+        # C order on disk whatever the layout in memory (a transposed array would be
+        # written Fortran-ordered), without copying the arrays that already are.
+        arrays = {name: _c_ordered(getattr(self, name)) for name in _ARRAYS}
         arrays["meta_json"] = np.array(json.dumps(self.meta, sort_keys=True))
-        return npz_bytes(arrays, compress)
+        return NpzPayload(arrays, compress)
 
     def save(self, path: Path) -> None:
         atomic_write_bytes(Path(path), self.npz_payload())
@@ -99,6 +105,10 @@ class Trajectory:
         return cls(**arrays, meta=meta)
 
 
+def _c_ordered(array: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(array) if array.flags.f_contiguous and not array.flags.c_contiguous else array
+
+
 def trajectory_meta(case: Case, engine: str, method: str, **extra) -> dict:
     """What every engine records about a run, whichever made it."""
     return {"engine": engine, "method": method, "case": case.name, "process": case.process.kind,
@@ -106,16 +116,19 @@ def trajectory_meta(case: Case, engine: str, method: str, **extra) -> dict:
             "output_every": case.simulation.output_every, **extra}
 
 
-def trajectory_from_states(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-                           force: np.ndarray, moment: np.ndarray, meta: dict) -> Trajectory:
+def state_fields(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
+    """The Trajectory's motion fields at times t from MuJoCo free-joint states (any
+    stretch of a run: every sample is converted on its own)."""
     rot = rotation_matrices(qpos[:, 3:7])
     tilt, spin = tilts_and_spin(rot, nominal_spin_angle(case, t))
     position = qpos[:, 0:3]
-    return Trajectory(
-        t_s=t, position_m=position, tilt_rad=tilt, spin_angle_rad=spin,
-        spin_rate_rad_per_s=qvel[:, 5].copy(), force_N=force, moment_N_m=moment,
-        tool_tip_wp_m=owner(case).tool_tip_wp(t, position, rot), meta=meta,
-    )
+    return {"position_m": position, "tilt_rad": tilt, "spin_angle_rad": spin,
+            "spin_rate_rad_per_s": qvel[:, 5].copy(), "tool_tip_wp_m": owner(case).tool_tip_wp(t, position, rot)}
+
+
+def trajectory_from_states(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                           force: np.ndarray, moment: np.ndarray, meta: dict) -> Trajectory:
+    return Trajectory(t_s=t, **state_fields(case, t, qpos, qvel), force_N=force, moment_N_m=moment, meta=meta)
 
 
 def dof_trajectory(case: Case, t: np.ndarray, q: np.ndarray, force: np.ndarray,
