@@ -5,10 +5,18 @@ Two paths integrate the same model with the same precomputed step forces: a step
 through `mujoco.rollout`. Both advance in chunks so that the run can be guarded (a
 non-finite state or a rotor beyond the bearing clearance stops it with the time and
 DOF) and can report progress.
+
+MuJoCo 4 times every stage of every step unless a timer callback (mjcb_time) is set: on a
+one-body model those clock reads are a fifth of the step. While the twin integrates,
+`stage_timers_off` installs a compiled callback that returns 0, which leaves the states
+bit-identical and `data.timer` at zero.
 """
 
 from __future__ import annotations
 
+import contextlib
+import functools
+import threading
 from dataclasses import dataclass
 from typing import Callable, Iterator, Literal
 
@@ -28,6 +36,42 @@ CHUNK_STEPS = 2000
 Method = Literal["loop", "rollout"]
 
 
+
+
+@functools.cache
+def _zero_clock():
+    import numba
+
+    @numba.cfunc("float64()", cache=True)
+    def zero_clock():
+        return 0.0
+
+    return zero_clock.ctypes
+
+
+_timer_lock = threading.Lock()
+_timer_users = 0
+
+
+@contextlib.contextmanager
+def stage_timers_off():
+    """MuJoCo's stage timers off for the enclosed steps, unless the process set its own
+    mjcb_time (then it is left alone); nested and concurrent uses share one switch."""
+    global _timer_users
+    with _timer_lock:
+        ours = _timer_users > 0 or mujoco.get_mjcb_time() is None
+        if ours:
+            if _timer_users == 0:
+                mujoco.set_mjcb_time(_zero_clock())
+            _timer_users += 1
+    try:
+        yield
+    finally:
+        if ours:
+            with _timer_lock:
+                _timer_users -= 1
+                if _timer_users == 0:
+                    mujoco.set_mjcb_time(None)
 
 
 @dataclass(frozen=True)
@@ -148,7 +192,8 @@ def state_chunks(case: Case, twin: Twin, wrench: np.ndarray | StepForces, start:
         end = min(begin + CHUNK_STEPS, n)
         qpos, qvel = np.empty((end - begin, model.nq)), np.empty((end - begin, model.nv))
         chunk = rows(begin, end)
-        runner(model, data, twin.rotor_id, chunk, motor_command(case, start, chunk), qpos, qvel)
+        with stage_timers_off():
+            runner(model, data, twin.rotor_id, chunk, motor_command(case, start, chunk), qpos, qvel)
         excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos)
         if on_chunk is not None:
             on_chunk(end - begin)
