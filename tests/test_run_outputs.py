@@ -176,6 +176,21 @@ def test_a_long_line_is_drawn_as_its_envelope_with_every_peak():
     assert np.all(np.diff(td) >= 0)  # still a line in time order
 
 
+def test_spectra_use_the_longest_fast_fft_length_that_fits():
+    """2^a·3^b·5^c ≤ n and no longer such length below n+1: brute force over a range."""
+    from twin.plots import fast_length
+
+    def smooth(m):
+        for q in (2, 3, 5):
+            while m % q == 0:
+                m //= q
+        return m == 1
+
+    for n in [*range(1, 400), 20001, 99991, 1000001]:
+        assert fast_length(n) == max(m for m in range(max(1, n - 3000), n + 1) if smooth(m)), n
+    assert fast_length(1000001) == 1000000 and fast_length(20001) == 20000
+
+
 def test_the_printed_run_time_is_what_the_user_waited(tmp_path):
     import time
 

@@ -31,6 +31,47 @@ def test_same_inputs_give_bit_identical_trajectories():
     assert bytes(simulate(case).npz_payload()) == bytes(simulate(case).npz_payload())
 
 
+def test_chunk_by_chunk_samples_equal_the_whole_run_converted_at_once():
+    """The twin turns each chunk of states into samples as it arrives; over chunk edges
+    and with decimation, those are the bits of converting all states at the end."""
+    from twin.mjcf import build_twin
+    from twin.simulation import CHUNK_STEPS, initial_state, run_states
+    from twin.trajectory import trajectory_from_states
+
+    case = load_case("uprm", {"simulation": {"duration_s": 2.3 * CHUNK_STEPS * 1e-5, "output_every": 7}})
+    forces = step_forces(case, case.dt * np.arange(case.n_steps + 2))
+    chunked = simulate(case, forces=forces)
+    qpos, qvel = run_states(case, build_twin(case), forces.wrench[:-1], initial_state(case, forces))
+    t = case.dt * np.arange(case.n_steps + 1)
+    whole = trajectory_from_states(case, t[::7], qpos[::7], qvel[::7], forces.force[::7], forces.moment[::7], {})
+    for name in ("t_s", *FIELDS):
+        assert np.array_equal(getattr(chunked, name), getattr(whole, name)), name
+
+
+def test_stage_timers_leave_the_states_alone_and_a_users_timer_in_place():
+    import time
+
+    import mujoco
+
+    case = load_case("updt", {"simulation": {"duration_s": 0.003}})
+    quiet = simulate(case)
+    assert mujoco.get_mjcb_time() is None  # put back after the run
+    calls = []
+
+    def clock():  # a timer that really times: MuJoCo then fills data.timer
+        calls.append(1)
+        return time.perf_counter()
+
+    mujoco.set_mjcb_time(clock)
+    try:
+        timed = simulate(case)
+        assert mujoco.get_mjcb_time() is clock and calls  # the user's timer ran, and stays
+    finally:
+        mujoco.set_mjcb_time(None)
+    for name in FIELDS:
+        assert np.array_equal(getattr(quiet, name), getattr(timed, name)), name
+
+
 def test_trajectory_round_trips_through_npz(tmp_path):
     traj = simulate(load_case("updt", {"simulation": {"duration_s": 0.005, "output_every": 10}}))
     traj.save(tmp_path / "t.npz")

@@ -9,6 +9,7 @@ segment by segment so that no step straddles a force jump. Errors are the larges
 
 from __future__ import annotations
 
+import math
 import os
 import subprocess
 import sys
@@ -40,7 +41,8 @@ REPEATS = 3
 TARGETS = {"twin.rollout_rtf": (">=", 1.5), "twin.rtf": (">=", 1.2), "exact.rtf": (">=", 500.0),
            "surface.uprm_points_per_s": (">=", 3e6), "surface.updt_points_per_s": (">=", 8e6),
            "sweep.table_6_3_s": ("<=", 5.0), "memory.run_10s_peak_mb": ("<=", 400.0),
-           "startup.help_s": ("<=", 0.5), "startup.main_job_s": ("<=", 5.0)}
+           "startup.help_s": ("<=", 0.5), "startup.main_job_s": ("<=", 5.0),
+           "peers.ross_lsim_over_twin": (">=", 2.5), "peers.ross_lsim_over_exact": (">=", 50.0)}
 
 
 @dataclass(frozen=True)
@@ -258,6 +260,62 @@ def sweep_figures() -> dict:
             "table_6_3_points": len(speeds) * 3}
 
 
+def ross_rotor(case: Case):
+    """ROSS's reading of the case (SPEC §12): a rigid disk (m, J_t, J_p) at the CoM on a
+    near-massless shaft too stiff to matter, bearings of k/2 at ±a (a = √(kθ/k)) carrying
+    the tilt damping, the rest of the radial damping and the axial film at the CoM."""
+    import ross as rs
+
+    rotor = exact_rotor(case)
+    k, k_axial, k_tilt = (rotor.stiffness[i, i] for i in (0, 2, 3))
+    c, c_axial = rotor.damping[0, 0], rotor.damping[2, 2]
+    arm = math.sqrt(k_tilt / k)
+    c_bearing = (rotor.damping[3, 3] + rotor.damping[4, 4]) / 2 / (2 * arm**2)
+    material = rs.Material(name="stiff_massless", rho=1e-6, E=2e17, Poisson=0.3)
+    shaft = [rs.ShaftElement(L=arm, idl=0.0, odl=0.02, material=material, n=i, shear_effects=False,
+                             rotary_inertia=False, gyroscopic=False) for i in range(2)]
+    s = case.spindle
+    bearings = [rs.BearingElement(n=0, kxx=k / 2, cxx=c_bearing), rs.BearingElement(n=2, kxx=k / 2, cxx=c_bearing),
+                rs.BearingElement(n=1, kxx=0.0, cxx=c - 2 * c_bearing, kzz=k_axial, czz=c_axial)]
+    return rs.Rotor(shaft, [rs.DiskElement(n=1, m=s.m, Id=s.J_t, Ip=s.J_p)], bearings)
+
+
+def peer_figures() -> dict:
+    """ROSS (the `peers` extra) against the twin and the exact engine on one problem: the
+    UPDT spindle at 5000 rpm, unbalance only, 0.05 s from rest at 1e-5 s sampling, each
+    timed whole (model built, response computed), and ROSS's answer checked against the
+    exact one so that the timings compare equal work."""
+    import contextlib
+    import io
+
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+        try:
+            import ross  # noqa: F401  (CoolProp, beneath it, prints its search for REFPROP)
+        except ImportError:
+            return {}
+    case = load_case("updt", {"process": {"speed_rpm": 5000.0}, "forces": {"model": "none"},
+                              "simulation": {"duration_s": 0.05, "start": "at_speed"}})
+    t = case.dt * np.arange(case.n_steps + 1)
+    w, s = case.omega, case.spindle
+
+    def ross_response():
+        rotor = ross_rotor(case)
+        load = np.zeros((len(t), rotor.ndof))
+        disk = rotor.number_dof  # the CoM node's first DOF: x, then y
+        load[:, disk], load[:, disk + 1] = s.m * s.e * w**2 * np.cos(w * t), s.m * s.e * w**2 * np.sin(w * t)
+        return rotor.run_time_response(w, load, t).yout[:, disk: disk + 2]
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        ross_run = timed(ross_response)
+    twin = timed(simulate, case)
+    exact = timed(simulate_exact, case)
+    reference = exact.result.position_m[:, :2]
+    return {"ross": {"version": ross.__version__, "lsim_s": ross_run.best_s, "twin_s": twin.best_s,
+                     "exact_s": exact.best_s,
+                     "max_rel_error_vs_exact": float(np.abs(ross_run.result - reference).max() / np.ptp(reference))},
+            "ross_lsim_over_twin": ross_run.best_s / twin.best_s, "ross_lsim_over_exact": ross_run.best_s / exact.best_s}
+
+
 def environment() -> dict:
     """What the figures depend on: BLAS threads and the load while the bench ran."""
     from threadpoolctl import threadpool_info
@@ -307,7 +365,8 @@ class BenchResult(Result):
                 ("twin over RK45", f["ratios"]["twin_over_rk45"])]
 
 
-BENCH_PHASES = ("engines, UPDT", "engines, UPRM", "heightmaps", "scaling", "Table 6.3 sweep", "start-up and memory")
+BENCH_PHASES = ("engines, UPDT", "engines, UPRM", "heightmaps", "scaling", "Table 6.3 sweep", "start-up and memory",
+                "peers")
 
 
 def bench(quick: bool = False, on_phase=None) -> BenchResult:
@@ -335,6 +394,10 @@ def run_bench(quick: bool = False, on_phase=None) -> dict:
     done(BENCH_PHASES[4])
     result.update(process_figures(quick))
     done(BENCH_PHASES[5])
+    peers = peer_figures()
+    if peers:
+        result["peers"] = peers
+    done(BENCH_PHASES[6])
     result["targets"] = against_targets(result)
     result["environment"]["load_average_1min_after"] = os.getloadavg()[0]
     return result
@@ -360,6 +423,13 @@ def table(result: dict) -> str:
     lines.append(f"scaling: time ∝ duration^{sc['duration_exponent']:.2f}, ∝ grid^{sc['grid_exponent']:.2f}; "
                  f"rollout batch 2 threads vs 1: {sc['batch_speedup_2_threads']:.2f}x")
     lines.append(f"main job peak memory: {result['memory']['main_job_peak_mb']:.0f} MB")
+    if "peers" in result:
+        ross = result["peers"]["ross"]
+        lines.append(f"ROSS {ross['version']} time response (0.05 s, unbalance, 5000 rpm): {ross['lsim_s'] * 1e3:.1f} ms, "
+                     f"twin {ross['twin_s'] * 1e3:.1f} ms, exact {ross['exact_s'] * 1e3:.2f} ms; ROSS vs exact "
+                     f"{ross['max_rel_error_vs_exact']:.1e} of the peak-to-peak")
+    else:
+        lines.append("peers: ROSS not installed (pip install 'spindle-twin[peers]')")
     lines.append(f"{'target':<28}{'measured':>12}{'target':>12}  met")
     for key, t in result["targets"].items():
         lines.append(f"{key:<28}{t['measured']:>12.4g}{t['target']:>12}  {'yes' if t['met'] else 'no'}")

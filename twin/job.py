@@ -5,7 +5,9 @@ files and the summary into a RunResult. Nothing is written here; `RunResult.save
 from __future__ import annotations
 
 import json
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -20,7 +22,7 @@ from twin.io import json_bytes
 from twin.preflight import RunPlan, plan_run
 from twin.report import report_files
 from twin.results import Result, rows_dataframe
-from twin.run_report import characteristic_marks, run_blocks
+from twin.run_report import characteristic_marks, motion_figures, run_blocks
 from twin.simulation import simulate
 from twin.summary import run_summary
 from twin.trajectory import Trajectory
@@ -67,7 +69,7 @@ class RunResult(Result):
         return plots.time_histories({"twin": self.trajectory}, self.case.name)
 
     def plot_spectra(self):
-        return plots.spectra({"twin": self.trajectory}, characteristic_marks(self.case, self.summary), self.case.name)
+        return plots.spectra({"twin": self.trajectory}, characteristic_marks(self.case), self.case.name)
 
     def plot_orbits(self):
         return plots.orbits({"twin": self.trajectory}, self.case.name)
@@ -84,50 +86,66 @@ class RunResult(Result):
         return rows
 
 
-def surface_files(name: str, surface: Heightmap, title: str, exaggeration: float | None = None) -> dict[str, bytes]:
-    return {f"surface_{name}.npz": surface.npz_payload(), f"surface_{name}.png": png_bytes(surface, title),
-            f"surface_{name}.x3p": x3p_bytes(surface, title),
+def surface_data_files(name: str, surface: Heightmap, title: str, exaggeration: float | None = None) -> dict[str, bytes]:
+    """A patch's files but its image (matplotlib, which wants one thread)."""
+    return {f"surface_{name}.npz": surface.npz_payload(), f"surface_{name}.x3p": x3p_bytes(surface, title),
             f"surface_{name}.stl": stl_bytes(surface, exaggeration)[0]}
 
 
 def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             on_chunk: Callable[[int], None] | None = None, plan: RunPlan | None = None,
             on_phase: Callable[[str], None] | None = None, compress: bool = False) -> RunResult:
-    """on_chunk(steps) as the simulations advance; on_phase(name) as each later phase starts
-    (the cut of a patch, its surface, the report, the recording), for progress; compress:
-    trajectory.npz deflated."""
+    """on_chunk(steps) as the simulations advance (from several threads); on_phase(name) as
+    each phase starts (the simulations, each patch's files, the report, the recording), for
+    progress; compress: trajectory.npz deflated."""
     began = time.perf_counter()
     phase = on_phase or (lambda name: None)
     plan = plan or plan_run(case, with_surfaces)
-    phase("simulating the case")
-    trajectory = simulate(case, on_chunk=on_chunk)
-    surfaces, runs, files = {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
-    for patch in case.surface.patches if with_surfaces else []:
-        cut = plan.patch_cases[patch.name]
-        phase(f"cutting patch {patch.name}")
-        run = simulate(cut, on_chunk=on_chunk)
-        phase(f"surface {patch.name}")
-        surfaces[patch.name] = heightmap(cut, run, patch)
-        runs[patch.name] = {"tool_radius_start_mm": getattr(cut.process, "tool_radius_mm", None),
-                            "duration_s": cut.simulation.duration_s}
-        files.update(surface_files(patch.name, surfaces[patch.name], f"{case.name}: {patch.name}",
-                                   case.surface.stl_vertical_exaggeration))
-    summary = run_summary(case, trajectory, time.perf_counter() - began)
-    if surfaces:
-        by_patch = {name: {"roughness": roughness_nm(s), "run": runs[name], "grid_points": int(s.z_m.size),
-                           "stl": {"unit": "mm", "vertical_exaggeration": case.surface.stl_vertical_exaggeration
-                                   or stl_exaggeration(s)}}
-                    for name, s in surfaces.items()}
-        summary["roughness"] = next(iter(by_patch.values()))["roughness"]
-        summary["surfaces"] = by_patch
-    files["summary.json"] = json_bytes(summary)
-    pngs = {name: files[f"surface_{name}.png"] for name in surfaces}
-    phase("report")
-    files.update(report_files(f"spindle-twin run: {case.name}",
-                              run_blocks(case, trajectory, surfaces, summary, pngs)))
-    if with_recording:
-        from twin.record import recording_bytes  # Rerun and the meshes load only for a recording
+    patches = case.surface.patches if with_surfaces else []
 
-        phase("recording")
-        files["recording.rrd"] = recording_bytes(case, trajectory, surfaces)
+    def cut(patch):
+        run = simulate(plan.patch_cases[patch.name], on_chunk=on_chunk)
+        surface = heightmap(plan.patch_cases[patch.name], run, patch)
+        return surface, surface_data_files(patch.name, surface, f"{case.name}: {patch.name}",
+                                           case.surface.stl_vertical_exaggeration)
+
+    # The case and each patch's cut are independent runs: the cuts run on the other cores
+    # (MuJoCo's rollout, the heightmaps' numpy and the archives' zlib release the GIL; each
+    # result is the same whichever finishes first) while this thread simulates the case and
+    # draws the figures, each surface's as soon as its cut is done: pyplot wants one thread.
+    phase("simulating the case and cutting the patches" if patches else "simulating the case")
+    with ThreadPoolExecutor(max(1, min(os.cpu_count() or 1, len(patches)))) as pool:
+        cuts = {patch.name: pool.submit(cut, patch) for patch in patches}
+        trajectory = simulate(case, on_chunk=on_chunk)
+        phase("figures")
+        motion = motion_figures(case, trajectory)
+        surfaces, runs, files = {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
+        for patch in patches:
+            surfaces[patch.name], data_files = cuts[patch.name].result()
+            cut_case = plan.patch_cases[patch.name]
+            phase(f"surface {patch.name}")
+            runs[patch.name] = {"tool_radius_start_mm": getattr(cut_case.process, "tool_radius_mm", None),
+                                "duration_s": cut_case.simulation.duration_s}
+            files.update(data_files)
+            files[f"surface_{patch.name}.png"] = png_bytes(surfaces[patch.name], f"{case.name}: {patch.name}")
+        recording = None
+        if with_recording:
+            from twin.record import recording_bytes  # Rerun and the meshes load only for a recording
+
+            recording = pool.submit(recording_bytes, case, trajectory, surfaces)
+        summary = run_summary(case, trajectory, time.perf_counter() - began)
+        if surfaces:
+            by_patch = {name: {"roughness": roughness_nm(s), "run": runs[name], "grid_points": int(s.z_m.size),
+                               "stl": {"unit": "mm", "vertical_exaggeration": case.surface.stl_vertical_exaggeration
+                                       or stl_exaggeration(s)}}
+                        for name, s in surfaces.items()}
+            summary["roughness"] = next(iter(by_patch.values()))["roughness"]
+            summary["surfaces"] = by_patch
+        files["summary.json"] = json_bytes(summary)
+        pngs = {name: files[f"surface_{name}.png"] for name in surfaces}
+        phase("report")
+        files.update(report_files(f"spindle-twin run: {case.name}", run_blocks(case, summary, surfaces, pngs, motion)))
+        if recording is not None:
+            phase("recording")
+            files["recording.rrd"] = recording.result()
     return RunResult(case=case, trajectory=trajectory, surfaces=surfaces, summary=summary, outputs=files)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from surface.psd import psd
 from twin.figures import mark_frequencies, plt
@@ -113,6 +114,7 @@ def orbits(runs: dict[str, Trajectory], title: str, fraction: float = 0.5) -> "p
     for ax in (left, right):
         ax.set_aspect("equal", adjustable="datalim")
         ax.grid(alpha=0.3)
+        ax.xaxis.set_major_locator(MaxNLocator(6))  # long tick labels of a tiny orbit stay apart
     left.legend()
     shown = "whole run" if fraction >= 1 else f"last {fraction:.0%} of the run (the cut-start transient left out)"
     if any(DRAWN_POINTS < fraction * len(traj.t_s) for traj in runs.values()):

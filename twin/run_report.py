@@ -28,8 +28,8 @@ def frequency_rows(summary: dict) -> list[list]:
     return [[mode, f] for mode, f in summary["natural_frequencies_Hz"].items()]
 
 
-def characteristic_marks(case: Case, summary: dict) -> dict[str, float]:
-    f = summary["natural_frequencies_Hz"]
+def characteristic_marks(case: Case) -> dict[str, float]:
+    f = case.spindle.natural_frequencies_Hz(case.process.speed_rpm)
     high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, case.process.speed_rpm)
     return {"SRF": rpm_to_Hz(case.process.speed_rpm), "radial": f["radial"], "axial": f["axial"],
             "tilt fwd": f["tilt_forward"], "tilt bwd": f["tilt_backward"],
@@ -57,12 +57,21 @@ def headline_rows(summary: dict) -> list[list]:
     return rows
 
 
-def run_blocks(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap], summary: dict,
-               surface_pngs: dict[str, bytes]) -> list:
-    """The headline first (roughness per patch, the vibration), then the figures behind it,
-    the frequencies, and the whole case last."""
-    marks = characteristic_marks(case, summary)
+def motion_figures(case: Case, traj: Trajectory) -> list[Figure]:
+    """The rotor-motion figures of the report: they need the run alone, not its surfaces."""
     runs = {"twin": traj}
+    return [
+        Figure("time_histories.png", "Rotor DOF over the run", figure_png(plots.time_histories(runs, case.name))),
+        Figure("spectra.png", "PSD with the SRF, natural, whirl and the thesis's CTF frequencies",
+               figure_png(plots.spectra(runs, characteristic_marks(case), case.name))),
+        Figure("orbits.png", "Rotor-centre and spin-axis orbits", figure_png(plots.orbits(runs, case.name))),
+    ]
+
+
+def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surface_pngs: dict[str, bytes],
+               motion: list[Figure]) -> list:
+    """The headline first (roughness per patch, the vibration), then the figures behind it
+    (motion: motion_figures of the run), the frequencies, and the whole case last."""
     blocks = [
         Paragraph(f"{case.description or case.name}. Simulated {summary['duration_s']:.4g} s at dt = "
                   f"{summary['dt_s']:g} s ({summary['steps']} RK4 steps) in {summary['wall_time_s']:.2f} s "
@@ -94,10 +103,7 @@ def run_blocks(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap], sum
                              profile_psd_png(surfaces)))
     blocks += [
         Heading("Rotor motion"),
-        Figure("time_histories.png", "Rotor DOF over the run", figure_png(plots.time_histories(runs, case.name))),
-        Figure("spectra.png", "PSD with the SRF, natural, whirl and the thesis's CTF frequencies",
-               figure_png(plots.spectra(runs, marks, case.name))),
-        Figure("orbits.png", "Rotor-centre and spin-axis orbits", figure_png(plots.orbits(runs, case.name))),
+        *motion,
         Heading("Natural and whirl frequencies"),
         Table(["mode", "frequency (Hz)"], frequency_rows(summary)),
         Paragraph("Radial, axial and tilt at rest are √(k/m), √(k1/m), √(kθ/J_t); the tilt whirls "

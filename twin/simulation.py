@@ -32,7 +32,7 @@ from twin.forces import StepForces, step_forces
 from twin.mjcf import Twin, build_twin, motor_gain
 from twin.trajectory import DOFS, Trajectory, state_fields, trajectory_meta
 
-CHUNK_STEPS = 2000
+CHUNK_STEPS = 20000
 Method = Literal["loop", "rollout"]
 
 

@@ -41,7 +41,8 @@ class LinearRotor:
     def n_dof(self) -> int:
         return len(self.mass)
 
-    @property
+    # Cached: a run asks for the same matrices and modes several times (frozen, so safe).
+    @functools.cached_property
     def state_matrix(self) -> np.ndarray:
         """A of ẋ = A x + B f with x = (q, q̇)."""
         n = self.n_dof
@@ -49,7 +50,7 @@ class LinearRotor:
         return np.block([[np.zeros((n, n)), np.eye(n)],
                          [-m_inv @ self.stiffness, -m_inv @ self.damping]])
 
-    @property
+    @functools.cached_property
     def input_matrix(self) -> np.ndarray:
         n = self.n_dof
         return np.vstack([np.zeros((n, n)), np.linalg.inv(self.mass)])
@@ -72,6 +73,10 @@ class LinearRotor:
         """One of each conjugate pair: eigenvalues λ, the eigenvectors scaled by their
         weight in x = Σ w·Re(v·η) (2 for a pair, 1 for a real mode), and the rows of V⁻¹
         that give η from x (and from the input, through B)."""
+        return self._modes
+
+    @functools.cached_property
+    def _modes(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         a = self.state_matrix
         lam, vec = np.linalg.eig(a)
         vec_inv = np.linalg.inv(vec)
