@@ -316,6 +316,51 @@ def peer_figures() -> dict:
             "ross_lsim_over_twin": ross_run.best_s / twin.best_s, "ross_lsim_over_exact": ross_run.best_s / exact.best_s}
 
 
+def _hot_spots(fn, *args, top: int = 6) -> list[dict]:
+    """Where one call spends its time (cProfile, own time per function, share of the whole)."""
+    import cProfile
+    import pstats
+
+    fn(*args)
+    profiler = cProfile.Profile()
+    profiler.runcall(fn, *args)
+    stats = pstats.Stats(profiler).stats
+    total = sum(entry[2] for entry in stats.values())
+    rows = sorted(((entry[2], f"{Path(file).name}:{name}" if file != "~" else name)
+                   for (file, _, name), entry in stats.items()), reverse=True)[:top]
+    return [{"function": where, "share": own / total} for own, where in rows]
+
+
+def mujoco_stages(case: Case, steps: int = 20000) -> dict:
+    """µs per step in each of MuJoCo's stages (its own timers, on for this measurement)."""
+    model = build_twin(case).model
+    data = mujoco.MjData(model)
+    data.qvel[5] = case.omega
+    for _ in range(steps):
+        mujoco.mj_step(model, data)
+    stages = {}
+    for name in dir(mujoco.mjtTimer):
+        if name.startswith("mjTIMER_") and name != "mjTIMER_NTIMER":
+            timer = data.timer[int(getattr(mujoco.mjtTimer, name))]
+            if timer.number:
+                stages[name.removeprefix("mjTIMER_").lower()] = timer.duration / steps * 1e6
+    return stages
+
+
+def profile_figures() -> dict:
+    """What limits each engine now: the hot spots of the exact engine, of the UPRM
+    heightmap and of the twin's run, and the twin's MuJoCo stages."""
+    case = load_case("updt", {"simulation": {"duration_s": 0.5}})
+    forces = bench_forces(case)
+    patch = Patch(name="b", feed_mm=0.1, cross_mm=0.04)
+    raster = patch_case(load_case("uprm", {"surface": {"spacing_um": 0.5}}), patch)
+    raster_run = simulate_exact(raster)
+    return {"exact_updt": _hot_spots(simulate_exact, case, forces),
+            "twin_updt": _hot_spots(lambda: simulate(case, forces=forces)),
+            "heightmap_uprm": _hot_spots(heightmap, raster, raster_run, patch),
+            "mujoco_stages_us_per_step": mujoco_stages(case)}
+
+
 def environment() -> dict:
     """What the figures depend on: BLAS threads and the load while the bench ran."""
     from threadpoolctl import threadpool_info
@@ -366,7 +411,7 @@ class BenchResult(Result):
 
 
 BENCH_PHASES = ("engines, UPDT", "engines, UPRM", "heightmaps", "scaling", "Table 6.3 sweep", "start-up and memory",
-                "peers")
+                "peers", "profiles")
 
 
 def bench(quick: bool = False, on_phase=None) -> BenchResult:
@@ -398,6 +443,8 @@ def run_bench(quick: bool = False, on_phase=None) -> dict:
     if peers:
         result["peers"] = peers
     done(BENCH_PHASES[6])
+    result["profile"] = profile_figures()
+    done(BENCH_PHASES[7])
     result["targets"] = against_targets(result)
     result["environment"]["load_average_1min_after"] = os.getloadavg()[0]
     return result
@@ -430,6 +477,12 @@ def table(result: dict) -> str:
                      f"{ross['max_rel_error_vs_exact']:.1e} of the peak-to-peak")
     else:
         lines.append("peers: ROSS not installed (pip install 'spindle-twin[peers]')")
+    for name, spots in result.get("profile", {}).items():
+        if name != "mujoco_stages_us_per_step":
+            lines.append(f"hot spots, {name}: " + ", ".join(f"{s['function']} {s['share']:.0%}" for s in spots[:4]))
+    if "profile" in result:
+        stages = result["profile"]["mujoco_stages_us_per_step"]
+        lines.append("MuJoCo stages (timers on), µs/step: " + ", ".join(f"{k} {v:.2f}" for k, v in stages.items()))
     lines.append(f"{'target':<28}{'measured':>12}{'target':>12}  met")
     for key, t in result["targets"].items():
         lines.append(f"{key:<28}{t['measured']:>12.4g}{t['target']:>12}  {'yes' if t['met'] else 'no'}")

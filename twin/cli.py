@@ -376,8 +376,8 @@ def _number_list(text: str, option: str, lo: float, hi: float) -> list[float]:
 
 ENGINE_OPTION = click.option("--engine", type=click.Choice(list(ENGINES)), default="exact",
                              show_default=True, help="Vibration model behind the prediction.")
-WORKERS_OPTION = click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True,
-                              help="Local worker processes.")
+WORKERS_OPTION = click.option("--workers", type=click.IntRange(1, 256), default=None,
+                              help="Local worker processes [default: every core for --engine twin, 1 otherwise].")
 SCHEDULER_OPTION = click.option("--scheduler", default=None,
                                 help="Dask distributed scheduler address (tcp://host:8786) to run on.")
 FRESH_OPTION = click.option("--fresh", is_flag=True,

@@ -314,7 +314,7 @@ def under_uncertainty(case: Case, spread: Spread, speeds: list[float], avoid: li
 
 
 def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact", out_dir: Path | None = None,
-             workers: int = 1, client=None, confirm_with_twin: bool = True,
+             workers: int | None = None, client=None, confirm_with_twin: bool = True,
              on_row=None, fresh: bool = False, calibration: dict | None = None) -> OptimizeResult:
     """The optimize study: a sweep of [lo, hi] by step at the case depth (rows kept in
     out_dir, a scratch folder if None), its best speeds outside the resonance bands."""

@@ -8,13 +8,14 @@ DOF) and can report progress.
 
 MuJoCo 4 times every stage of every step unless a timer callback (mjcb_time) is set: on a
 one-body model those clock reads are a fifth of the step. While the twin integrates,
-`stage_timers_off` installs a compiled callback that returns 0, which leaves the states
+`stage_timers_off` installs a C callback that returns a constant, which leaves the states
 bit-identical and `data.timer` at zero.
 """
 
 from __future__ import annotations
 
 import contextlib
+import ctypes
 import functools
 import threading
 from dataclasses import dataclass
@@ -39,14 +40,10 @@ Method = Literal["loop", "rollout"]
 
 
 @functools.cache
-def _zero_clock():
-    import numba
-
-    @numba.cfunc("float64()", cache=True)
-    def zero_clock():
-        return 0.0
-
-    return zero_clock.ctypes
+def _constant_clock():
+    """A C function that takes nothing and returns one constant double (Python's own
+    PyFloat_GetMin, which touches no interpreter state): every stage then times 0 s."""
+    return ctypes.CFUNCTYPE(ctypes.c_double)(ctypes.cast(ctypes.pythonapi.PyFloat_GetMin, ctypes.c_void_p).value)
 
 
 _timer_lock = threading.Lock()
@@ -62,7 +59,7 @@ def stage_timers_off():
         ours = _timer_users > 0 or mujoco.get_mjcb_time() is None
         if ours:
             if _timer_users == 0:
-                mujoco.set_mjcb_time(_zero_clock())
+                mujoco.set_mjcb_time(_constant_clock())
             _timer_users += 1
     try:
         yield

@@ -123,8 +123,14 @@ def _futures(pending, case_data, engine, workers: int, client, offsets: tuple):
             yield evaluate(case_data, engine, s, d, offsets)
 
 
+def default_workers(engine: str) -> int:
+    """Every core for the twin, whose points take seconds each; one process for the linear
+    engines, whose points take milliseconds (a worker's start-up would outweigh them)."""
+    return (os.cpu_count() or 1) if engine == "twin" else 1
+
+
 def run_sweep(case: Case, speeds: list[float], depths: list[float], engine: str, out_dir: Path,
-              workers: int = 1, client=None,
+              workers: int | None = None, client=None,
               on_row: Callable[[dict], None] | None = None,
               offsets: MaterialOffsets = MaterialOffsets(), fresh: bool = False) -> tuple[list[dict], int]:
     """All rows (finished earlier or now), sorted by depth then speed, and how many were
@@ -134,6 +140,7 @@ def run_sweep(case: Case, speeds: list[float], depths: list[float], engine: str,
     removed, so a folder holding sweep.csv always holds a finished sweep."""
     if engine not in ENGINES:
         raise CaseError(f"--engine {engine!r}: must be one of {', '.join(ENGINES)}")
+    workers = default_workers(engine) if workers is None else workers
     if workers < 1:
         raise CaseError(f"--workers {workers}: must be >= 1")
     out_dir = Path(out_dir)
@@ -243,7 +250,7 @@ class SweepResult(Result):
 
 
 def sweep(case: Case, speeds: list[float], depths: list[float] | None = None, engine: str = "exact",
-          out_dir: Path | None = None, workers: int = 1, client=None, on_row=None,
+          out_dir: Path | None = None, workers: int | None = None, client=None, on_row=None,
           offsets: MaterialOffsets = MaterialOffsets(), fresh: bool = False) -> SweepResult:
     """The sweep study (rows kept in out_dir for resuming; a scratch folder if None)."""
     depths = depths or [case.process.depth_um]
