@@ -9,6 +9,7 @@ segment by segment so that no step straddles a force jump. Errors are the larges
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import subprocess
@@ -280,15 +281,31 @@ def ross_rotor(case: Case):
     return rs.Rotor(shaft, [rs.DiskElement(n=1, m=s.m, Id=s.J_t, Ip=s.J_p)], bearings)
 
 
+@contextlib.contextmanager
+def _silenced():
+    """Standard output and error closed at the file-descriptor level, where C libraries
+    (CoolProp) write past Python's sys.stdout."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    with open(os.devnull, "w") as null:
+        os.dup2(null.fileno(), 1)
+        os.dup2(null.fileno(), 2)
+        try:
+            yield
+        finally:
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+
+
 def peer_figures() -> dict:
     """ROSS (the `peers` extra) against the twin and the exact engine on one problem: the
     UPDT spindle at 5000 rpm, unbalance only, 0.05 s from rest at 1e-5 s sampling, each
     timed whole (model built, response computed), and ROSS's answer checked against the
     exact one so that the timings compare equal work."""
-    import contextlib
-    import io
-
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+    with _silenced():
         try:
             import ross  # noqa: F401  (CoolProp, beneath it, prints its search for REFPROP)
         except ImportError:
@@ -305,7 +322,7 @@ def peer_figures() -> dict:
         load[:, disk], load[:, disk + 1] = s.m * s.e * w**2 * np.cos(w * t), s.m * s.e * w**2 * np.sin(w * t)
         return rotor.run_time_response(w, load, t).yout[:, disk: disk + 2]
 
-    with contextlib.redirect_stdout(io.StringIO()):
+    with _silenced():
         ross_run = timed(ross_response)
     twin = timed(simulate, case)
     exact = timed(simulate_exact, case)

@@ -4,6 +4,7 @@ files and the summary into a RunResult. Nothing is written here; `RunResult.save
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -92,6 +93,16 @@ def surface_data_files(name: str, surface: Heightmap, title: str, exaggeration: 
             f"surface_{name}.stl": stl_bytes(surface, exaggeration)[0]}
 
 
+@contextlib.contextmanager
+def _cancelled_on_error(pool: ThreadPoolExecutor):
+    """A failed run (or Ctrl-C) drops the cuts not yet started instead of waiting for them."""
+    try:
+        yield
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+
+
 def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             on_chunk: Callable[[int], None] | None = None, plan: RunPlan | None = None,
             on_phase: Callable[[str], None] | None = None, compress: bool = False) -> RunResult:
@@ -114,7 +125,7 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
     # result is the same whichever finishes first) while this thread simulates the case and
     # draws the figures, each surface's as soon as its cut is done: pyplot wants one thread.
     phase("simulating the case and cutting the patches" if patches else "simulating the case")
-    with ThreadPoolExecutor(max(1, min(os.cpu_count() or 1, len(patches)))) as pool:
+    with ThreadPoolExecutor(max(1, min(os.cpu_count() or 1, len(patches)))) as pool, _cancelled_on_error(pool):
         cuts = {patch.name: pool.submit(cut, patch) for patch in patches}
         trajectory = simulate(case, on_chunk=on_chunk)
         phase("figures")
