@@ -200,20 +200,30 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         line = line_of(feed, cross, line_steps.reshape((-1, 1) + tail))
         return height(*contact(feed, line, feed_steps.reshape((1, -1) + tail))).min(axis=(0, 1))
 
-    # How far the vibration can move a cut (|lead| ≤ π/2Ω) and how low it can take it.
+    # How far the vibration can move a cut sideways (|lead| ≤ π/2Ω), and how low it can
+    # take it: vib_x = a_x + r_x·lead with |lead| = asin(|dy|/d1)/Ω ≤ (π/2)·|dy|/(d1·Ω),
+    # so a contact sags at most κ·|dy| below a_x (κ = |r_x|·π/2/(d1·Ω)) where its arc has
+    # risen by (|dy| − spread)²/2d1 already.
     lead_max = math.pi / (2 * omega)
     spread_y, spread_z = (float(np.max(np.abs(at_bottom[:, i])) + np.max(np.abs(rate[:, i])) * lead_max)
                           for i in (1, 2))
-    deepest = at_bottom[:, 0] - np.abs(rate[:, 0]) * lead_max - depth  # per contact
-    lowest = float(np.min(deepest))
-    floor_y = lambda d: parabolic_floor(d, spread_y, r_swing)  # noqa: E731
-    floor_z = lambda d: parabolic_floor(d, spread_z, r_nose)  # noqa: E731
-    floor_along, floor_across = (floor_y, floor_z) if horizontal else (floor_z, floor_y)
+    sag = np.abs(rate[:, 0]) * lead_max / r_swing  # κ per contact
+    reach = at_bottom[:, 0] - depth  # per contact
+    sag_max, reach_min = float(np.max(sag)), float(np.min(reach))
+
+    def cut_floor(dy, dz, k):
+        """Lower bound of arc + nose − κ·|dy| for |dy| ≥ dy, |dz| ≥ dz (bounds that may say
+        nothing, ≤ 0): the arc's part falls to |dy| = spread + κ·d1, then rises."""
+        d = np.maximum(dy, spread_y + k * r_swing)
+        return parabolic_floor(d, spread_y, r_swing) - k * d + parabolic_floor(dz, spread_z, r_nose)
+
+    def as_dy_dz(along, across):
+        return (along, across) if horizontal else (across, along)
 
     def grid_heights(feed, cross):
         """heights_at's minimum, nearest contact first. A contact s pitches from a point's
         nearest is at least |s|·pitch − |offset to the nearest| away, across the lines and
-        along the feed alike, which bounds its height from below."""
+        along the feed alike, which with its own sag and reach bounds its height."""
         everyone = np.arange(len(feed))
 
         def line_minimum(points, line_step):
@@ -223,19 +233,20 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
             line = line_of(at, cross[points], line_step)
             c, dy, dz = contact(at, line, 0)
             along, across = (np.abs(dy), np.abs(dz)) if horizontal else (np.abs(dz), np.abs(dy))
-            base = floor_across(across)
             low = np.minimum(best[points], height(c, dy, dz))
-            # Along a line the arc rises only ~f²/2d1 per contact, less than the vibration
-            # spreads the contacts: each contact's own deepest reach bounds it instead.
-            return lower_outward(low, np.arange(len(points)), both_ways(feed_neighbours),
-                                 lambda sub, s: (base[sub] + floor_along(abs(s) * feed_pitch - along[sub])
-                                                 + deepest[contact_index(line, sub, s)]),
+
+            def bound(sub, s):
+                k = contact_index(line, sub, s)
+                return cut_floor(*as_dy_dz(abs(s) * feed_pitch - along[sub], across[sub]), sag[k]) + reach[k]
+
+            return lower_outward(low, np.arange(len(points)), both_ways(feed_neighbours), bound,
                                  lambda sub, s: height(*contact(at[sub], [a[sub] for a in line], s))), across
 
         best = np.full(len(feed), np.inf)
         best, across = line_minimum(everyone, 0)
         return lower_outward(best, everyone, both_ways(line_neighbours),
-                             lambda sub, s: floor_across(abs(s) * line_pitch - across[sub]) + lowest,
+                             lambda sub, s: cut_floor(*as_dy_dz(0.0, abs(s) * line_pitch - across[sub]), sag_max)
+                             + reach_min,
                              lambda sub, s: line_minimum(sub, s)[0])
 
     # Rows along the feed direction's cross axis; columns along the feed.
