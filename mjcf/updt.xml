@@ -32,20 +32,20 @@
     <camera name="spindle" target="rotor" pos="0.1824 -0.1824 0.1368" mode="targetbody"/>
     <light name="light_0" pos="0.19 -0.19 0.19" dir="-0.57735 0.57735 -0.57735" type="directional"/>
     <light name="light_1" pos="-0.19 0.19 0.095" dir="0.666667 -0.666667 -0.333333" type="directional"/>
-    <body name="rotor">
-      <inertial pos="1e-06 0 0" mass="0.5" diaginertia="0.0014 0.0014 5e-05"/>
+    <body name="rotor" pos="1e-06 0 0">
+      <inertial pos="0 0 0" mass="0.5" diaginertia="0.0014 0.0014 5e-05"/>
       <joint name="rotor_free" type="free"/>
-      <geom name="shaft" size="0.025 0.07" type="cylinder" rgba="0.62 0.64 0.68 1"/>
-      <geom name="thrust_disk" size="0.05 0.005" pos="0 0 -0.07" type="cylinder" rgba="0.62 0.64 0.68 1"/>
-      <geom name="workpiece" size="0.01 0.005" pos="0 0 0.055" type="cylinder" rgba="0.83 0.85 0.88 1"/>
-      <site name="spin_axis"/>
-      <site name="radial_x_front_rotor" pos="0 0 0.103833"/>
-      <site name="radial_x_rear_rotor" pos="0 0 -0.103833"/>
-      <site name="radial_y_front_rotor" pos="0 0 0.103833"/>
-      <site name="radial_y_rear_rotor" pos="0 0 -0.103833"/>
-      <site name="damper_x_rotor"/>
-      <site name="damper_y_rotor"/>
-      <site name="axial_rotor"/>
+      <geom name="shaft" size="0.025 0.07" pos="-1e-06 0 0" type="cylinder" rgba="0.62 0.64 0.68 1"/>
+      <geom name="thrust_disk" size="0.05 0.005" pos="-1e-06 0 -0.07" type="cylinder" rgba="0.62 0.64 0.68 1"/>
+      <geom name="workpiece" size="0.01 0.005" pos="-1e-06 0 0.055" type="cylinder" rgba="0.83 0.85 0.88 1"/>
+      <site name="spin_axis" pos="-1e-06 0 0"/>
+      <site name="radial_x_front_rotor" pos="-1e-06 0 0.103833"/>
+      <site name="radial_x_rear_rotor" pos="-1e-06 0 -0.103833"/>
+      <site name="radial_y_front_rotor" pos="-1e-06 0 0.103833"/>
+      <site name="radial_y_rear_rotor" pos="-1e-06 0 -0.103833"/>
+      <site name="damper_x_rotor" pos="-1e-06 0 0"/>
+      <site name="damper_y_rotor" pos="-1e-06 0 0"/>
+      <site name="axial_rotor" pos="-1e-06 0 0"/>
     </body>
   </worldbody>
 
@@ -85,6 +85,6 @@
   </actuator>
 
   <keyframe>
-    <key name="at_speed" qvel="0 0 0 0 0 314.159" ctrl="314.159"/>
+    <key name="at_speed" qvel="0 0.000314159 0 0 0 314.159" ctrl="314.159"/>
   </keyframe>
 </mujoco>

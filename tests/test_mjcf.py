@@ -34,9 +34,13 @@ def test_plain_mujoco_loads_the_preset_with_the_twin_layout(preset):
     np.testing.assert_array_equal(motor.gear, [0, 0, 0, 0, 0, 1])
     # Every tendon ends on a rotor site on the spin axis, so spinning cannot wind it up.
     rotor = model.body("rotor").id
+    axis = model.site("spin_axis").pos[:2]
     for s in range(model.nsite):
         if model.site_bodyid[s] == rotor and model.site(s).name != "tool_tip":
-            np.testing.assert_array_equal(model.site_pos[s][:2], 0.0)
+            np.testing.assert_array_equal(model.site_pos[s][:2], axis)
+    # The body frame on the CoM (MuJoCo's fast path for a free body), the spin axis e beside it.
+    np.testing.assert_array_equal(model.body_ipos[rotor], 0.0)
+    np.testing.assert_allclose(-axis, [load_case(preset).spindle.e, 0.0], atol=1e-15)
 
 
 def _passive_jacobian(model, perturb):

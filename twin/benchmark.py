@@ -34,7 +34,7 @@ from twin.process import owner
 from twin.results import Result
 from twin.sweeps import sweep
 from twin.simulation import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
-                           simulate)
+                           set_rotor_state, simulate)
 
 
 REPEATS = 3
@@ -115,7 +115,7 @@ def rollout_batch(case: Case, batch: int, threads: int, steps: int) -> float:
     forces = bench_forces(load_case_like(case, {"simulation": {"duration_s": steps * case.dt}}))
     start = initial_state(case, forces)
     data = datas[0]
-    data.qpos[:], data.qvel[:] = start.qpos, start.qvel
+    set_rotor_state(case, data, start.qpos, start.qvel)
     wrench = forces.wrench[:steps]
     control = rollout_control(model, build.rotor_id, wrench, motor_command(case, start, wrench))
     began = time.perf_counter()
@@ -352,7 +352,7 @@ def mujoco_stages(case: Case, steps: int = 20000) -> dict:
     """µs per step in each of MuJoCo's stages (its own timers, on for this measurement)."""
     model = build_twin(case).model
     data = mujoco.MjData(model)
-    data.qvel[5] = case.omega
+    set_rotor_state(case, data, np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([0.0, 0, 0, 0, 0, case.omega]))
     for _ in range(steps):
         mujoco.mj_step(model, data)
     stages = {}

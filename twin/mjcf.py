@@ -1,7 +1,11 @@
 """Case -> MjSpec / MjModel: the rotor on air-bearing tendons, the motor, tool and sites.
 
-Layout (SPEC §6). The rotor is the only free body; its local z is the spin axis and its
-frame origin lies on the bearing axis midway between the bearing planes. Every tendon
+Layout (SPEC §6). The rotor is the only free body; its local z is the spin axis. The
+rotor frame of the trajectory has its origin on the bearing axis midway between the
+bearing planes; the MuJoCo body's frame sits on the CoM, com_offset(case) from it, with
+its axes parallel: with the inertial frame on the body frame MuJoCo takes its fast path
+for a free body (a quarter less time per step with unbalance), and the engines convert
+states between the two origins (twin.simulation). Every tendon
 ends on a rotor site *on the spin axis*, so spinning never winds a tendon up; the far
 end is anchored ANCHOR_ARM_M away in the world, which keeps the length change linear in
 the nm-scale displacement to ~1e-9.
@@ -96,10 +100,15 @@ _SHAPES = {"cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "box": mujoco.mjtGeom.mjG
            "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}
 
 
-def _visuals(body, parts: list[Part]) -> None:
+def com_offset(case: Case) -> np.ndarray:
+    """The CoM in the rotor frame, (e, 0, z_c): where the MuJoCo body's frame sits."""
+    return np.array([case.spindle.e, 0.0, case.spindle.com_axial_offset])
+
+
+def _visuals(body, parts: list[Part], shift: np.ndarray) -> None:
     for part in parts:
         body.add_geom(name=part.name, type=_SHAPES[part.shape], size=[*part.size, 0.0, 0.0][:3],
-                      pos=list(part.pos), rgba=list(part.rgba))
+                      pos=list(np.array(part.pos) - shift), rgba=list(part.rgba))
 
 
 def build_spec(case: Case) -> mujoco.MjSpec:
@@ -124,22 +133,23 @@ def build_spec(case: Case) -> mujoco.MjSpec:
     # Static unbalance: the CoM e off the axis; couple unbalance: the principal axes turned
     # by τ about the rotor's y, which tilts the principal spin axis toward the CoM offset.
     tilt = s.couple_tilt
-    rotor = world.add_body(name=ROTOR_BODY, explicitinertial=True, mass=s.m,
-                           ipos=[s.e, 0.0, s.com_axial_offset],
-                           iquat=[math.cos(tilt / 2), 0.0, math.sin(tilt / 2), 0.0],
+    offset = com_offset(case)
+    rotor = world.add_body(name=ROTOR_BODY, pos=list(offset), explicitinertial=True, mass=s.m,
+                           ipos=[0.0, 0.0, 0.0], iquat=[math.cos(tilt / 2), 0.0, math.sin(tilt / 2), 0.0],
                            inertia=[s.J_t, s.J_t, s.J_p])
     rotor.add_freejoint(name="rotor_free")
-    rotor.add_site(name=SPIN_SITE, pos=[0.0, 0.0, 0.0])
+    rotor.add_site(name=SPIN_SITE, pos=list(-offset))
     process = owner(case)
     bodies = {"rotor": rotor, "world": world}
+    shifts = {"rotor": offset, "world": np.zeros(3)}
     for body, parts in process.parts().items():
-        _visuals(bodies[body], parts)
+        _visuals(bodies[body], parts, shifts[body])
     where, position = process.tool_site()
-    bodies[where].add_site(name=TOOL_SITE, pos=list(position))
+    bodies[where].add_site(name=TOOL_SITE, pos=list(np.array(position) - shifts[where]))
 
     for bearing in bearing_tendons(case):
         point = np.array(bearing.rotor_point)
-        rotor.add_site(name=f"{bearing.name}_rotor", pos=list(point))
+        rotor.add_site(name=f"{bearing.name}_rotor", pos=list(point - offset))
         world.add_site(name=f"{bearing.name}_anchor", pos=list(point - ANCHOR_ARM_M * np.array(bearing.direction)))
         tendon = spec.add_tendon(name=bearing.name, stiffness=[bearing.stiffness, 0.0, 0.0],
                                  damping=[bearing.damping, 0.0, 0.0], springlength=[ANCHOR_ARM_M, ANCHOR_ARM_M],
@@ -165,8 +175,10 @@ def _presentation(spec: mujoco.MjSpec, case: Case) -> None:
     spec.stat.extent = span
     spec.visual.global_.azimuth, spec.visual.global_.elevation = 135.0, -20.0
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
-    spec.add_key(name="at_speed", qpos=[0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0], qvel=[0.0, 0.0, 0.0, 0.0, 0.0, case.omega],
-                 ctrl=[case.omega])
+    # The body frame (on the CoM) circles the axis at Ω.
+    offset = com_offset(case)
+    spec.add_key(name="at_speed", qpos=[*offset, 1.0, 0.0, 0.0, 0.0],
+                 qvel=[*np.cross([0.0, 0.0, case.omega], offset), 0.0, 0.0, case.omega], ctrl=[case.omega])
     world = spec.worldbody
     distance = 1.6 * span
     world.add_camera(name="spindle", mode=mujoco.mjtCamLight.mjCAMLIGHT_TARGETBODY, targetbody=ROTOR_BODY,

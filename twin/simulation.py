@@ -30,7 +30,8 @@ from twin.kinematics import free_joint_state
 from twin.case import Case
 from twin.errors import SimulationError
 from twin.forces import StepForces, step_forces
-from twin.mjcf import Twin, build_twin, motor_gain
+from twin.kinematics import rotation_matrices
+from twin.mjcf import Twin, build_twin, com_offset, motor_gain
 from twin.trajectory import DOFS, Trajectory, state_fields, trajectory_meta
 
 CHUNK_STEPS = 20000
@@ -73,9 +74,27 @@ def stage_timers_off():
 
 @dataclass(frozen=True)
 class InitialState:
-    qpos: np.ndarray  # (7,)
-    qvel: np.ndarray  # (6,) linear velocity (world), angular velocity (body frame)
+    qpos: np.ndarray  # (7,) the rotor frame origin (on the bearing axis) and orientation
+    qvel: np.ndarray  # (6,) its linear velocity (world), angular velocity (body frame)
     spin_command: float  # motor speed set-point, rad/s
+
+
+def _moved(qpos: np.ndarray, qvel: np.ndarray, offset: np.ndarray, sign: float) -> None:
+    """Free-joint states (N, 7), (N, 6) moved in place to the point `sign`·offset away
+    (rotor frame) on the same rigid body: p + R·r, v + ω × R·r (ω in the world)."""
+    rot = rotation_matrices(qpos[:, 3:7])
+    lever = sign * (rot @ offset)
+    spin = np.einsum("nij,nj->ni", rot, qvel[:, 3:6])
+    qpos[:, 0:3] += lever
+    qvel[:, 0:3] += np.cross(spin, lever)
+
+
+def set_rotor_state(case: Case, data, qpos: np.ndarray, qvel: np.ndarray) -> None:
+    """Put the rotor frame origin's state (InitialState's convention) into MuJoCo's, whose
+    body frame sits on the CoM (twin.mjcf)."""
+    position, velocity = np.array(qpos, dtype=float)[None, :], np.array(qvel, dtype=float)[None, :]
+    _moved(position, velocity, com_offset(case), 1.0)
+    data.qpos[:], data.qvel[:] = position[0], velocity[0]
 
 
 def initial_state(case: Case, forces: StepForces) -> InitialState:
@@ -173,16 +192,17 @@ def state_chunks(case: Case, twin: Twin, wrench: np.ndarray | StepForces, start:
                  method: Method = "loop",
                  on_chunk: Callable[[int], None] | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
     """Integrate a step per wrench row (StepForces: all but its last row, built chunk by
-    chunk), CHUNK_STEPS at a time: yields (k, qpos, qvel) with the states after steps
-    k … k + len(qpos) − 1 (the start is state 0), each chunk checked before it is handed on."""
+    chunk), CHUNK_STEPS at a time: yields (k, qpos, qvel) with the states of the rotor frame
+    origin after steps k … k + len(qpos) − 1 (the start is state 0), each chunk checked
+    before it is handed on."""
     if isinstance(wrench, StepForces):
         n, rows = len(wrench.force) - 1, wrench.wrench_rows
     else:
         n, rows = len(wrench), lambda begin, end: wrench[begin:end]
     model = twin.model
     data = mujoco.MjData(model)
-    data.qpos[:] = start.qpos
-    data.qvel[:] = start.qvel
+    set_rotor_state(case, data, start.qpos, start.qvel)
+    offset = com_offset(case)
     runner = _CHUNK_RUNNERS[method]
     dt = model.opt.timestep
     for begin in range(0, n, CHUNK_STEPS):
@@ -191,6 +211,7 @@ def state_chunks(case: Case, twin: Twin, wrench: np.ndarray | StepForces, start:
         chunk = rows(begin, end)
         with stage_timers_off():
             runner(model, data, twin.rotor_id, chunk, motor_command(case, start, chunk), qpos, qvel)
+        _moved(qpos, qvel, offset, -1.0)
         excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos)
         if on_chunk is not None:
             on_chunk(end - begin)
