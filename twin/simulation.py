@@ -79,10 +79,12 @@ class InitialState:
     spin_command: float  # motor speed set-point, rad/s
 
 
-def _moved(qpos: np.ndarray, qvel: np.ndarray, offset: np.ndarray, sign: float) -> None:
-    """Free-joint states (N, 7), (N, 6) moved in place to the point `sign`·offset away
-    (rotor frame) on the same rigid body: p + R·r, v + ω × R·r (ω in the world)."""
-    rot = rotation_matrices(qpos[:, 3:7])
+def _moved(qpos: np.ndarray, qvel: np.ndarray, offset: np.ndarray, sign: float, rot: np.ndarray) -> None:
+    """Free-joint states (N, 7), (N, 6) with orientations rot (N, 3, 3) moved in place to
+    the point `sign`·offset away (rotor frame) on the same rigid body: p + R·r, v + ω × R·r
+    (ω in the world)."""
+    if not offset.any():
+        return
     lever = sign * (rot @ offset)
     spin = np.einsum("nij,nj->ni", rot, qvel[:, 3:6])
     qpos[:, 0:3] += lever
@@ -93,7 +95,7 @@ def set_rotor_state(case: Case, data, qpos: np.ndarray, qvel: np.ndarray) -> Non
     """Put the rotor frame origin's state (InitialState's convention) into MuJoCo's, whose
     body frame sits on the CoM (twin.mjcf)."""
     position, velocity = np.array(qpos, dtype=float)[None, :], np.array(qvel, dtype=float)[None, :]
-    _moved(position, velocity, com_offset(case), 1.0)
+    _moved(position, velocity, com_offset(case), 1.0, rotation_matrices(position[:, 3:7]))
     data.qpos[:], data.qvel[:] = position[0], velocity[0]
 
 
@@ -211,11 +213,12 @@ def state_chunks(case: Case, twin: Twin, wrench: np.ndarray | StepForces, start:
         chunk = rows(begin, end)
         with stage_timers_off():
             runner(model, data, twin.rotor_id, chunk, motor_command(case, start, chunk), qpos, qvel)
-        _moved(qpos, qvel, offset, -1.0)
+        rot = rotation_matrices(qpos[:, 3:7])
+        _moved(qpos, qvel, offset, -1.0, rot)
         excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos)
         if on_chunk is not None:
             on_chunk(end - begin)
-        yield begin + 1, qpos, qvel
+        yield begin + 1, qpos, qvel, rot
 
 
 def run_states(case: Case, twin: Twin, wrench: np.ndarray, start: InitialState,
@@ -225,7 +228,7 @@ def run_states(case: Case, twin: Twin, wrench: np.ndarray, start: InitialState,
     qpos = np.empty((len(wrench) + 1, twin.model.nq))
     qvel = np.empty((len(wrench) + 1, twin.model.nv))
     qpos[0], qvel[0] = start.qpos, start.qvel
-    for k, p, v in state_chunks(case, twin, wrench, start, method, on_chunk):
+    for k, p, v, _ in state_chunks(case, twin, wrench, start, method, on_chunk):
         qpos[k: k + len(p)], qvel[k: k + len(v)] = p, v
     return qpos, qvel
 
@@ -254,10 +257,10 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
     fields = {name: np.empty((len(t), *value.shape[1:])) for name, value in first.items()}
     for name, value in first.items():
         fields[name][0] = value[0]
-    for k, qpos, qvel in state_chunks(case, build_twin(case), forces, start, method, on_chunk):
+    for k, qpos, qvel, rot in state_chunks(case, build_twin(case), forces, start, method, on_chunk):
         keep = slice((-k) % every, None, every)  # the chunk's samples on the output grid
         rows = slice((k + every - 1) // every, (k + len(qpos) - 1) // every + 1)
-        for name, value in state_fields(case, t[rows], qpos[keep], qvel[keep]).items():
+        for name, value in state_fields(case, t[rows], qpos[keep], qvel[keep], rot[keep]).items():
             fields[name][rows] = value
     meta = trajectory_meta(case, "twin", method, mujoco_version=mujoco.__version__)
     return Trajectory(t_s=t, **fields, force_N=forces.force[: n + 1: every], moment_N_m=forces.moment[: n + 1: every],

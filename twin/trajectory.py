@@ -116,10 +116,12 @@ def trajectory_meta(case: Case, engine: str, method: str, **extra) -> dict:
             "output_every": case.simulation.output_every, **extra}
 
 
-def state_fields(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
-    """The Trajectory's motion fields at times t from MuJoCo free-joint states (any
-    stretch of a run: every sample is converted on its own)."""
-    rot = rotation_matrices(qpos[:, 3:7])
+def state_fields(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
+                 rot: np.ndarray | None = None) -> dict[str, np.ndarray]:
+    """The Trajectory's motion fields at times t from free-joint states of the rotor frame
+    origin (any stretch of a run: every sample is converted on its own); rot: their
+    rotation matrices, where already at hand."""
+    rot = rotation_matrices(qpos[:, 3:7]) if rot is None else rot
     tilt, spin = tilts_and_spin(rot, nominal_spin_angle(case, t))
     position = qpos[:, 0:3]
     return {"position_m": position, "tilt_rad": tilt, "spin_angle_rad": spin,
