@@ -15,14 +15,14 @@ FIELDS = ("position_m", "tilt_rad", "spin_angle_rad", "spin_rate_rad_per_s", "to
 
 
 @pytest.mark.parametrize("preset", ["updt", "uprm"])
-def test_rollout_matches_the_step_loop(preset):
+def test_rollout_and_the_step_loop_give_the_same_bits(preset):
+    """Both set the step's wrench and set-point and call MuJoCo's step: the same
+    arithmetic, so the same bits (the README and the bench say bit-identical)."""
     case = load_case(preset, {"simulation": {"duration_s": 0.03}})
     loop = simulate(case, method="loop")
     batch = simulate(case, method="rollout")
     for name in FIELDS:
-        a, b = getattr(loop, name), getattr(batch, name)
-        scale = np.abs(a).max()
-        assert np.abs(a - b).max() <= 1e-12 * scale, name
+        assert np.array_equal(getattr(loop, name), getattr(batch, name)), name
 
 
 def test_same_inputs_give_bit_identical_trajectories():
