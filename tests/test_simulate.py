@@ -36,16 +36,16 @@ def test_chunk_by_chunk_samples_equal_the_whole_run_converted_at_once():
     and with decimation, those are the bits of converting all states at the end."""
     from twin.mjcf import build_twin
     from twin.simulation import CHUNK_STEPS, initial_state, run_states
-    from twin.trajectory import trajectory_from_states
+    from twin.trajectory import state_fields
 
     case = load_case("uprm", {"simulation": {"duration_s": 2.3 * CHUNK_STEPS * 1e-5, "output_every": 7}})
     forces = step_forces(case, case.dt * np.arange(case.n_steps + 2))
     chunked = simulate(case, forces=forces)
     qpos, qvel = run_states(case, build_twin(case), forces.wrench[:-1], initial_state(case, forces))
     t = case.dt * np.arange(case.n_steps + 1)
-    whole = trajectory_from_states(case, t[::7], qpos[::7], qvel[::7], forces.force[::7], forces.moment[::7], {})
+    whole = {"t_s": t[::7], **state_fields(case, t[::7], qpos[::7], qvel[::7])}
     for name in ("t_s", *FIELDS):
-        assert np.array_equal(getattr(chunked, name), getattr(whole, name)), name
+        assert np.array_equal(getattr(chunked, name), whole[name]), name
 
 
 def test_stage_timers_leave_the_states_alone_and_a_users_timer_in_place():

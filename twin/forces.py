@@ -41,7 +41,7 @@ class StepForces:
     @property
     def wrench(self) -> np.ndarray:
         """(n, 6) rows as MuJoCo's xfrc_applied expects: force then torque."""
-        return np.hstack([self.force, self.moment])
+        return self.wrench_rows(0, len(self.force))
 
     def wrench_rows(self, begin: int, end: int) -> np.ndarray:
         """Rows begin … end − 1 of `wrench`, without building all of it."""

@@ -26,11 +26,10 @@ import numpy as np
 from mujoco import rollout
 
 from twin.analytic.exact import steady_state
-from twin.kinematics import free_joint_state
 from twin.case import Case
 from twin.errors import SimulationError
 from twin.forces import StepForces, step_forces
-from twin.kinematics import rotation_matrices
+from twin.kinematics import free_joint_state, rotation_matrices
 from twin.mjcf import Twin, build_twin, com_offset, motor_gain
 from twin.trajectory import DOFS, Trajectory, state_fields, trajectory_meta
 
@@ -113,15 +112,13 @@ def initial_state(case: Case, forces: StepForces) -> InitialState:
     return InitialState(qpos=qpos, qvel=qvel, spin_command=case.omega)
 
 
-def excursion_check(case: Case, t: np.ndarray, qpos: np.ndarray) -> None:
-    """Raise SimulationError at the first sample that is non-finite or outside the film."""
-    spin_axis = np.column_stack([
-        2 * (qpos[:, 4] * qpos[:, 6] + qpos[:, 3] * qpos[:, 5]),
-        -2 * (qpos[:, 5] * qpos[:, 6] - qpos[:, 3] * qpos[:, 4]),
-    ])  # ≈ (β, α) for small tilts
+def excursion_check(case: Case, t: np.ndarray, qpos: np.ndarray, rot: np.ndarray) -> None:
+    """Raise SimulationError at the first sample that is non-finite or outside the film
+    (rot: the samples' rotation matrices, whose last column is the spin axis)."""
+    # The spin axis's x and −y are ≈ (β, α) for small tilts.
     lever = max(case.spindle.l1, case.spindle.l2)
     # Film gap used up at the bearing, per DOF: translations directly, tilts at the journal.
-    gap = np.column_stack([qpos[:, 0:3], spin_axis[:, 1] * lever, spin_axis[:, 0] * lever])
+    gap = np.column_stack([qpos[:, 0:3], -rot[:, 1, 2] * lever, rot[:, 0, 2] * lever])
     finite = np.isfinite(qpos).all(axis=1)
     bad = ~finite | (np.abs(np.nan_to_num(gap, nan=np.inf)) > case.spindle.clearance).any(axis=1)
     if not bad.any():
@@ -196,32 +193,29 @@ def motor_command(case: Case, start: InitialState, wrench: np.ndarray) -> np.nda
     return start.spin_command - wrench[:, 5] / motor_gain(case)
 
 
-def state_chunks(case: Case, twin: Twin, wrench: np.ndarray | StepForces, start: InitialState,
-                 method: Method = "loop",
-                 on_chunk: Callable[[int], None] | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray]]:
-    """Integrate a step per wrench row (StepForces: all but its last row, built chunk by
-    chunk), CHUNK_STEPS at a time: yields (k, qpos, qvel) with the states of the rotor frame
-    origin after steps k … k + len(qpos) − 1 (the start is state 0), each chunk checked
-    before it is handed on."""
-    if isinstance(wrench, StepForces):
-        n, rows = len(wrench.force) - 1, wrench.wrench_rows
-    else:
-        n, rows = len(wrench), lambda begin, end: wrench[begin:end]
+def state_chunks(case: Case, twin: Twin, steps: int, wrench_rows: Callable[[int, int], np.ndarray],
+                 start: InitialState, method: Method = "loop",
+                 on_chunk: Callable[[int], None] | None = None) -> Iterator[tuple[int, np.ndarray, np.ndarray, np.ndarray]]:
+    """Integrate `steps` steps, CHUNK_STEPS at a time, taking the wrench of steps
+    begin … end − 1 from wrench_rows(begin, end) as each chunk starts: yields
+    (k, qpos, qvel, rot) with the states of the rotor frame origin after steps
+    k … k + len(qpos) − 1 (the start is state 0) and their rotation matrices, each chunk
+    checked before it is handed on."""
     model = twin.model
     data = mujoco.MjData(model)
     set_rotor_state(case, data, start.qpos, start.qvel)
     offset = com_offset(case)
     runner = _CHUNK_RUNNERS[method]
     dt = model.opt.timestep
-    for begin in range(0, n, CHUNK_STEPS):
-        end = min(begin + CHUNK_STEPS, n)
+    for begin in range(0, steps, CHUNK_STEPS):
+        end = min(begin + CHUNK_STEPS, steps)
         qpos, qvel = np.empty((end - begin, model.nq)), np.empty((end - begin, model.nv))
-        chunk = rows(begin, end)
+        chunk = wrench_rows(begin, end)
         with stage_timers_off():
             runner(model, data, twin.rotor_id, chunk, motor_command(case, start, chunk), qpos, qvel)
         rot = rotation_matrices(qpos[:, 3:7])
         _moved(qpos, qvel, offset, -1.0, rot)
-        excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos)
+        excursion_check(case, dt * np.arange(begin + 1, end + 1), qpos, rot)
         if on_chunk is not None:
             on_chunk(end - begin)
         yield begin + 1, qpos, qvel, rot
@@ -234,7 +228,8 @@ def run_states(case: Case, twin: Twin, wrench: np.ndarray, start: InitialState,
     qpos = np.empty((len(wrench) + 1, twin.model.nq))
     qvel = np.empty((len(wrench) + 1, twin.model.nv))
     qpos[0], qvel[0] = start.qpos, start.qvel
-    for k, p, v, _ in state_chunks(case, twin, wrench, start, method, on_chunk):
+    for k, p, v, _ in state_chunks(case, twin, len(wrench), lambda begin, end: wrench[begin:end], start, method,
+                                   on_chunk):
         qpos[k: k + len(p)], qvel[k: k + len(v)] = p, v
     return qpos, qvel
 
@@ -263,7 +258,7 @@ def simulate(case: Case, *, method: Method | None = None, forces: StepForces | N
     fields = {name: np.empty((len(t), *value.shape[1:])) for name, value in first.items()}
     for name, value in first.items():
         fields[name][0] = value[0]
-    for k, qpos, qvel, rot in state_chunks(case, build_twin(case), forces, start, method, on_chunk):
+    for k, qpos, qvel, rot in state_chunks(case, build_twin(case), n, forces.wrench_rows, start, method, on_chunk):
         keep = slice((-k) % every, None, every)  # the chunk's samples on the output grid
         rows = slice((k + every - 1) // every, (k + len(qpos) - 1) // every + 1)
         for name, value in state_fields(case, t[rows], qpos[keep], qvel[keep], rot[keep]).items():

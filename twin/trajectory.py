@@ -128,11 +128,6 @@ def state_fields(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
             "spin_rate_rad_per_s": qvel[:, 5].copy(), "tool_tip_wp_m": owner(case).tool_tip_wp(t, position, rot)}
 
 
-def trajectory_from_states(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
-                           force: np.ndarray, moment: np.ndarray, meta: dict) -> Trajectory:
-    return Trajectory(t_s=t, **state_fields(case, t, qpos, qvel), force_N=force, moment_N_m=moment, meta=meta)
-
-
 def dof_trajectory(case: Case, t: np.ndarray, q: np.ndarray, force: np.ndarray,
                    moment: np.ndarray, meta: dict) -> Trajectory:
     """A Trajectory from generalized coordinates, spinning at the commanded angle."""
