@@ -12,7 +12,9 @@ from scipy.interpolate import RegularGridInterpolator
 from twin.errors import SurfaceError
 from twin.io import npz_bytes
 
-
+# What a candidate's lower bound may fall short of its height by through rounding alone:
+# heights are ~1e-6 m, their rounding ~1e-22 m.
+BOUND_SLACK_M = 1e-15
 
 
 @dataclass(frozen=True, eq=False)
@@ -112,3 +114,33 @@ def grid(start: float, stop: float, spacing: float) -> np.ndarray:
     if count < 2:
         raise SurfaceError(f"patch: {stop - start:.4g} m is shorter than one grid spacing {spacing:.4g} m")
     return start + spacing * np.arange(count)
+
+
+# --- a grid point's candidate cuts, nearest first (the generators' lower envelopes) ----
+
+def lower_outward(best: np.ndarray, points: np.ndarray, ways, bound, height) -> np.ndarray:
+    """Lower best[points] by further candidates, nearest first. Each way is a sequence of
+    candidate steps along which the lower bound bound(points, step) never decreases, so a
+    point drops out of a way at the first step whose bound is not below its best.
+    height(points, step) is then evaluated only for the candidates that can still be
+    lowest, and the minimum is the same bits as over them all."""
+    for way in ways:
+        active = points
+        for step in way:
+            active = active[bound(active, step) < best[active] + BOUND_SLACK_M]
+            if not active.size:
+                break
+            best[active] = np.minimum(best[active], height(active, step))
+    return best
+
+
+def both_ways(reach: int) -> tuple[range, range]:
+    """Steps ±1 … ±reach from the nearest candidate."""
+    return range(1, reach + 1), range(-1, -reach - 1, -1)
+
+
+def parabolic_floor(distance: np.ndarray, spread: float, radius: float) -> np.ndarray:
+    """A lower bound of radius − √(radius² − d²) (≥ d²/2·radius) wherever |d| ≥ distance −
+    spread; distance may be a bound that says nothing (≤ 0)."""
+    gap = np.maximum(distance - spread, 0.0)
+    return gap * gap / (2 * radius)

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surface.heightmap import Heightmap, SurfaceError, grid
-from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward, nearby_passes, parabolic_floor
+from surface.heightmap import Heightmap, SurfaceError, both_ways, grid, lower_outward, parabolic_floor
+from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, half_chord, nearby_passes
 from twin.case import Case, Patch, RasterMilling
 from twin.trajectory import Trajectory, dof_trajectory
 
@@ -164,19 +164,20 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         k_centre = np.round((feed - shift) / (feed_sign * feed_pitch)) + centre_k
         return j, shift, k_centre, cross - line_offset
 
-    def contact_index(line, sub, feed_step):
-        j, _, k_centre, _ = line
-        return (j[sub] * plan.contacts_per_line + np.clip(k_centre[sub] + feed_step, 0, plan.contacts_per_line - 1)
-                ).astype(int)
+    def along_line(j, k_centre, feed_step):
+        """The contact feed_step contacts from the nearest on line j: (its index k on the
+        line, its index in the cut)."""
+        k = np.clip(k_centre + feed_step, 0, plan.contacts_per_line - 1)
+        return k, (j * plan.contacts_per_line + k).astype(int)
 
     def contact(feed, line, feed_step):
         """Contact index and the point's offsets (dy, dz) from its arc bottom, for the
         contact feed_step contacts along the line from the nearest."""
         j, shift, k_centre, across = line
-        k = np.clip(k_centre + feed_step, 0, plan.contacts_per_line - 1)
+        k, c = along_line(j, k_centre, feed_step)
         feed_c = (k - centre_k) * feed_sign * feed_pitch + shift
         along, across = feed - feed_c, np.broadcast_to(across, k.shape)
-        return ((j * plan.contacts_per_line + k).astype(int), *((along, across) if horizontal else (across, along)))
+        return (c, *((along, across) if horizontal else (across, along)))
 
     # one contiguous column per axis: a gather from it is several times faster
     bottom_columns, rate_columns = ([np.ascontiguousarray(a[:, i]) for i in range(3)] for a in (at_bottom, rate))
@@ -208,8 +209,8 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     spread_y, spread_z = (float(np.max(np.abs(at_bottom[:, i])) + np.max(np.abs(rate[:, i])) * lead_max)
                           for i in (1, 2))
     sag = np.abs(rate[:, 0]) * lead_max / r_swing  # κ per contact
-    reach = at_bottom[:, 0] - depth  # per contact
-    sag_max, reach_min = float(np.max(sag)), float(np.min(reach))
+    bottom = at_bottom[:, 0] - depth  # per contact: the arc bottom's height
+    sag_max, bottom_min = float(np.max(sag)), float(np.min(bottom))
 
     def cut_floor(dy, dz, k):
         """Lower bound of arc + nose − κ·|dy| for |dy| ≥ dy, |dz| ≥ dz (bounds that may say
@@ -226,28 +227,27 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         along the feed alike, which with its own sag and reach bounds its height."""
         everyone = np.arange(len(feed))
 
-        def line_minimum(points, line_step):
-            """The lowest cut of this line (nearest contact first) and each point's offset
-            across to it."""
+        def line_minimum(points, line_step, best):
+            """The lowest cut of this line (nearest contact first, pruned against the
+            points' best so far) and each point's offset across to it."""
             at = feed[points]
             line = line_of(at, cross[points], line_step)
             c, dy, dz = contact(at, line, 0)
             along, across = (np.abs(dy), np.abs(dz)) if horizontal else (np.abs(dz), np.abs(dy))
-            low = np.minimum(best[points], height(c, dy, dz))
+            low = np.minimum(best, height(c, dy, dz))
 
             def bound(sub, s):
-                k = contact_index(line, sub, s)
-                return cut_floor(*as_dy_dz(abs(s) * feed_pitch - along[sub], across[sub]), sag[k]) + reach[k]
+                _, k = along_line(line[0][sub], line[2][sub], s)
+                return cut_floor(*as_dy_dz(abs(s) * feed_pitch - along[sub], across[sub]), sag[k]) + bottom[k]
 
             return lower_outward(low, np.arange(len(points)), both_ways(feed_neighbours), bound,
                                  lambda sub, s: height(*contact(at[sub], [a[sub] for a in line], s))), across
 
-        best = np.full(len(feed), np.inf)
-        best, across = line_minimum(everyone, 0)
+        best, across = line_minimum(everyone, 0, np.full(len(feed), np.inf))
         return lower_outward(best, everyone, both_ways(line_neighbours),
                              lambda sub, s: cut_floor(*as_dy_dz(0.0, abs(s) * line_pitch - across[sub]), sag_max)
-                             + reach_min,
-                             lambda sub, s: line_minimum(sub, s)[0])
+                             + bottom_min,
+                             lambda sub, s: line_minimum(sub, s, best[sub])[0])
 
     # Rows along the feed direction's cross axis; columns along the feed.
     z = np.empty((len(cross_axis), len(feed_axis)))
