@@ -6,17 +6,16 @@ import io
 import math
 import os
 from datetime import datetime, timezone
-
 from typing import TYPE_CHECKING
 
 import numpy as np
 import x3pio
 
-if TYPE_CHECKING:
-    import trimesh
-
 from surface.heightmap import Heightmap
 from twin.figures import figure_png, plt
+
+if TYPE_CHECKING:
+    import trimesh
 
 MESH_MAX_SIDE = 400  # points per side: a mesh is for looking at, the npz/x3p keep every point
 

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from surface.export import png_bytes, stl_bytes, stl_exaggeration, surface_figure, x3p_bytes
+from surface.export import png_bytes, stl_bytes, surface_figure, x3p_bytes
 from surface.generate import heightmap
 from surface.heightmap import Heightmap
 from surface.metrics import roughness_nm
@@ -87,10 +87,13 @@ class RunResult(Result):
         return rows
 
 
-def surface_data_files(name: str, surface: Heightmap, title: str, exaggeration: float | None = None) -> dict[str, bytes]:
-    """A patch's files but its image (matplotlib, which wants one thread)."""
+def surface_data_files(name: str, surface: Heightmap, title: str,
+                       exaggeration: float | None = None) -> tuple[dict[str, bytes], float]:
+    """A patch's files but its image (matplotlib, which wants one thread), and the STL's
+    vertical exaggeration."""
+    stl, factor = stl_bytes(surface, exaggeration)
     return {f"surface_{name}.npz": surface.npz_payload(), f"surface_{name}.x3p": x3p_bytes(surface, title),
-            f"surface_{name}.stl": stl_bytes(surface, exaggeration)[0]}
+            f"surface_{name}.stl": stl}, factor
 
 
 @contextlib.contextmanager
@@ -117,8 +120,8 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
     def cut(patch):
         run = simulate(plan.patch_cases[patch.name], on_chunk=on_chunk)
         surface = heightmap(plan.patch_cases[patch.name], run, patch)
-        return surface, surface_data_files(patch.name, surface, f"{case.name}: {patch.name}",
-                                           case.surface.stl_vertical_exaggeration)
+        return surface, *surface_data_files(patch.name, surface, f"{case.name}: {patch.name}",
+                                            case.surface.stl_vertical_exaggeration)
 
     # The case and each patch's cut are independent runs: the cuts run on the other cores
     # (MuJoCo's rollout, the heightmaps' numpy and the archives' zlib release the GIL; each
@@ -130,9 +133,9 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
         trajectory = simulate(case, on_chunk=on_chunk)
         phase("figures")
         motion = motion_figures(case, trajectory)
-        surfaces, runs, files = {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
+        surfaces, runs, exaggeration, files = {}, {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
         for patch in patches:
-            surfaces[patch.name], data_files = cuts[patch.name].result()
+            surfaces[patch.name], data_files, exaggeration[patch.name] = cuts[patch.name].result()
             cut_case = plan.patch_cases[patch.name]
             phase(f"surface {patch.name}")
             runs[patch.name] = {"tool_radius_start_mm": getattr(cut_case.process, "tool_radius_mm", None),
@@ -147,8 +150,7 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
         summary = run_summary(case, trajectory, time.perf_counter() - began)
         if surfaces:
             by_patch = {name: {"roughness": roughness_nm(s), "run": runs[name], "grid_points": int(s.z_m.size),
-                               "stl": {"unit": "mm", "vertical_exaggeration": case.surface.stl_vertical_exaggeration
-                                       or stl_exaggeration(s)}}
+                               "stl": {"unit": "mm", "vertical_exaggeration": exaggeration[name]}}
                         for name, s in surfaces.items()}
             summary["roughness"] = next(iter(by_patch.values()))["roughness"]
             summary["surfaces"] = by_patch

@@ -74,20 +74,15 @@ def bearing_tendons(case: Case) -> list[BearingTendon]:
     # C_uu = 2δ + δ0, C_θθ = C_uu·c² + 2δ·s². Otherwise a damper pair of its own.
     shared = (c_tt - c_uu * centre**2) / (2 * spread2) if spread2 > 0 else -1.0
     if abs(c_ut - c_uu * centre) <= 1e-12 * max(c_uu * abs(front), 1e-300) and 0 <= 2 * shared <= c_uu:
-        tendons = []
-        for axis, direction in (("x", x), ("y", y)):
-            tendons += [BearingTendon(f"radial_{axis}_front", (0.0, 0.0, z_c + front), direction, spring, shared),
-                        BearingTendon(f"radial_{axis}_rear", (0.0, 0.0, z_c + rear), direction, spring, shared)]
-        tendons += [BearingTendon(f"damper_{axis}", (0.0, 0.0, z_c + centre), direction, 0.0, c_uu - 2 * shared)
-                    for axis, direction in (("x", x), ("y", y))]
+        dampers = [("", centre, c_uu - 2 * shared)]
     else:
         damper, d_front, d_rear = _equivalent_pair(s.plane_damping)
-        tendons = []
-        for axis, direction in (("x", x), ("y", y)):
-            tendons += [BearingTendon(f"radial_{axis}_front", (0.0, 0.0, z_c + front), direction, spring, 0.0),
-                        BearingTendon(f"radial_{axis}_rear", (0.0, 0.0, z_c + rear), direction, spring, 0.0),
-                        BearingTendon(f"damper_{axis}_front", (0.0, 0.0, z_c + d_front), direction, 0.0, damper),
-                        BearingTendon(f"damper_{axis}_rear", (0.0, 0.0, z_c + d_rear), direction, 0.0, damper)]
+        shared, dampers = 0.0, [("_front", d_front, damper), ("_rear", d_rear, damper)]
+    axes = (("x", x), ("y", y))
+    tendons = [BearingTendon(f"radial_{axis}{end}", (0.0, 0.0, z_c + height), direction, spring, shared)
+               for axis, direction in axes for end, height in (("_front", front), ("_rear", rear))]
+    tendons += [BearingTendon(f"damper_{axis}{end}", (0.0, 0.0, z_c + height), direction, 0.0, value)
+                for axis, direction in axes for end, height, value in dampers]
     return tendons + [BearingTendon("axial", (0.0, 0.0, z_c), z, s.k_axial, s.c_axial)]
 
 

@@ -11,9 +11,8 @@ Inputs are split into what each part solves exactly:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import functools
+from dataclasses import dataclass
 
 import numpy as np
 
