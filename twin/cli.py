@@ -320,19 +320,13 @@ def frf(case_name, speeds, where, direction, out_dir, assignments, quiet, as_jso
       spindle-twin frf updt --speeds 0,5000 --site axis:60 --direction x --out runs/frf
     """
     from twin.campbell_diagram import parse_speeds
-    from twin.frequency_response import frf as run_frf
+    from twin.frequency_response import axis_height_mm, frf as run_frf
 
     case = _load(case_name, assignments)
     speed_list = parse_speeds(speeds)
     if len(speed_list) > 10:
         raise CaseError(f"--speeds {speeds!r}: {len(speed_list)} speeds; at most 10 curves in one FRF plot")
-    if where != "tool":
-        try:
-            height = float(where.removeprefix("axis:")) if where.startswith("axis:") else math.nan
-        except ValueError:
-            height = math.nan
-        if not (math.isfinite(height) and abs(height) <= 1000):
-            raise CaseError(f"--site {where!r}: 'tool' or 'axis:H' with H in -1000..1000 mm from the CoM")
+    axis_height_mm(where)  # a bad site is refused before the folder is touched
     out_dir = _out_path(out_dir, f"{case.name}-frf")
     with OutputFolder(out_dir) as folder, _progress(len(speed_list), quiet, unit="speed", desc="FRF") as bar:
         folder.commit(run_frf(case, speed_list, where, direction, on_speed=lambda: bar.update(1)).files())

@@ -28,6 +28,7 @@ import numpy as np
 from twin import plots
 from twin.analytic.exact import RotorMode, exact_rotor, rotor_modes
 from twin.case import Case, nice_floor
+from twin.errors import CaseError
 from twin.figures import figure_png
 from twin.identification import model_order
 from twin.identify import free_response, pencil_poles
@@ -41,16 +42,30 @@ AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 POINTS = 1500
 
 
+def axis_height_mm(where: str) -> float | None:
+    """H of a site "axis:H" (mm from the CoM), None for "tool"; CaseError for anything else."""
+    if where == "tool":
+        return None
+    try:
+        height = float(where.removeprefix("axis:")) if where.startswith("axis:") else math.nan
+    except ValueError:
+        height = math.nan
+    if not (math.isfinite(height) and abs(height) <= 1000):
+        raise CaseError(f"--site {where!r}: 'tool' or 'axis:H' with H in -1000..1000 mm from the CoM")
+    return height
+
+
 def site(case: Case, where: str = "tool", direction: str | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(point from the CoM, unit direction) of an FRF site: "tool" (the tool tip, spindle at
     angle 0, default along the surface normal) or "axis:H" (the spin axis H mm from the CoM)."""
     s = case.spindle
     axis = direction or "xyz"[owner(case).normal_axis]
-    if where == "tool":
+    height = axis_height_mm(where)
+    if height is None:
         _, position = owner(case).tool_site()
         point = np.array(position) - np.array([0.0, 0.0, s.com_axial_offset])
     else:
-        point = np.array([0.0, 0.0, float(where.removeprefix("axis:")) * 1e-3])
+        point = np.array([0.0, 0.0, height * 1e-3])
     return point, np.array(AXES[axis])
 
 
