@@ -77,11 +77,19 @@ def rotations(alpha: np.ndarray, beta: np.ndarray, phi: np.ndarray) -> np.ndarra
     """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3), multiplied out in closed form."""
     ca, sa, cb, sb, cp, sp = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta), np.cos(phi), np.sin(phi)
     sa_sb, ca_sb = sa * sb, ca * sb
-    rot = np.empty((len(alpha), 3, 3))
-    rot[:, 0, 0], rot[:, 0, 1], rot[:, 0, 2] = cb * cp, -cb * sp, sb
-    rot[:, 1, 0], rot[:, 1, 1], rot[:, 1, 2] = sa_sb * cp + ca * sp, ca * cp - sa_sb * sp, -sa * cb
-    rot[:, 2, 0], rot[:, 2, 1], rot[:, 2, 2] = sa * sp - ca_sb * cp, ca_sb * sp + sa * cp, ca * cb
-    return rot
+    # Built element-major, each element one contiguous pass (twice as fast as strided
+    # writes into (N, 3, 3)), and handed out as an (N, 3, 3) view.
+    rot = np.empty((3, 3, len(alpha)))
+    np.multiply(cb, cp, out=rot[0, 0])
+    np.multiply(-cb, sp, out=rot[0, 1])
+    rot[0, 2] = sb
+    np.add(sa_sb * cp, ca * sp, out=rot[1, 0])
+    np.subtract(ca * cp, sa_sb * sp, out=rot[1, 1])
+    np.multiply(-sa, cb, out=rot[1, 2])
+    np.subtract(sa * sp, ca_sb * cp, out=rot[2, 0])
+    np.add(ca_sb * sp, sa * cp, out=rot[2, 1])
+    np.multiply(ca, cb, out=rot[2, 2])
+    return rot.transpose(2, 0, 1)
 
 
 def axis_point(case: Case, position: np.ndarray, tilt: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:

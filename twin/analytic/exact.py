@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.analytic.linear import Harmonic, LinearRotor
+from twin.analytic.linear import Harmonic, LinearRotor, zoh_gain, compiled
 from twin.case import Case
 from twin.errors import CaseError
 from twin.forces import StepForces, step_forces
@@ -175,32 +175,128 @@ def steady_state(case: Case, forces: StepForces) -> np.ndarray:
     x0 = rotor.periodic_state(case.dt, drive, unbalance(case))
     if case.spindle.e == 0:
         return x0
-    t = case.dt * np.arange(len(drive) + 1)
-    orbit = rotor.response(t, x0, drive, unbalance(case))
-    return x0 + rotor.periodic_state(case.dt, _offset_coupling(case, rotor, t, orbit, drive))
+    coupling = np.zeros_like(drive)
+    _coupled_positions(case, rotor, x0, drive, len(drive) + 1, coupling)
+    return x0 + rotor.periodic_state(case.dt, coupling)
 
 
-def _offset_coupling(case: Case, rotor: LinearRotor, t: np.ndarray, state: np.ndarray,
-                     drive: np.ndarray) -> np.ndarray:
-    """Step-held first-order CoM-offset forces evaluated on the zeroth-order response.
+def _coupled_positions(case: Case, rotor: LinearRotor, x0: np.ndarray, drive: np.ndarray, samples: int,
+                       coupling: np.ndarray | None = None) -> np.ndarray:
+    """q (samples, 5) on the grid k·dt from x0 under the step-held drive (samples − 1
+    rows) and the unbalance, with the CoM-offset coupling to first order, in one compiled
+    pass; coupling, where given, receives the step-held coupling forces.
 
     With the CoM at p + e·u(φ) + e(α sin φ − β cos φ)·ẑ, Newton gives an axial force
-    −m·e·d²/dt²(α sin φ − β cos φ); Euler about the CoM adds −e·u × F_axial."""
-    s = case.spindle
-    q, qd = state[:, :5], state[:, 5:]
-    applied = np.vstack([drive, drive[-1:]]) + sum((h.at(t) for h in unbalance(case)), 0.0)
-    qdd = (applied - qd @ rotor.damping.T - q @ rotor.stiffness.T) @ np.linalg.inv(rotor.mass).T
-    w = case.omega
-    sin, cos = np.sin(w * t), np.cos(w * t)
-    alpha, beta = q[:, 3], q[:, 4]
-    lift = (qdd[:, 3] * sin + 2 * qd[:, 3] * w * cos - alpha * w**2 * sin
-            - qdd[:, 4] * cos + 2 * qd[:, 4] * w * sin + beta * w**2 * cos)
-    axial_film = -(q @ rotor.stiffness[2] + qd @ rotor.damping[2])
-    coupling = np.zeros_like(q)
-    coupling[:, 2] = -s.m * s.e * lift
-    coupling[:, 3] = -s.e * sin * axial_film
-    coupling[:, 4] = s.e * cos * axial_film
-    return 0.5 * (coupling[1:] + coupling[:-1])
+    −m·e·d²/dt²(α sin φ − β cos φ) = −m·e·(sin φ·L1 + cos φ·L2), L1 = α̈ − Ω²α + 2Ωβ̇,
+    L2 = 2Ωα̇ − β̈ + Ω²β; Euler about the CoM adds −e·u × F_axial, F_axial = −(K₂·q + D₂·q̇).
+    Evaluated on the zeroth-order response at the samples, averaged over each step and
+    held, they drive a second modal response (first order in e, leaving O((e/a)²)). L1,
+    L2 and F_axial are linear in the modal coordinates, the harmonic and the held drive:
+    their rows are formed once here, and the pass evaluates three dot products a sample."""
+    lam, vec, vec_inv, modal_input = rotor.modes()
+    dt, w, e = case.dt, case.omega, case.spindle.e
+    harmonics = unbalance(case)
+    force_phasor = sum((h.amplitude for h in harmonics), np.zeros(5, dtype=complex))
+    phasor = sum((rotor.harmonic_phasor(h) for h in harmonics), np.zeros(10, dtype=complex))
+    m_inv = np.linalg.inv(rotor.mass)
+    # y = (q, q̇, q̈) from the state and the applied force: q̈ = M⁻¹(f − D q̇ − K q).
+    to_y = np.vstack([np.eye(10), -m_inv @ np.hstack([rotor.stiffness, rotor.damping])])
+    force_to_y = np.vstack([np.zeros((10, 5)), m_inv])
+    rows = np.zeros((3, 15))
+    rows[0, [13, 3, 9]] = 1.0, -w**2, 2 * w  # L1
+    rows[1, [8, 14, 4]] = 2 * w, -1.0, w**2  # L2
+    rows[2, :10] = -np.concatenate([rotor.stiffness[2], rotor.damping[2]])  # F_axial
+    gain = zoh_gain(lam, dt)[:, None]
+    eta0 = vec_inv @ (x0 - phasor.real)
+    store = coupling is not None
+    out = np.empty((samples, 5))
+    _coupled_kernel()(np.exp(lam * dt), modal_input * gain, eta0, np.ascontiguousarray(drive, dtype=float),
+                      np.ascontiguousarray(vec[:5]), phasor[:5].copy(), rows @ to_y @ vec,
+                      rows @ (to_y @ phasor + force_to_y @ force_phasor), rows @ force_to_y,
+                      np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e,
+                      out, coupling if store else np.zeros((0, 5)), store)
+    return out
+
+
+def _coupled_kernel():
+    return compiled(_define_coupled_kernel)
+
+
+def _define_coupled_kernel(njit):
+    import math as m
+
+    @njit
+    def coupled_positions(z, drive_gain, eta, drive, shape_q, phasor_q, rows, rows_harmonic, rows_drive,
+                          coupling_gain, angle_step, mass_e, e, out, coupling, store):
+        """out[k] = Re(shape_q·(η_k + η2_k) + phasor_q·e^{iφ_k}), φ_k = k·angle_step, with
+        η_k+1 = z·η_k + drive_gain·drive_k and η2_k = z·η2_k−1 + coupling_gain·½(c_k−1 + c_k),
+        c_k = (−m·e·(sin φ·L1 + cos φ·L2), −e·sin φ·F_a, e·cos φ·F_a) from
+        (L1, L2, F_a) = Re(rows·η_k + rows_harmonic·e^{iφ_k}) + rows_drive·drive_k."""
+        modes, inputs, steps = len(z), drive.shape[1], drive.shape[0]
+        er, ei = eta.real.copy(), eta.imag.copy()
+        fr, fi = np.zeros(modes), np.zeros(modes)
+        zr, zi = z.real.copy(), z.imag.copy()
+        gr, gi = drive_gain.real.copy(), drive_gain.imag.copy()
+        cr, ci = coupling_gain.real.copy(), coupling_gain.imag.copy()
+        sr, si = shape_q.real.copy(), shape_q.imag.copy()
+        rr, ri = rows.real.copy(), rows.imag.copy()
+        previous = np.zeros(3)
+        now = np.zeros(3)
+        values = np.zeros(3)
+        cos_step, sin_step = m.cos(angle_step), m.sin(angle_step)
+        cos, sin = 1.0, 0.0
+        for k in range(out.shape[0]):
+            # The spin phase by rotation, re-anchored every 256 samples (drift < 1e-13).
+            if k % 256 == 0:
+                cos, sin = m.cos(k * angle_step), m.sin(k * angle_step)
+            if e != 0.0:
+                held = min(k, steps - 1)
+                for r in range(3):
+                    value = rows_harmonic[r].real * cos - rows_harmonic[r].imag * sin
+                    for j in range(modes):
+                        value += rr[r, j] * er[j] - ri[r, j] * ei[j]
+                    for i in range(inputs):
+                        value += rows_drive[r, i] * drive[held, i]
+                    values[r] = value
+                now[0] = -mass_e * (sin * values[0] + cos * values[1])
+                now[1] = -e * sin * values[2]
+                now[2] = e * cos * values[2]
+                if k > 0:
+                    for j in range(modes):
+                        ur = 0.0
+                        ui = 0.0
+                        for r in range(3):
+                            held_force = 0.5 * (previous[r] + now[r])
+                            ur += cr[j, r] * held_force
+                            ui += ci[j, r] * held_force
+                        real = zr[j] * fr[j] - zi[j] * fi[j] + ur
+                        fi[j] = zr[j] * fi[j] + zi[j] * fr[j] + ui
+                        fr[j] = real
+                    if store:
+                        for r in range(3):
+                            coupling[k - 1, 2 + r] = 0.5 * (previous[r] + now[r])
+                for r in range(3):
+                    previous[r] = now[r]
+            for d in range(5):
+                value = phasor_q[d].real * cos - phasor_q[d].imag * sin
+                for j in range(modes):
+                    value += sr[d, j] * (er[j] + fr[j]) - si[d, j] * (ei[j] + fi[j])
+                out[k, d] = value
+            for j in range(modes):
+                ur = 0.0
+                ui = 0.0
+                if k < steps:
+                    for i in range(inputs):
+                        ur += gr[j, i] * drive[k, i]
+                        ui += gi[j, i] * drive[k, i]
+                real = zr[j] * er[j] - zi[j] * ei[j] + ur
+                ei[j] = zr[j] * ei[j] + zi[j] * er[j] + ui
+                er[j] = real
+            next_cos = cos * cos_step - sin * sin_step
+            sin = sin * cos_step + cos * sin_step
+            cos = next_cos
+
+    return coupled_positions
 
 
 def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:
@@ -211,10 +307,7 @@ def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:
     forces = forces or step_forces(case, case.dt * np.arange(n + 2))
     rotor = exact_rotor(case)
     x0 = steady_state(case, forces) if case.simulation.start == "steady" else np.zeros(10)
-    drive = wrench_to_dof(forces.force[:n], forces.moment[:n])
-    state = rotor.response(t, x0, drive, unbalance(case))
-    if case.spindle.e > 0:
-        state = state + rotor.response(t, np.zeros(10), _offset_coupling(case, rotor, t, state, drive))
+    q = _coupled_positions(case, rotor, x0, wrench_to_dof(forces.force[:n], forces.moment[:n]), n + 1)
     every = case.simulation.output_every
-    return dof_trajectory(case, t[::every], state[::every, :5], forces.force[: n + 1: every],
+    return dof_trajectory(case, t[::every], q[::every], forces.force[: n + 1: every],
                           forces.moment[: n + 1: every], trajectory_meta(case, "exact", "modal"))

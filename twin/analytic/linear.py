@@ -109,7 +109,7 @@ class LinearRotor:
         for i, h in enumerate(harmonics):
             np.cos(h.omega * t, out=basis[:, 2 * modes + i])
             np.sin(h.omega * t, out=basis[:, 2 * modes + count + i])
-        _modal_recursion()(np.exp(lam * dt), modal_input * _zoh_gain(lam, dt)[:, None],
+        _modal_recursion()(np.exp(lam * dt), modal_input * zoh_gain(lam, dt)[:, None],
                          vec_inv @ (x0 - phasors.real.sum(axis=0)), force, basis)
         return basis @ np.vstack([vec.real.T, -vec.imag.T, phasors.real, -phasors.imag])
 
@@ -119,7 +119,7 @@ class LinearRotor:
         step-held forces) repeats forever, plus the harmonics (periodic with it)."""
         lam, vec, _, modal_input = self.modes()
         z = np.exp(lam * dt)
-        drive = (zoh_force @ modal_input.T) * _zoh_gain(lam, dt)
+        drive = (zoh_force @ modal_input.T) * zoh_gain(lam, dt)
         steps = len(zoh_force)
         # η* = Σ_k z^(N−1−k)·drive_k / (1 − z^N): the fixed point of one period's map.
         powers = z[None, :] ** np.arange(steps - 1, -1, -1)[:, None]
@@ -128,17 +128,26 @@ class LinearRotor:
         return np.real(vec @ eta) + particular
 
 
-def _zoh_gain(lam: np.ndarray, dt: float) -> np.ndarray:
+def zoh_gain(lam: np.ndarray, dt: float) -> np.ndarray:
     """∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt."""
     return np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
 
 
 @functools.cache
-def _modal_recursion():
-    """The compiled kernel (numba loads, or reads its cache, on first use only)."""
+def compiled(define):
+    """The kernel that define(njit) builds, compiled: numba loads (or reads its cache) on
+    the first use only, so importing the engines stays quick."""
     import numba
 
-    @numba.njit(cache=True, nogil=True)
+    return define(numba.njit(cache=True, nogil=True))
+
+
+def _modal_recursion():
+    return compiled(_define_modal_recursion)
+
+
+def _define_modal_recursion(njit):
+    @njit
     def modal_recursion(z, drive_gain, eta, force, basis):
         """basis[k, :m], basis[k, m:2m] = Re η_k, Im η_k, with η_k+1 = z·η_k + drive_gain·force_k
         (no drive past the last force row): the one sequential part, in a compiled pass."""
