@@ -7,7 +7,6 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
 from twin.errors import SurfaceError
 from twin.io import npz_bytes
@@ -66,6 +65,8 @@ class Heightmap:
                   & (points[:, 1] >= self.x_m[0]) & (points[:, 1] <= self.x_m[-1]))
         if not inside.all():
             raise SurfaceError(f"circle radius = {radius * 1e3:.4g} mm: leaves the patch")
+        from scipy.interpolate import RegularGridInterpolator  # a third of a second to import: on use only
+
         interp = RegularGridInterpolator((self.y_m, self.x_m), self.z_m)
         return angle, interp(points)
 

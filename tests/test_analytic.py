@@ -10,9 +10,10 @@ from scipy.linalg import expm
 
 from conftest import free_case
 from twin.analytic import thesis
-from twin.analytic.exact import classify_modes, exact_rotor
+from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact, unbalance, wrench_to_dof
 from twin.analytic.linear import Harmonic
 from twin.case import load_case
+from twin.forces import step_forces
 
 TABLE_5_4 = {2000: (1961, 1993), 3000: (1953, 2001), 4000: (1945, 2009), 5000: (1937, 2017),
              6000: (1929, 2025), 7000: (1921, 2033), 8000: (1913, 2041)}
@@ -181,6 +182,41 @@ def test_modal_zoh_solution_against_a_second_integrator():
     reference = np.array(states)
     for i in range(5):
         assert np.abs(modal[:, i] - reference[:, i]).max() <= 1e-8 * np.ptp(reference[:, i]), i
+
+
+def test_com_offset_coupling_is_newtons_axial_force_on_the_offset_com():
+    """The exact engine's first-order CoM-offset part against the same physics written
+    independently: Newton's axial force −m·e·d²/dt²(α sin φ − β cos φ) by finite
+    differences of the zeroth-order tilts (not the engine's modal rows), the axial film
+    force −(K₂·q + D₂·q̇) acting e off the CoM, held over each step as their mean, and
+    the response to that through the generic modal solution."""
+    case = load_case("updt", {"simulation": {"duration_s": 0.01, "dt_s": 2e-6},
+                              "spindle": {"unbalance_um": 20.0, "couple_unbalance_urad": 30.0}})
+    rotor = exact_rotor(case)
+    n, dt, w, s = case.n_steps, case.dt, case.omega, case.spindle
+    t = dt * np.arange(n + 1)
+    forces = step_forces(case, dt * np.arange(n + 2))
+    drive = wrench_to_dof(forces.force[:n], forces.moment[:n])
+    zeroth = rotor.response(t, np.zeros(10), drive, unbalance(case))
+    q, qd = zeroth[:, :5], zeroth[:, 5:]
+    lean = q[:, 3] * np.sin(w * t) - q[:, 4] * np.cos(w * t)
+    # Second differences, one-sided at the ends (the cut starts at t = 0: the right limit).
+    lift = np.empty_like(lean)
+    lift[1:-1] = lean[:-2] - 2 * lean[1:-1] + lean[2:]
+    lift[0] = 2 * lean[0] - 5 * lean[1] + 4 * lean[2] - lean[3]
+    lift[-1] = 2 * lean[-1] - 5 * lean[-2] + 4 * lean[-3] - lean[-4]
+    lift /= dt**2
+    film = -(q @ rotor.stiffness[2] + qd @ rotor.damping[2])
+    coupling = np.zeros((n + 1, 5))
+    coupling[:, 2] = -s.m * s.e * lift
+    coupling[:, 3], coupling[:, 4] = -s.e * np.sin(w * t) * film, s.e * np.cos(w * t) * film
+    first = rotor.response(t, np.zeros(10), 0.5 * (coupling[1:] + coupling[:-1]))[:, :5]
+    engine = simulate_exact(case, forces)
+    found = np.column_stack([engine.position_m, engine.tilt_rad]) - q  # z, α, β: the same at the frame origin
+    for i in (2, 3, 4):
+        assert np.ptp(first[:, i]) > 1e-7 * np.ptp(q[:, i]), i  # the coupling is resolved here
+        # Differences are second order: (ω_tilt·dt)²/12 ≈ 5e-5 of the tilt's part.
+        assert np.abs(found[:, i] - first[:, i]).max() <= 3e-4 * np.ptp(first[:, i]), i
 
 
 def test_thesis_engine_updt_tilt_vibrates_at_the_srf_with_the_rederived_amplitude():

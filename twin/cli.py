@@ -8,6 +8,7 @@ locked by another run); 70 an internal error (one line here, the traceback in a 
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -176,6 +177,17 @@ def main() -> None:
       spindle-twin run uprm --duration 0.2 --out runs/uprm
       spindle-twin mjcf updt -o updt.xml
     """
+
+
+def console() -> None:
+    """The `spindle-twin` console script: the CLI, whose outputs are written and closed by
+    the time it exits, then an exit without the interpreter's last garbage collections
+    over every object the loaded libraries hold (a third of a second after a run with
+    matplotlib, SciPy, MuJoCo and Rerun loaded): frozen objects are left to the OS."""
+    try:
+        main()
+    finally:
+        gc.freeze()
 
 
 @main.command()

@@ -8,25 +8,23 @@ import contextlib
 import json
 import os
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from surface.export import png_bytes, stl_bytes, surface_figure, x3p_bytes
 from surface.generate import heightmap
 from surface.heightmap import Heightmap
-from surface.metrics import roughness_nm
-from twin import plots
 from twin.case import Case, parse_case
 from twin.io import json_bytes
 from twin.preflight import RunPlan, plan_run
-from twin.report import report_files
 from twin.results import Result, rows_dataframe
-from twin.run_report import characteristic_marks, motion_figures, run_blocks
 from twin.simulation import simulate
-from twin.summary import run_summary
 from twin.trajectory import Trajectory
+
+# The figures, the report and the surface files load inside run_job once the cuts have
+# started (matplotlib and SciPy take most of a second to import, which the cuts' GIL-free
+# rollouts use on the other core), and in the plot methods on use.
 
 
 @dataclass(frozen=True, eq=False)
@@ -67,15 +65,24 @@ class RunResult(Result):
                                for name, entry in self.summary.get("surfaces", {}).items()])
 
     def plot_time_histories(self):
+        from twin import plots
+
         return plots.time_histories({"twin": self.trajectory}, self.case.name)
 
     def plot_spectra(self):
+        from twin import plots
+        from twin.run_report import characteristic_marks
+
         return plots.spectra({"twin": self.trajectory}, characteristic_marks(self.case), self.case.name)
 
     def plot_orbits(self):
+        from twin import plots
+
         return plots.orbits({"twin": self.trajectory}, self.case.name)
 
     def plot_surface(self, name: str):
+        from surface.export import surface_figure
+
         return surface_figure(self.surfaces[name], f"{self.case.name}: {name}")
 
     def headline(self):
@@ -91,6 +98,8 @@ def surface_data_files(name: str, surface: Heightmap, title: str,
                        exaggeration: float | None = None) -> tuple[dict[str, bytes], float]:
     """A patch's files but its image (matplotlib, which wants one thread), and the STL's
     vertical exaggeration."""
+    from surface.export import stl_bytes, x3p_bytes
+
     stl, factor = stl_bytes(surface, exaggeration)
     return {f"surface_{name}.npz": surface.npz_payload(), f"surface_{name}.x3p": x3p_bytes(surface, title),
             f"surface_{name}.stl": stl}, factor
@@ -131,22 +140,34 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
     with ThreadPoolExecutor(max(1, min(os.cpu_count() or 1, len(patches)))) as pool, _cancelled_on_error(pool):
         cuts = {patch.name: pool.submit(cut, patch) for patch in patches}
         trajectory = simulate(case, on_chunk=on_chunk)
+        from surface.export import png_bytes
+        from surface.metrics import roughness_nm
+        from twin.report import report_files
+        from twin.run_report import motion_figures, run_blocks
+        from twin.summary import run_summary
+
         phase("figures")
         motion = motion_figures(case, trajectory)
+        if with_recording:
+            # Rerun and the meshes load only for a recording, here while the cuts still run.
+            from twin.record import recording_bytes
+        # Each surface's image is drawn as its cut finishes; the files go in patch order.
+        finished = {}
+        names = {future: name for name, future in cuts.items()}
+        for future in as_completed(names):
+            surface, data_files, factor = future.result()
+            phase(f"surface {names[future]}")
+            finished[names[future]] = (surface, data_files, factor,
+                                       png_bytes(surface, f"{case.name}: {names[future]}"))
         surfaces, runs, exaggeration, files = {}, {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
         for patch in patches:
-            surfaces[patch.name], data_files, exaggeration[patch.name] = cuts[patch.name].result()
+            surfaces[patch.name], data_files, exaggeration[patch.name], png = finished[patch.name]
             cut_case = plan.patch_cases[patch.name]
-            phase(f"surface {patch.name}")
             runs[patch.name] = {"tool_radius_start_mm": getattr(cut_case.process, "tool_radius_mm", None),
                                 "duration_s": cut_case.simulation.duration_s}
             files.update(data_files)
-            files[f"surface_{patch.name}.png"] = png_bytes(surfaces[patch.name], f"{case.name}: {patch.name}")
-        recording = None
-        if with_recording:
-            from twin.record import recording_bytes  # Rerun and the meshes load only for a recording
-
-            recording = pool.submit(recording_bytes, case, trajectory, surfaces)
+            files[f"surface_{patch.name}.png"] = png
+        recording = pool.submit(recording_bytes, case, trajectory, surfaces) if with_recording else None
         summary = run_summary(case, trajectory, time.perf_counter() - began)
         if surfaces:
             by_patch = {name: {"roughness": roughness_nm(s), "run": runs[name], "grid_points": int(s.z_m.size),
