@@ -81,7 +81,7 @@
   </tendon>
 
   <actuator>
-    <general name="spindle_motor" site="spin_axis" gear="0 0 0 0 0 1" input="vel" biastype="affine" gainprm="0.314159" biasprm="0 0 -0.314159"/>
+    <general name="spindle_motor" joint="rotor_free" gear="0 0 0 0 0 1" input="vel" biastype="affine" gainprm="0.314159" biasprm="0 0 -0.314159"/>
   </actuator>
 
   <keyframe>

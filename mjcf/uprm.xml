@@ -82,7 +82,7 @@
   </tendon>
 
   <actuator>
-    <general name="spindle_motor" site="spin_axis" gear="0 0 0 0 0 1" input="vel" biastype="affine" gainprm="1.5708" biasprm="0 0 -1.5708"/>
+    <general name="spindle_motor" joint="rotor_free" gear="0 0 0 0 0 1" input="vel" biastype="affine" gainprm="1.5708" biasprm="0 0 -1.5708"/>
   </actuator>
 
   <keyframe>

@@ -30,7 +30,8 @@ def test_plain_mujoco_loads_the_preset_with_the_twin_layout(preset):
     assert not np.any(model.geom_contype) and not np.any(model.geom_conaffinity)
     np.testing.assert_array_equal(model.opt.gravity, 0.0)
     motor = model.actuator("spindle_motor")
-    assert motor.trntype == mujoco.mjtTrn.mjTRN_SITE
+    # Torque about the free joint's last DOF: the rotation about the body's z, the spin axis.
+    assert motor.trntype == mujoco.mjtTrn.mjTRN_JOINT and motor.trnid[0] == free[0]
     np.testing.assert_array_equal(motor.gear, [0, 0, 0, 0, 0, 1])
     # Every tendon ends on a rotor site on the spin axis, so spinning cannot wind it up.
     rotor = model.body("rotor").id

@@ -298,10 +298,10 @@ def test_case_names_become_safe_path_parts(tmp_path, monkeypatch):
 
 
 def test_an_unexpected_failure_is_one_line_and_a_log(tmp_path, monkeypatch):
-    import twin.job
+    import twin.summary
 
     monkeypatch.setenv("SPINDLE_TWIN_LOG_DIR", str(tmp_path / "logs"))
-    monkeypatch.setattr(twin.job, "run_summary", lambda *a: 1 / 0)
+    monkeypatch.setattr(twin.summary, "run_summary", lambda *a: 1 / 0)
     result = CliRunner().invoke(main, ["run", "updt", "--duration", "0.001", "--no-surface", "--quiet",
                                                        "--out", str(tmp_path / "o")])
     assert result.exit_code == 70 and "internal error" in result.stderr

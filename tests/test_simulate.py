@@ -25,6 +25,37 @@ def test_rollout_and_the_step_loop_give_the_same_bits(preset):
         assert np.array_equal(getattr(loop, name), getattr(batch, name)), name
 
 
+@pytest.mark.parametrize("preset", ["updt", "uprm"])
+def test_the_engines_model_steps_the_mjcf_files_bits(preset):
+    """The engines compile the spec without its presentation (visual geoms, camera,
+    lights, keyframe): the MJCF file's spec, with them, steps the same bits under the
+    same wrenches and set-points."""
+    import mujoco
+
+    from twin.kinematics import rotation_matrices
+    from twin.mjcf import build_spec, build_twin, com_offset
+    from twin.simulation import initial_state, motor_command, run_states, set_rotor_state
+
+    case = load_case(preset, {"simulation": {"duration_s": 0.01}})
+    forces = step_forces(case, case.dt * np.arange(case.n_steps + 2))
+    start = initial_state(case, forces)
+    engine, _ = run_states(case, build_twin(case), forces.wrench[:-1], start)
+    model = build_spec(case).compile()
+    assert model.ngeom > 0 and model.ncam == 1 and model.nlight == 2  # the file's presentation
+    data = mujoco.MjData(model)
+    set_rotor_state(case, data, start.qpos, start.qvel)
+    rotor = model.body("rotor").id
+    states = [data.qpos.copy()]
+    for wrench, command in zip(forces.wrench[:-1], motor_command(case, start, forces.wrench[:-1])):
+        data.xfrc_applied[rotor], data.ctrl[0] = wrench, command
+        mujoco.mj_step(model, data)
+        states.append(data.qpos.copy())
+    # The engine reports the rotor frame origin; the file's qpos is the body frame on the CoM.
+    file_qpos = np.array(states)
+    file_qpos[:, :3] -= rotation_matrices(file_qpos[:, 3:7]) @ com_offset(case)
+    assert np.array_equal(file_qpos, engine)
+
+
 def test_same_inputs_give_bit_identical_trajectories():
     case = load_case("uprm", {"simulation": {"duration_s": 0.01},
                               "forces": {"fluctuation_rms_percent": 5.0}})

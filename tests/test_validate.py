@@ -43,7 +43,8 @@ def test_validate_passes_on_the_presets(validation):
         assert checks[f"history_{dof}"]["twin"] <= 0.02
         assert checks[f"steady_drift_{dof}"]["twin"] <= 0.01
     for dof in ("tilt_alpha", "tilt_beta"):  # the tilt error is RK4's: halving the step gains 16x
-        assert checks[f"halving_{dof}"]["twin"] >= 16
+        # (to 2 %: the next order and the round-off floor move it either way; third order: 8x)
+        assert checks[f"halving_{dof}"]["twin"] == pytest.approx(16, rel=0.02)
     files = validation[0].files()
     assert json.loads(files["validate.json"]) == strict_json(report)  # what the file holds, NaN/inf as null
     html = files["report.html"].decode()

@@ -37,7 +37,7 @@ from twin.simulation import (ROLLOUT_CONTROL, full_state, initial_state, motor_c
                            set_rotor_state, simulate)
 
 
-REPEATS = 3
+REPEATS = 5
 # Targets of the performance issue, beside each measured figure in bench.json and the table.
 TARGETS = {"twin.rollout_rtf": (">=", 1.5), "twin.rtf": (">=", 1.2), "exact.rtf": (">=", 500.0),
            "surface.uprm_points_per_s": (">=", 3e6), "surface.updt_points_per_s": (">=", 8e6),

@@ -830,4 +830,4 @@ def check(case_name, assignments) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    console()

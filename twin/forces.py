@@ -218,9 +218,11 @@ def step_forces(case: Case, t_edges: np.ndarray) -> StepForces:
         mean = mean_magnitudes_N(case) @ owner(case).force_axes
         force = engagement(case, t_edges)[:, None] * mean[None, :]
     force = force * fluctuation_factor(case, n, case.dt)[:, None]
-    moment = np.empty_like(force)
+    moment = np.zeros_like(force)
     process = owner(case)
-    for start in range(0, n, BLOCK_STEPS):  # the levers' temporaries stay small in long runs
+    # No force, no moment: free and unbalance-only runs skip the levers. Blocks keep the
+    # levers' temporaries small in long runs.
+    for start in range(0, n, BLOCK_STEPS) if force.any() else ():
         block = slice(start, start + BLOCK_STEPS)
         lever = process.contact_point(t_mid[block]) - nominal_com(case, t_mid[block])
         moment[block] = np.cross(lever, force[block])
