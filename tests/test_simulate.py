@@ -128,6 +128,21 @@ def test_non_finite_state_stops_with_its_time():
         simulate(case, forces=forces)
 
 
+@pytest.mark.parametrize("scale", [1e-6, 1.9e-3, 2.1e-3, 1.0])
+def test_rotations_are_scipys_intrinsic_xyz_matrices_to_round_off(scale):
+    """R = R_x(α)·R_y(β)·R_z(φ) against SciPy's reading of the same Euler angles, for µrad
+    tilts, both sides of the small-angle series' 2e-3 rad limit and whole radians, the
+    spin over many turns."""
+    from scipy.spatial.transform import Rotation
+
+    from twin.kinematics import rotations
+
+    alpha, beta = np.random.default_rng(3).normal(0, scale, (2, 500))
+    phi = np.linspace(-40.0, 900.0, 500)
+    reference = Rotation.from_euler("XYZ", np.column_stack([alpha, beta, phi])).as_matrix()
+    assert np.abs(rotations(alpha, beta, phi) - reference).max() <= 4 * np.finfo(float).eps
+
+
 def test_turning_tool_tip_spirals_inward_on_the_face():
     case = load_case("updt", {"simulation": {"duration_s": 0.04}})
     traj = simulate(case)

@@ -24,7 +24,6 @@ from surface.export import mesh as surface_mesh
 from surface.heightmap import Heightmap
 from twin.case import Case
 from twin.process import Part, owner
-from twin.kinematics import rotations
 from twin.trajectory import Trajectory
 from twin.units import DOF_TABLE
 
@@ -88,9 +87,9 @@ def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
     rec.log("workpiece/tool_tip_um", rr.LineStrips3D([traj.tool_tip_wp_m[::k] * 1e6]), static=True)
 
     # The rotor: translation and tilt magnified, spin as it is.
-    rot = rotations(traj.tilt_rad[::k, 0] * magnification, traj.tilt_rad[::k, 1] * magnification,
-                    traj.spin_angle_rad[::k])
-    quats = Rotation.from_matrix(rot).as_quat()  # x, y, z, w as Rerun takes them
+    # R = R_x(α)·R_y(β)·R_z(φ): intrinsic x, y, z; quaternions x, y, z, w as Rerun takes them.
+    quats = Rotation.from_euler("XYZ", np.column_stack([traj.tilt_rad[::k] * magnification,
+                                                        traj.spin_angle_rad[::k]])).as_quat()
     rec.send_columns("rotor", indexes=[rr.TimeColumn("sim_time", duration=ts)],
                      columns=rr.Transform3D.columns(translation=traj.position_m[::k] * magnification,
                                                     quaternion=quats))

@@ -18,10 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.analytic.linear import Harmonic, LinearRotor, zoh_gain, compiled
+from twin.analytic.linear import Harmonic, LinearRotor, zoh_gain
 from twin.case import Case
 from twin.errors import CaseError
 from twin.forces import StepForces, step_forces
+from twin.jit import compiled
 from twin.mjcf import bearing_tendons
 from twin.units import rpm_to_rad_per_s
 from twin.trajectory import Trajectory, dof_trajectory, trajectory_meta
@@ -214,7 +215,7 @@ def _coupled_positions(case: Case, rotor: LinearRotor, x0: np.ndarray, drive: np
                       np.ascontiguousarray(vec[:5]), phasor[:5].copy(), rows @ to_y @ vec,
                       rows @ (to_y @ phasor + force_to_y @ force_phasor), rows @ force_to_y,
                       np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e,
-                      out, coupling if store else np.zeros((0, 5)), store)
+                      bool(drive.any()), out, coupling if store else np.zeros((0, 5)), store)
     return out
 
 
@@ -223,18 +224,17 @@ def _coupled_kernel():
 
 
 def _define_coupled_kernel(njit):
-    import math as m
-
     @njit
     def coupled_positions(z, drive_gain, eta, drive, shape_q, phasor_q, rows, rows_harmonic, rows_drive,
-                          coupling_gain, angle_step, mass_e, e, out, coupling, store):
+                          coupling_gain, angle_step, mass_e, e, driven, out, coupling, store):
         """out[k] = Re(shape_q·(η_k + η2_k) + phasor_q·e^{iφ_k}), φ_k = k·angle_step, with
         η_k+1 = z·η_k + drive_gain·drive_k and η2_k = z·η2_k−1 + coupling_gain·½(c_k−1 + c_k),
         c_k = (−m·e·(sin φ·L1 + cos φ·L2), −e·sin φ·F_a, e·cos φ·F_a) from
-        (L1, L2, F_a) = Re(rows·η_k + rows_harmonic·e^{iφ_k}) + rows_drive·drive_k."""
+        (L1, L2, F_a) = Re(rows·η_k + rows_harmonic·e^{iφ_k}) + rows_drive·drive_k; driven:
+        whether any drive is non-zero (free and unbalance-only runs skip its products)."""
         modes, inputs, steps = len(z), drive.shape[1], drive.shape[0]
-        er, ei = eta.real.copy(), eta.imag.copy()
-        fr, fi = np.zeros(modes), np.zeros(modes)
+        er, ei = eta.real.copy(), eta.imag.copy()  # η, the zeroth order
+        fr, fi = np.zeros(modes), np.zeros(modes)  # η2, the first order in e
         zr, zi = z.real.copy(), z.imag.copy()
         gr, gi = drive_gain.real.copy(), drive_gain.imag.copy()
         cr, ci = coupling_gain.real.copy(), coupling_gain.imag.copy()
@@ -243,20 +243,21 @@ def _define_coupled_kernel(njit):
         previous = np.zeros(3)
         now = np.zeros(3)
         values = np.zeros(3)
-        cos_step, sin_step = m.cos(angle_step), m.sin(angle_step)
+        cos_step, sin_step = math.cos(angle_step), math.sin(angle_step)
         cos, sin = 1.0, 0.0
         for k in range(out.shape[0]):
             # The spin phase by rotation, re-anchored every 256 samples (drift < 1e-13).
             if k % 256 == 0:
-                cos, sin = m.cos(k * angle_step), m.sin(k * angle_step)
+                cos, sin = math.cos(k * angle_step), math.sin(k * angle_step)
             if e != 0.0:
                 held = min(k, steps - 1)
                 for r in range(3):
                     value = rows_harmonic[r].real * cos - rows_harmonic[r].imag * sin
                     for j in range(modes):
                         value += rr[r, j] * er[j] - ri[r, j] * ei[j]
-                    for i in range(inputs):
-                        value += rows_drive[r, i] * drive[held, i]
+                    if driven:
+                        for i in range(inputs):
+                            value += rows_drive[r, i] * drive[held, i]
                     values[r] = value
                 now[0] = -mass_e * (sin * values[0] + cos * values[1])
                 now[1] = -e * sin * values[2]
@@ -285,7 +286,7 @@ def _define_coupled_kernel(njit):
             for j in range(modes):
                 ur = 0.0
                 ui = 0.0
-                if k < steps:
+                if driven and k < steps:
                     for i in range(inputs):
                         ur += gr[j, i] * drive[k, i]
                         ui += gi[j, i] * drive[k, i]

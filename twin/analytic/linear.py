@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.jit import compiled
+
 
 @dataclass(frozen=True)
 class Harmonic:
@@ -131,15 +133,6 @@ class LinearRotor:
 def zoh_gain(lam: np.ndarray, dt: float) -> np.ndarray:
     """∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt."""
     return np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
-
-
-@functools.cache
-def compiled(define):
-    """The kernel that define(njit) builds, compiled: numba loads (or reads its cache) on
-    the first use only, so importing the engines stays quick."""
-    import numba
-
-    return define(numba.njit(cache=True, nogil=True))
 
 
 def _modal_recursion():
