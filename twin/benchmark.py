@@ -23,6 +23,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 from scipy.integrate import solve_ivp
+from threadpoolctl import threadpool_info, threadpool_limits
 
 from surface.generate import heightmap, patch_case
 from twin.analytic.exact import exact_rotor, simulate_exact, unbalance, wrench_to_dof
@@ -56,13 +57,22 @@ class Timing:
 def timed(fn, *args, repeat: int = REPEATS, **kwargs) -> Timing:
     """`repeat` timed calls after one untimed warm-up (model compilation, first-call caches
     and imports stay outside the timing): the minimum, the median and the last result."""
-    fn(*args, **kwargs)
-    walls, result = [], None
+    return timed_together({"run": lambda: fn(*args, **kwargs)}, repeat)["run"]
+
+
+def timed_together(fns: dict, repeat: int = REPEATS) -> dict[str, Timing]:
+    """Each fn timed as `timed` says, the repeats taken in turn (one call of each per
+    round), so that every method meets the same spells of a noisy machine."""
+    for fn in fns.values():
+        fn()
+    walls = {name: [] for name in fns}
+    results = {}
     for _ in range(repeat):
-        began = time.perf_counter()
-        result = fn(*args, **kwargs)
-        walls.append(time.perf_counter() - began)
-    return Timing(min(walls), float(np.median(walls)), result)
+        for name, fn in fns.items():
+            began = time.perf_counter()
+            results[name] = fn()
+            walls[name].append(time.perf_counter() - began)
+    return {name: Timing(min(w), float(np.median(w)), results[name]) for name, w in walls.items()}
 
 
 def max_rel_error(dofs: np.ndarray, reference: np.ndarray) -> float:
@@ -132,9 +142,10 @@ def engine_figures(preset: str, duration: float) -> dict:
     case = load_case(preset, {"simulation": {"duration_s": duration}})
     forces = bench_forces(case)
     simulated = case.n_steps * case.dt
-    loop = timed(simulate, case, forces=forces, method="loop")
-    batch = timed(simulate, case, forces=forces, method="rollout")
-    exact = timed(simulate_exact, case, forces)
+    runs = timed_together({"loop": lambda: simulate(case, forces=forces, method="loop"),
+                           "rollout": lambda: simulate(case, forces=forces, method="rollout"),
+                           "exact": lambda: simulate_exact(case, forces)})
+    loop, batch, exact = runs["loop"], runs["rollout"], runs["exact"]
     figures = {
         "twin": {"us_per_step": loop.best_s / case.n_steps * 1e6, "rtf": simulated / loop.best_s,
                  "rtf_median": simulated / loop.median_s, "wall_s": loop.best_s,
@@ -323,9 +334,9 @@ def peer_figures() -> dict:
         return rotor.run_time_response(w, load, t).yout[:, disk: disk + 2]
 
     with _silenced():
-        ross_run = timed(ross_response)
-    twin = timed(simulate, case)
-    exact = timed(simulate_exact, case)
+        runs = timed_together({"ross": ross_response, "twin": lambda: simulate(case),
+                               "exact": lambda: simulate_exact(case)})
+    ross_run, twin, exact = runs["ross"], runs["twin"], runs["exact"]
     reference = exact.result.position_m[:, :2]
     return {"ross": {"version": ross.__version__, "lsim_s": ross_run.best_s, "twin_s": twin.best_s,
                      "exact_s": exact.best_s,
@@ -380,10 +391,9 @@ def profile_figures() -> dict:
 
 def environment() -> dict:
     """What the figures depend on: BLAS threads and the load while the bench ran."""
-    from threadpoolctl import threadpool_info
-
     return {"mujoco_version": mujoco.__version__, "cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0],
-            "blas_threads": {pool["internal_api"]: pool["num_threads"] for pool in threadpool_info()}}
+            "blas_threads": {pool["internal_api"]: pool["num_threads"] for pool in threadpool_info()},
+            "blas_threads_engines_and_peers": 1}
 
 
 def against_targets(result: dict) -> dict:
@@ -440,10 +450,13 @@ def run_bench(quick: bool = False, on_phase=None) -> dict:
     done = on_phase or (lambda name: None)
     duration = 0.1 if quick else 0.5
     result = {"quick": quick, "mujoco_version": mujoco.__version__, "environment": environment()}
-    result["updt"] = engine_figures("updt", duration)
-    done(BENCH_PHASES[0])
-    result["uprm"] = engine_figures("uprm", duration)
-    done(BENCH_PHASES[1])
+    # Timed with BLAS on one thread: the matrices here are small, for which a second
+    # thread only costs (ROSS's lsim too: 56 against 63 ms).
+    with threadpool_limits(1):
+        result["updt"] = engine_figures("updt", duration)
+        done(BENCH_PHASES[0])
+        result["uprm"] = engine_figures("uprm", duration)
+        done(BENCH_PHASES[1])
     # Headline keys (the UPDT preset) as the issue names them.
     for key in ("twin", "exact", "rk45", "ratios"):
         result[key] = result["updt"][key]
@@ -456,7 +469,8 @@ def run_bench(quick: bool = False, on_phase=None) -> dict:
     done(BENCH_PHASES[4])
     result.update(process_figures(quick))
     done(BENCH_PHASES[5])
-    peers = peer_figures()
+    with threadpool_limits(1):
+        peers = peer_figures()
     if peers:
         result["peers"] = peers
     done(BENCH_PHASES[6])

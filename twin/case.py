@@ -8,6 +8,7 @@ give SI quantities, which is all the rest of the package reads.
 from __future__ import annotations
 
 import difflib
+import functools
 import math
 import re
 import tomllib
@@ -693,8 +694,7 @@ class Case(_Section):
         """The time step: as given, else the largest 1-2-5 value <= T_min/50."""
         if self.simulation.dt_s is not None:
             return self.simulation.dt_s
-        f_max = self.spindle.highest_natural_frequency_Hz(self.process.speed_rpm)
-        return nice_floor(1 / (DEFAULT_STEPS_PER_PERIOD * f_max))
+        return _default_time_step(self.spindle, self.process.speed_rpm)
 
     @property
     def n_steps(self) -> int:
@@ -717,6 +717,14 @@ def safe_name(text: str) -> str:
     cleaned = re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("._")
     cleaned = re.sub(r"\.{2,}", ".", cleaned)[:80]
     return cleaned or "case"
+
+
+@functools.lru_cache(maxsize=256)
+def _default_time_step(spindle: Spindle, speed_rpm: float) -> float:
+    """T_min/50 rounded down to 1-2-5: cached on the (frozen, hashable) spindle and speed,
+    since every engine asks for case.dt many times a run (14 µs each)."""
+    f_max = spindle.highest_natural_frequency_Hz(speed_rpm)
+    return nice_floor(1 / (DEFAULT_STEPS_PER_PERIOD * f_max))
 
 
 def nice_floor(x: float) -> float:
