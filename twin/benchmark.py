@@ -255,11 +255,14 @@ def _child(arguments: list[str]) -> tuple[float, float]:
 
 
 def process_figures(quick: bool) -> dict:
-    """Start-up and the main job from process start; peak memory of the main job and (full
-    bench) of a 10 s simulated run."""
+    """Start-up and the main job from process start (the least of 3 runs, their median
+    beside it; one run in the quick bench); peak memory of the main job and (full bench)
+    of a 10 s simulated run."""
     help_s = min(_child(["--help"])[0] for _ in range(REPEATS))
-    main_s, main_mb = _child(["run", "--quiet", "--out", "r"])
-    figures = {"startup": {"help_s": help_s, "main_job_s": main_s}, "memory": {"main_job_peak_mb": main_mb}}
+    mains = [_child(["run", "--quiet", "--out", "r"]) for _ in range(1 if quick else 3)]
+    walls = [wall for wall, _ in mains]
+    figures = {"startup": {"help_s": help_s, "main_job_s": min(walls), "main_job_s_median": float(np.median(walls))},
+               "memory": {"main_job_peak_mb": max(mb for _, mb in mains)}}
     if not quick:
         _, long_mb = _child(["run", "--quiet", "--duration", "10", "--no-surface", "--no-rrd", "--out", "r"])
         figures["memory"]["run_10s_peak_mb"] = long_mb
