@@ -164,7 +164,7 @@ def engine_figures(preset: str, duration: float) -> dict:
     lti = rotor.response(case.dt * np.arange(n + 1), np.zeros(10),
                          wrench_to_dof(forces.force[:n], forces.moment[:n]), unbalance(case))[:, :5]
     for rtol in (1e-6, 1e-9):
-        run = timed(rk45, case, forces, rtol, repeat=1)
+        run = timed(rk45, case, forces, rtol, repeat=3)
         figures.setdefault("rk45", {})[f"rtol_{rtol:.0e}".replace("e-0", "e-")] = {
             "rtf": simulated / run.best_s, "wall_s": run.best_s, "max_rel_error": max_rel_error(run.result, lti)}
     # The modal solution's own error, against RK45 run far tighter than either baseline.
@@ -198,14 +198,14 @@ def surface_figures(quick: bool) -> dict:
                           ("uprm", Patch(name="b", feed_mm=0.1, cross_mm=0.04))):
         case = patch_case(load_case(preset, {"surface": {"spacing_um": spacing}}), patch)
         traj = simulate_exact(case)
-        run = timed(heightmap, case, traj, patch, repeat=2)
+        run = timed(heightmap, case, traj, patch)
         out[f"{preset}_points_per_s"] = run.result.z_m.size / run.best_s
     return out
 
 
 def scaling_figures(quick: bool) -> dict:
     durations = (0.05, 0.1, 0.2) if quick else (0.1, 0.2, 0.4, 0.8)
-    walls = [timed(simulate, load_case("updt", {"simulation": {"duration_s": d}}), repeat=1).best_s
+    walls = [timed(simulate, load_case("updt", {"simulation": {"duration_s": d}}), repeat=3).best_s
              for d in durations]
     spacings = (2.0, 1.0, 0.5) if quick else (1.0, 0.5, 0.25)
     patch = Patch(name="b", radius_mm=3.0, feed_mm=0.05, cross_mm=0.5)
@@ -214,7 +214,7 @@ def scaling_figures(quick: bool) -> dict:
     points, grid_walls = [], []
     for spacing in spacings:
         case = load_case_like(cut, {"surface": {"spacing_um": spacing}})
-        run = timed(heightmap, case, traj, patch, repeat=1)
+        run = timed(heightmap, case, traj, patch, repeat=3)
         points.append(run.result.z_m.size)
         grid_walls.append(run.best_s)
     case = load_case("updt")
@@ -274,7 +274,7 @@ def sweep_figures() -> dict:
     case = load_case("uprm", {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "swing_radius_mm": 28.48,
                                           "nose_radius_mm": 0.619}})
     speeds = [4000.0 + 20 * i for i in range(46)]
-    return {"table_6_3_s": timed(sweep, case, speeds, [5.0, 10.0, 20.0], "exact", repeat=1).best_s,
+    return {"table_6_3_s": timed(sweep, case, speeds, [5.0, 10.0, 20.0], "exact", repeat=3).best_s,
             "table_6_3_points": len(speeds) * 3}
 
 
