@@ -87,7 +87,7 @@ def test_results_round_trip_through_their_folders(tmp_path):
 # --- the house -----------------------------------------------------------------------
 
 LAYERS = [  # lower layers first; a module may import only its own layer or lower ones
-    {"twin.errors", "twin.units", "twin.io", "twin.figures", "twin.report", "twin.jit"},
+    {"twin.errors", "twin.units", "twin.io", "twin.figures", "twin.report", "twin.kernels"},
     {"twin.case", "twin.signals"},
     {"twin.kinematics", "twin.process"},
     {"twin.forces", "twin.mjcf", "twin.analytic.linear", "twin.analytic.references"},

@@ -14,7 +14,6 @@ import mujoco
 import numpy as np
 
 from twin.case import Case
-from twin.jit import compiled
 
 
 def nominal_spin_angle(case: Case, t: np.ndarray) -> np.ndarray:
@@ -77,35 +76,11 @@ def free_joint_state(case: Case, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 def rotations(alpha: np.ndarray, beta: np.ndarray, phi: np.ndarray) -> np.ndarray:
     """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3), multiplied out in closed form, one compiled
     pass (an engine's record is long: the numpy version took three times as long)."""
+    from twin.kernels import rotations as kernel  # numba loads on first use
+
     rot = np.empty((len(alpha), 3, 3))
-    compiled(_define_rotations)(np.asarray(alpha, dtype=float), np.asarray(beta, dtype=float),
-                                np.asarray(phi, dtype=float), rot)
+    kernel(np.asarray(alpha, dtype=float), np.asarray(beta, dtype=float), np.asarray(phi, dtype=float), rot)
     return rot
-
-
-def _define_rotations(njit):
-    @njit
-    def cos_sin(x):
-        # The tilts are µrad: below 2e-3 rad the series is exact to round-off (the first
-        # term left out is x⁸/8! < 7e-27) and costs a tenth of the library's call.
-        if abs(x) < 2e-3:
-            x2 = x * x
-            return (1.0 - x2 * (0.5 - x2 * (1.0 / 24.0 - x2 / 720.0)),
-                    x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 / 5040.0))))
-        return math.cos(x), math.sin(x)
-
-    @njit
-    def rotations(alpha, beta, phi, rot):
-        for n in range(len(alpha)):
-            ca, sa = cos_sin(alpha[n])
-            cb, sb = cos_sin(beta[n])
-            cp, sp = cos_sin(phi[n])
-            sa_sb, ca_sb = sa * sb, ca * sb
-            rot[n, 0, 0], rot[n, 0, 1], rot[n, 0, 2] = cb * cp, -cb * sp, sb
-            rot[n, 1, 0], rot[n, 1, 1], rot[n, 1, 2] = sa_sb * cp + ca * sp, ca * cp - sa_sb * sp, -sa * cb
-            rot[n, 2, 0], rot[n, 2, 1], rot[n, 2, 2] = sa * sp - ca_sb * cp, ca_sb * sp + sa * cp, ca * cb
-
-    return rotations
 
 
 def axis_point(case: Case, position: np.ndarray, tilt: np.ndarray, height: float) -> tuple[np.ndarray, np.ndarray]:

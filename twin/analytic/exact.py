@@ -22,7 +22,6 @@ from twin.analytic.linear import Harmonic, LinearRotor, zoh_gain
 from twin.case import Case
 from twin.errors import CaseError
 from twin.forces import StepForces, step_forces
-from twin.jit import compiled
 from twin.mjcf import bearing_tendons
 from twin.units import rpm_to_rad_per_s
 from twin.trajectory import Trajectory, dof_trajectory, trajectory_meta
@@ -209,95 +208,16 @@ def _coupled_positions(case: Case, rotor: LinearRotor, x0: np.ndarray, drive: np
     rows[2, :10] = -np.concatenate([rotor.stiffness[2], rotor.damping[2]])  # F_axial
     gain = zoh_gain(lam, dt)[:, None]
     eta0 = vec_inv @ (x0 - phasor.real)
-    store = coupling is not None
+    from twin.kernels import coupled_positions  # numba loads on first use
+
     out = np.empty((samples, 5))
-    _coupled_kernel()(np.exp(lam * dt), modal_input * gain, eta0, np.ascontiguousarray(drive, dtype=float),
-                      np.ascontiguousarray(vec[:5]), phasor[:5].copy(), rows @ to_y @ vec,
-                      rows @ (to_y @ phasor + force_to_y @ force_phasor), rows @ force_to_y,
-                      np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e,
-                      bool(drive.any()), out, coupling if store else np.zeros((0, 5)), store)
+    coupled_positions(
+        np.exp(lam * dt), modal_input * gain, eta0, np.ascontiguousarray(drive, dtype=float),
+        np.ascontiguousarray(vec[:5]), phasor[:5].copy(), rows @ to_y @ vec,
+        rows @ (to_y @ phasor + force_to_y @ force_phasor), rows @ force_to_y,
+        np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e, bool(drive.any()),
+        out, np.zeros((0, 5)) if coupling is None else coupling)
     return out
-
-
-def _coupled_kernel():
-    return compiled(_define_coupled_kernel)
-
-
-def _define_coupled_kernel(njit):
-    @njit
-    def coupled_positions(z, drive_gain, eta, drive, shape_q, phasor_q, rows, rows_harmonic, rows_drive,
-                          coupling_gain, angle_step, mass_e, e, driven, out, coupling, store):
-        """out[k] = Re(shape_q·(η_k + η2_k) + phasor_q·e^{iφ_k}), φ_k = k·angle_step, with
-        η_k+1 = z·η_k + drive_gain·drive_k and η2_k = z·η2_k−1 + coupling_gain·½(c_k−1 + c_k),
-        c_k = (−m·e·(sin φ·L1 + cos φ·L2), −e·sin φ·F_a, e·cos φ·F_a) from
-        (L1, L2, F_a) = Re(rows·η_k + rows_harmonic·e^{iφ_k}) + rows_drive·drive_k; driven:
-        whether any drive is non-zero (free and unbalance-only runs skip its products)."""
-        modes, inputs, steps = len(z), drive.shape[1], drive.shape[0]
-        er, ei = eta.real.copy(), eta.imag.copy()  # η, the zeroth order
-        fr, fi = np.zeros(modes), np.zeros(modes)  # η2, the first order in e
-        zr, zi = z.real.copy(), z.imag.copy()
-        gr, gi = drive_gain.real.copy(), drive_gain.imag.copy()
-        cr, ci = coupling_gain.real.copy(), coupling_gain.imag.copy()
-        sr, si = shape_q.real.copy(), shape_q.imag.copy()
-        rr, ri = rows.real.copy(), rows.imag.copy()
-        previous = np.zeros(3)
-        now = np.zeros(3)
-        values = np.zeros(3)
-        cos_step, sin_step = math.cos(angle_step), math.sin(angle_step)
-        cos, sin = 1.0, 0.0
-        for k in range(out.shape[0]):
-            # The spin phase by rotation, re-anchored every 256 samples (drift < 1e-13).
-            if k % 256 == 0:
-                cos, sin = math.cos(k * angle_step), math.sin(k * angle_step)
-            if e != 0.0:
-                held = min(k, steps - 1)
-                for r in range(3):
-                    value = rows_harmonic[r].real * cos - rows_harmonic[r].imag * sin
-                    for j in range(modes):
-                        value += rr[r, j] * er[j] - ri[r, j] * ei[j]
-                    if driven:
-                        for i in range(inputs):
-                            value += rows_drive[r, i] * drive[held, i]
-                    values[r] = value
-                now[0] = -mass_e * (sin * values[0] + cos * values[1])
-                now[1] = -e * sin * values[2]
-                now[2] = e * cos * values[2]
-                if k > 0:
-                    for j in range(modes):
-                        ur = 0.0
-                        ui = 0.0
-                        for r in range(3):
-                            held_force = 0.5 * (previous[r] + now[r])
-                            ur += cr[j, r] * held_force
-                            ui += ci[j, r] * held_force
-                        real = zr[j] * fr[j] - zi[j] * fi[j] + ur
-                        fi[j] = zr[j] * fi[j] + zi[j] * fr[j] + ui
-                        fr[j] = real
-                    if store:
-                        for r in range(3):
-                            coupling[k - 1, 2 + r] = 0.5 * (previous[r] + now[r])
-                for r in range(3):
-                    previous[r] = now[r]
-            for d in range(5):
-                value = phasor_q[d].real * cos - phasor_q[d].imag * sin
-                for j in range(modes):
-                    value += sr[d, j] * (er[j] + fr[j]) - si[d, j] * (ei[j] + fi[j])
-                out[k, d] = value
-            for j in range(modes):
-                ur = 0.0
-                ui = 0.0
-                if driven and k < steps:
-                    for i in range(inputs):
-                        ur += gr[j, i] * drive[k, i]
-                        ui += gi[j, i] * drive[k, i]
-                real = zr[j] * er[j] - zi[j] * ei[j] + ur
-                ei[j] = zr[j] * ei[j] + zi[j] * er[j] + ui
-                er[j] = real
-            next_cos = cos * cos_step - sin * sin_step
-            sin = sin * cos_step + cos * sin_step
-            cos = next_cos
-
-    return coupled_positions
 
 
 def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:

@@ -16,8 +16,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.jit import compiled
-
 
 @dataclass(frozen=True)
 class Harmonic:
@@ -111,8 +109,10 @@ class LinearRotor:
         for i, h in enumerate(harmonics):
             np.cos(h.omega * t, out=basis[:, 2 * modes + i])
             np.sin(h.omega * t, out=basis[:, 2 * modes + count + i])
-        _modal_recursion()(np.exp(lam * dt), modal_input * zoh_gain(lam, dt)[:, None],
-                         vec_inv @ (x0 - phasors.real.sum(axis=0)), force, basis)
+        from twin.kernels import modal_recursion  # numba loads on first use
+
+        modal_recursion(np.exp(lam * dt), modal_input * zoh_gain(lam, dt)[:, None],
+                        vec_inv @ (x0 - phasors.real.sum(axis=0)), force, basis)
         return basis @ np.vstack([vec.real.T, -vec.imag.T, phasors.real, -phasors.imag])
 
     def periodic_state(self, dt: float, zoh_force: np.ndarray,
@@ -133,32 +133,3 @@ class LinearRotor:
 def zoh_gain(lam: np.ndarray, dt: float) -> np.ndarray:
     """∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt."""
     return np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
-
-
-def _modal_recursion():
-    return compiled(_define_modal_recursion)
-
-
-def _define_modal_recursion(njit):
-    @njit
-    def modal_recursion(z, drive_gain, eta, force, basis):
-        """basis[k, :m], basis[k, m:2m] = Re η_k, Im η_k, with η_k+1 = z·η_k + drive_gain·force_k
-        (no drive past the last force row): the one sequential part, in a compiled pass."""
-        modes, inputs = len(z), force.shape[1]
-        er, ei = eta.real.copy(), eta.imag.copy()
-        gr, gi = drive_gain.real.copy(), drive_gain.imag.copy()
-        for k in range(basis.shape[0]):
-            for j in range(modes):
-                basis[k, j], basis[k, modes + j] = er[j], ei[j]
-            driven = k < force.shape[0]
-            for j in range(modes):
-                dr, di = 0.0, 0.0
-                if driven:
-                    for m in range(inputs):
-                        dr += gr[j, m] * force[k, m]
-                        di += gi[j, m] * force[k, m]
-                real = z[j].real * er[j] - z[j].imag * ei[j] + dr
-                ei[j] = z[j].real * ei[j] + z[j].imag * er[j] + di
-                er[j] = real
-
-    return modal_recursion
