@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.ticker import MaxNLocator
+from scipy.fft import prev_fast_len
 
 from surface.psd import psd
 from twin.figures import mark_frequencies, plt
@@ -66,17 +67,10 @@ def differences(reference: Trajectory, others: dict[str, Trajectory], title: str
 
 
 def fast_length(n: int) -> int:
-    """The longest record ≤ n samples whose FFT is fast (n = 2^a·3^b·5^c): a run of n + 1
-    samples is often a product of large primes, whose FFT (Bluestein) takes 10x the time
-    and 150 MB more at 1e6 samples."""
-    best, five = 1, 1
-    while five <= n:
-        three = five
-        while three <= n:
-            best = max(best, three << (n // three).bit_length() - 1)
-            three *= 3
-        five *= 5
-    return best
+    """The longest record ≤ n samples whose real FFT is fast (n = 2^a·3^b·5^c): a run of
+    n + 1 samples is often a product of large primes, whose FFT (Bluestein) takes 10x the
+    time and 150 MB more at 1e6 samples."""
+    return prev_fast_len(n, real=True)
 
 
 def spectra(runs: dict[str, Trajectory], marks_Hz: dict[str, float], title: str) -> "plt.Figure":
