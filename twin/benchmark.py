@@ -62,16 +62,18 @@ def timed(fn, *args, repeat: int = REPEATS, **kwargs) -> Timing:
 
 def timed_together(fns: dict, repeat: int = REPEATS) -> dict[str, Timing]:
     """Each fn timed as `timed` says, the repeats taken in turn, so that every method
-    meets the same spells of a noisy machine: in each round every fn runs twice and the
-    second call is timed, warm as in a sweep (a millisecond call timed right after another
-    method's large one reads its data from cold caches: 1.9 against 1.3 ms here)."""
+    meets the same spells of a noisy machine. Where several take turns, each timed call
+    follows an untimed one of its own, warm as in a sweep (a millisecond call timed right
+    after another method's large one reads its data from cold caches: 1.9 against 1.3 ms
+    here); a method timed alone follows itself already."""
     for fn in fns.values():
         fn()
     walls = {name: [] for name in fns}
     results = {}
     for _ in range(repeat):
         for name, fn in fns.items():
-            fn()
+            if len(fns) > 1:
+                fn()
             began = time.perf_counter()
             results[name] = fn()
             walls[name].append(time.perf_counter() - began)
