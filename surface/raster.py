@@ -170,14 +170,17 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         k = np.clip(k_centre + feed_step, 0, plan.contacts_per_line - 1)
         return k, (j * plan.contacts_per_line + k).astype(int)
 
+    def as_dy_dz(along, across):
+        """(dy, dz) from the offsets along the feed and across it, and back (a swap)."""
+        return (along, across) if horizontal else (across, along)
+
     def contact(feed, line, feed_step):
         """Contact index and the point's offsets (dy, dz) from its arc bottom, for the
         contact feed_step contacts along the line from the nearest."""
         j, shift, k_centre, across = line
         k, c = along_line(j, k_centre, feed_step)
         feed_c = (k - centre_k) * feed_sign * feed_pitch + shift
-        along, across = feed - feed_c, np.broadcast_to(across, k.shape)
-        return (c, *((along, across) if horizontal else (across, along)))
+        return (c, *as_dy_dz(feed - feed_c, np.broadcast_to(across, k.shape)))
 
     # one contiguous column per axis: a gather from it is several times faster
     bottom_columns, rate_columns = ([np.ascontiguousarray(a[:, i]) for i in range(3)] for a in (at_bottom, rate))
@@ -218,9 +221,6 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         d = np.maximum(dy, spread_y + k * r_swing)
         return parabolic_floor(d, spread_y, r_swing) - k * d + parabolic_floor(dz, spread_z, r_nose)
 
-    def as_dy_dz(along, across):
-        return (along, across) if horizontal else (across, along)
-
     def grid_heights(feed, cross):
         """heights_at's minimum, nearest contact first. A contact s pitches from a point's
         nearest is at least |s|·pitch − |offset to the nearest| away, across the lines and
@@ -233,7 +233,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
             at = feed[points]
             line = line_of(at, cross[points], line_step)
             c, dy, dz = contact(at, line, 0)
-            along, across = (np.abs(dy), np.abs(dz)) if horizontal else (np.abs(dz), np.abs(dy))
+            along, across = as_dy_dz(np.abs(dy), np.abs(dz))
             low = np.minimum(best, height(c, dy, dz))
 
             def bound(sub, s):
