@@ -105,6 +105,12 @@ def surface_data_files(name: str, surface: Heightmap, title: str,
             f"surface_{name}.stl": stl}, factor
 
 
+def _patch_run(cut: Case) -> dict:
+    """What summary.json says of a patch's own run."""
+    return {"tool_radius_start_mm": getattr(cut.process, "tool_radius_mm", None),
+            "duration_s": cut.simulation.duration_s}
+
+
 @contextlib.contextmanager
 def _cancelled_on_error(pool: ThreadPoolExecutor):
     """A failed run (or Ctrl-C) drops the cuts not yet started instead of waiting for them."""
@@ -152,31 +158,26 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             # Rerun and the meshes load only for a recording, here while the cuts still run.
             from twin.record import recording_bytes
         # Each surface's image is drawn as its cut finishes; the files go in patch order.
-        finished = {}
+        pngs = {}
         names = {future: name for name, future in cuts.items()}
         for future in as_completed(names):
-            surface, data_files, factor = future.result()
             phase(f"surface {names[future]}")
-            finished[names[future]] = (surface, data_files, factor,
-                                       png_bytes(surface, f"{case.name}: {names[future]}"))
-        surfaces, runs, exaggeration, files = {}, {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
+            pngs[names[future]] = png_bytes(future.result()[0], f"{case.name}: {names[future]}")
+        surfaces, exaggeration, files = {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
         for patch in patches:
-            surfaces[patch.name], data_files, exaggeration[patch.name], png = finished[patch.name]
-            cut_case = plan.patch_cases[patch.name]
-            runs[patch.name] = {"tool_radius_start_mm": getattr(cut_case.process, "tool_radius_mm", None),
-                                "duration_s": cut_case.simulation.duration_s}
+            surfaces[patch.name], data_files, exaggeration[patch.name] = cuts[patch.name].result()
             files.update(data_files)
-            files[f"surface_{patch.name}.png"] = png
+            files[f"surface_{patch.name}.png"] = pngs[patch.name]
         recording = pool.submit(recording_bytes, case, trajectory, surfaces) if with_recording else None
         summary = run_summary(case, trajectory, time.perf_counter() - began)
         if surfaces:
-            by_patch = {name: {"roughness": roughness_nm(s), "run": runs[name], "grid_points": int(s.z_m.size),
+            by_patch = {name: {"roughness": roughness_nm(s), "run": _patch_run(plan.patch_cases[name]),
+                               "grid_points": int(s.z_m.size),
                                "stl": {"unit": "mm", "vertical_exaggeration": exaggeration[name]}}
                         for name, s in surfaces.items()}
             summary["roughness"] = next(iter(by_patch.values()))["roughness"]
             summary["surfaces"] = by_patch
         files["summary.json"] = json_bytes(summary)
-        pngs = {name: files[f"surface_{name}.png"] for name in surfaces}
         phase("report")
         files.update(report_files(f"spindle-twin run: {case.name}", run_blocks(case, summary, surfaces, pngs, motion)))
         if recording is not None:
