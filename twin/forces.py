@@ -208,6 +208,7 @@ def recorded_force(case: Case, t_edges: np.ndarray) -> np.ndarray:
 
 BLOCK_STEPS = 65536
 
+
 def step_forces(case: Case, t_edges: np.ndarray) -> StepForces:
     """The step-averaged wrench for every step between consecutive t_edges."""
     n = len(t_edges) - 1
