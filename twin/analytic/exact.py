@@ -193,6 +193,8 @@ def _coupled_positions(case: Case, rotor: LinearRotor, x0: np.ndarray, drive: np
     held, they drive a second modal response (first order in e, leaving O((e/a)²)). L1,
     L2 and F_axial are linear in the modal coordinates, the harmonic and the held drive:
     their rows are formed once here, and the pass evaluates three dot products a sample."""
+    from twin.kernels import coupled_positions  # numba loads on first use
+
     lam, vec, vec_inv, modal_input = rotor.modes()
     dt, w, e = case.dt, case.omega, case.spindle.e
     harmonics = unbalance(case)
@@ -208,8 +210,6 @@ def _coupled_positions(case: Case, rotor: LinearRotor, x0: np.ndarray, drive: np
     rows[2, :10] = -np.concatenate([rotor.stiffness[2], rotor.damping[2]])  # F_axial
     gain = zoh_gain(lam, dt)[:, None]
     eta0 = vec_inv @ (x0 - phasor.real)
-    from twin.kernels import coupled_positions  # numba loads on first use
-
     out = np.empty((samples, 5))
     coupled_positions(
         np.exp(lam * dt), modal_input * gain, eta0, np.ascontiguousarray(drive, dtype=float),
