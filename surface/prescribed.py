@@ -30,7 +30,7 @@ def prescribed_trajectory(case: Case, components: list[Vibration]) -> Trajectory
     t = case.dt * np.arange(case.n_steps + 1)
     zeros3 = np.zeros((len(t), 3))
     meta = trajectory_meta(case, "prescribed", "closed_form", vibration=[vars(v) for v in components])
-    ideal = dof_trajectory(case, t, np.zeros((len(t), 5)), zeros3, zeros3, meta)
+    ideal = dof_trajectory(case, t, zeros3, np.zeros((len(t), 2)), zeros3, zeros3, meta)
     normal = owner(case).normal_axis
     tip = ideal.tool_tip_wp_m.copy()
     tip[:, normal] += relative_distance(t, components)

@@ -108,7 +108,7 @@ def contact_vibration(case: Case, traj: Trajectory, count: int) -> tuple[np.ndar
     before = np.clip(np.searchsorted(t, bottoms) - 1, 1, len(t) - 3)
     samples = (before[:, None] + np.arange(-1, 3)[None, :]).ravel()
     zeros = np.zeros((len(samples), 3))
-    ideal = dof_trajectory(case, t[samples], np.zeros((len(samples), 5)), zeros, zeros, {})
+    ideal = dof_trajectory(case, t[samples], zeros, np.zeros((len(samples), 2)), zeros, zeros, {})
     delta = (traj.tool_tip_wp_m[samples] - ideal.tool_tip_wp_m).reshape(count, 4, 3)
     dt = (t[before + 1] - t[before])[:, None]
     w = ((bottoms - t[before])[:, None]) / dt

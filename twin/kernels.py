@@ -17,55 +17,53 @@ jit = functools.partial(numba.njit, cache=True, nogil=True)
 
 
 @jit(inline="always")
-def modal_step(er, ei, zr, zi, gr, gi, inputs, row, driven):
-    """The modal recursion's one step, η ← z·η + gain·u in place, each complex array split
-    into its real and imaginary parts; u, the inputs held over the step, is row `row` of
-    `inputs` (an index, not a view: a view a sample makes a pass a third slower), none when
-    `driven` is false. Inlined into the passes: a call a sample would double their time."""
-    for j in range(len(er)):
-        ur, ui = 0.0, 0.0
+def modal_step(er, ei, zr, zi, drive, row):
+    """The modal recursion's one step, η ← z·η + w in place, each complex array split into
+    its real and imaginary parts; w, the step-held input already through the modal gains,
+    is row `row` of `drive` (real parts in its first m columns, imaginary in the next m;
+    an index, not a view: a view a sample makes a pass a third slower), none past its
+    last row. Inlined into the
+    passes: a call a sample would double their time."""
+    modes, driven = len(er), row < drive.shape[0]
+    for j in range(modes):
+        real = zr[j] * er[j] - zi[j] * ei[j]
+        imag = zr[j] * ei[j] + zi[j] * er[j]
         if driven:
-            for i in range(inputs.shape[1]):
-                ur += gr[j, i] * inputs[row, i]
-                ui += gi[j, i] * inputs[row, i]
-        real = zr[j] * er[j] - zi[j] * ei[j] + ur
-        ei[j] = zr[j] * ei[j] + zi[j] * er[j] + ui
-        er[j] = real
+            real, imag = real + drive[row, j], imag + drive[row, modes + j]
+        er[j], ei[j] = real, imag
 
 
 @jit
-def modal_recursion(z, drive_gain, eta, force, basis):
-    """basis[k, :m], basis[k, m:2m] = Re η_k, Im η_k, with η_k+1 = z·η_k + drive_gain·force_k
-    (no drive past the last force row): the one sequential part, in a compiled pass."""
+def modal_recursion(z, eta, drive, basis):
+    """basis[k, :m], basis[k, m:2m] = Re η_k, Im η_k, with η_k+1 = z·η_k + w_k, w_k row k
+    of drive (no drive past its last row): the one sequential part, in a compiled pass."""
     modes = len(z)
     er, ei = eta.real.copy(), eta.imag.copy()
     zr, zi = z.real.copy(), z.imag.copy()
-    gr, gi = drive_gain.real.copy(), drive_gain.imag.copy()
     for k in range(basis.shape[0]):
         for j in range(modes):
             basis[k, j], basis[k, modes + j] = er[j], ei[j]
-        modal_step(er, ei, zr, zi, gr, gi, force, k, k < force.shape[0])
+        modal_step(er, ei, zr, zi, drive, k)
 
 
 @jit
-def coupled_positions(z, drive_gain, eta, drive, shape_q, phasor_q, rows, rows_harmonic, rows_drive,
-                      coupling_gain, angle_step, mass_e, e, driven, out, coupling):
-    """out[k] = Re(shape_q·(η_k + η2_k) + phasor_q·e^{iφ_k}), φ_k = k·angle_step, with
-    η_k+1 = z·η_k + drive_gain·drive_k and η2_k = z·η2_k−1 + coupling_gain·½(c_k−1 + c_k),
-    c_k = (−m·e·(sin φ·L1 + cos φ·L2), −e·sin φ·F_a, e·cos φ·F_a) from
-    (L1, L2, F_a) = Re(rows·η_k + rows_harmonic·e^{iφ_k}) + rows_drive·drive_k; driven:
-    whether any drive is non-zero (free and unbalance-only runs skip its products);
-    coupling, unless empty, receives the held ½(c_k−1 + c_k) in its columns 2…4."""
-    modes, steps = len(z), drive.shape[0]
+def coupled_positions(z, eta, drive, shape, phasor, rows, rows_harmonic, rows_drive, coupling_gain,
+                      angle_step, mass_e, e, out, coupling):
+    """out[k] = Re(shape·(η_k + η2_k) + phasor·e^{iφ_k}), φ_k = k·angle_step, with
+    η_k+1 = z·η_k + w_k (w_k row k of drive, split as modal_step reads it) and
+    η2_k = z·η2_k−1 + coupling_gain·½(c_k−1 + c_k), c_k = (−m·e·(sin φ·L1 + cos φ·L2),
+    −e·sin φ·F_a, e·cos φ·F_a) from (L1, L2, F_a) = Re(rows·η_k + rows_harmonic·e^{iφ_k})
+    + rows_drive[k] (its last row past the end; none when it has none); coupling, unless
+    empty, receives the held ½(c_k−1 + c_k) in its columns 2…4."""
+    modes = len(z)
     er, ei = eta.real.copy(), eta.imag.copy()  # η, the zeroth order
     fr, fi = np.zeros(modes), np.zeros(modes)  # η2, the first order in e
     zr, zi = z.real.copy(), z.imag.copy()
-    gr, gi = drive_gain.real.copy(), drive_gain.imag.copy()
     cr, ci = coupling_gain.real.copy(), coupling_gain.imag.copy()
-    sr, si = shape_q.real.copy(), shape_q.imag.copy()
+    sr, si = shape.real.copy(), shape.imag.copy()
     rr, ri = rows.real.copy(), rows.imag.copy()
-    previous, now, values = np.zeros(3), np.zeros(3), np.zeros(3)
-    held = np.zeros((1, 3))
+    previous, now, values, force = np.zeros(3), np.zeros(3), np.zeros(3), np.zeros(3)
+    held = np.zeros((1, 2 * modes))  # the held coupling force through the modal gains
     cos_step, sin_step = math.cos(angle_step), math.sin(angle_step)
     cos, sin = 1.0, 0.0
     for k in range(out.shape[0]):
@@ -73,33 +71,49 @@ def coupled_positions(z, drive_gain, eta, drive, shape_q, phasor_q, rows, rows_h
         if k % 256 == 0:
             cos, sin = math.cos(k * angle_step), math.sin(k * angle_step)
         if e != 0.0:
-            last = min(k, steps - 1)
             for r in range(3):
                 value = rows_harmonic[r].real * cos - rows_harmonic[r].imag * sin
                 for j in range(modes):
                     value += rr[r, j] * er[j] - ri[r, j] * ei[j]
-                if driven:
-                    for i in range(drive.shape[1]):
-                        value += rows_drive[r, i] * drive[last, i]
+                if rows_drive.shape[0]:
+                    value += rows_drive[min(k, rows_drive.shape[0] - 1), r]
                 values[r] = value
             now[0] = -mass_e * (sin * values[0] + cos * values[1])
             now[1] = -e * sin * values[2]
             now[2] = e * cos * values[2]
             for r in range(3):
-                held[0, r], previous[r] = 0.5 * (previous[r] + now[r]), now[r]
+                force[r], previous[r] = 0.5 * (previous[r] + now[r]), now[r]
             if k > 0:
-                modal_step(fr, fi, zr, zi, cr, ci, held, 0, True)
+                for j in range(modes):
+                    wr, wi = 0.0, 0.0
+                    for r in range(3):
+                        wr += cr[j, r] * force[r]
+                        wi += ci[j, r] * force[r]
+                    held[0, j], held[0, modes + j] = wr, wi
+                modal_step(fr, fi, zr, zi, held, 0)
                 if coupling.shape[0]:
-                    coupling[k - 1, 2:] = held[0]
-        for d in range(5):
-            value = phasor_q[d].real * cos - phasor_q[d].imag * sin
+                    coupling[k - 1, 2:] = force
+        for d in range(out.shape[1]):
+            value = phasor[d].real * cos - phasor[d].imag * sin
             for j in range(modes):
                 value += sr[d, j] * (er[j] + fr[j]) - si[d, j] * (ei[j] + fi[j])
             out[k, d] = value
-        modal_step(er, ei, zr, zi, gr, gi, drive, k, driven and k < steps)
+        modal_step(er, ei, zr, zi, drive, k)
         next_cos = cos * cos_step - sin * sin_step
         sin = sin * cos_step + cos * sin_step
         cos = next_cos
+
+
+@jit
+def wrench_products(force, moment, matrix, out):
+    """out[n] = (force[n], moment[n, :2])·matrix for each row of out, the generalized
+    force (x, y, z, α, β) of each held wrench times a (5, c) matrix: a record of held inputs through several
+    gains at once (a tenth of what BLAS takes on so skinny a product)."""
+    for n in range(out.shape[0]):
+        f0, f1, f2, m0, m1 = force[n, 0], force[n, 1], force[n, 2], moment[n, 0], moment[n, 1]
+        for c in range(matrix.shape[1]):
+            out[n, c] = (f0 * matrix[0, c] + f1 * matrix[1, c] + f2 * matrix[2, c] + m0 * matrix[3, c]
+                         + m1 * matrix[4, c])
 
 
 @jit(inline="always")
@@ -113,14 +127,42 @@ def cos_sin(x):
     return math.cos(x), math.sin(x)
 
 
+@jit(inline="always")
+def rotation(alpha, beta, phi):
+    """R_x(α)·R_y(β)·R_z(φ) multiplied out, row by row."""
+    ca, sa = cos_sin(alpha)
+    cb, sb = cos_sin(beta)
+    cp, sp = cos_sin(phi)
+    sa_sb, ca_sb = sa * sb, ca * sb
+    return (cb * cp, -cb * sp, sb,
+            sa_sb * cp + ca * sp, ca * cp - sa_sb * sp, -sa * cb,
+            sa * sp - ca_sb * cp, ca_sb * sp + sa * cp, ca * cb)
+
+
 @jit
 def rotations(alpha, beta, phi, rot):
-    """rot[n] = R_x(α_n)·R_y(β_n)·R_z(φ_n), multiplied out."""
+    """rot[n] = R_x(α_n)·R_y(β_n)·R_z(φ_n)."""
     for n in range(len(alpha)):
-        ca, sa = cos_sin(alpha[n])
-        cb, sb = cos_sin(beta[n])
-        cp, sp = cos_sin(phi[n])
-        sa_sb, ca_sb = sa * sb, ca * sb
-        rot[n, 0, 0], rot[n, 0, 1], rot[n, 0, 2] = cb * cp, -cb * sp, sb
-        rot[n, 1, 0], rot[n, 1, 1], rot[n, 1, 2] = sa_sb * cp + ca * sp, ca * cp - sa_sb * sp, -sa * cb
-        rot[n, 2, 0], rot[n, 2, 1], rot[n, 2, 2] = sa * sp - ca_sb * cp, ca_sb * sp + sa * cp, ca * cb
+        r = rotation(alpha[n], beta[n], phi[n])
+        for i in range(3):
+            for j in range(3):
+                rot[n, i, j] = r[3 * i + j]
+
+
+@jit
+def tool_tip(position, tilt, phi, rotor_point, world, tool_on_rotor, out):
+    """out[n] = p_n + R_n·rotor_point − world_n when the tool rides on the rotor, else
+    R_nᵀ·(world_n − p_n) − rotor_point, R_n = R_x(α_n)·R_y(β_n)·R_z(φ_n), never stored
+    (the matrices would be the largest array of a run)."""
+    bx, by, bz = rotor_point[0], rotor_point[1], rotor_point[2]
+    for n in range(len(phi)):
+        r = rotation(tilt[n, 0], tilt[n, 1], phi[n])
+        if tool_on_rotor:
+            out[n, 0] = position[n, 0] + r[0] * bx + r[1] * by + r[2] * bz - world[n, 0]
+            out[n, 1] = position[n, 1] + r[3] * bx + r[4] * by + r[5] * bz - world[n, 1]
+            out[n, 2] = position[n, 2] + r[6] * bx + r[7] * by + r[8] * bz - world[n, 2]
+        else:
+            dx, dy, dz = world[n, 0] - position[n, 0], world[n, 1] - position[n, 1], world[n, 2] - position[n, 2]
+            out[n, 0] = r[0] * dx + r[3] * dy + r[6] * dz - bx
+            out[n, 1] = r[1] * dx + r[4] * dy + r[7] * dz - by
+            out[n, 2] = r[2] * dx + r[5] * dy + r[8] * dz - bz

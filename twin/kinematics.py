@@ -97,3 +97,18 @@ def origin_position(case: Case, q: np.ndarray) -> np.ndarray:
     return np.column_stack([q[:, 0] - z_c * q[:, 4], q[:, 1] + z_c * q[:, 3], q[:, 2]])
 
 
+
+
+def tool_tip(position: np.ndarray, tilt: np.ndarray, spin: np.ndarray, rotor_point: np.ndarray,
+             world: np.ndarray, tool_on_rotor: bool) -> np.ndarray:
+    """(N, 3) tool tip seen from the workpiece, one of the two riding on the rotor (at
+    rotor_point in its frame) and the other moving in the world (at world, (N, 3)): with
+    the tool on the rotor, p + R·rotor_point − world in world axes; with the workpiece on
+    it, Rᵀ·(world − p) − rotor_point in the rotor's. R from the tilts (N, 2) and spin
+    angles (N,) in one compiled pass, never stored."""
+    from twin.kernels import tool_tip as kernel  # numba loads on first use
+
+    out = np.empty((len(spin), 3))
+    kernel(np.asarray(position, dtype=float), np.asarray(tilt, dtype=float), np.asarray(spin, dtype=float),
+           np.asarray(rotor_point, dtype=float), np.asarray(world, dtype=float), tool_on_rotor, out)
+    return out

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.case import Case, RasterMilling, Turning
-from twin.kinematics import nominal_spin_angle
+from twin.kinematics import nominal_spin_angle, tool_tip
 
 STEEL = (0.62, 0.64, 0.68, 1.0)
 BRASS = (0.78, 0.62, 0.30, 1.0)
@@ -53,8 +53,9 @@ class Process:
         """Where the cutting force acts, world frame."""
         raise NotImplementedError
 
-    def tool_tip_wp(self, t: np.ndarray, position: np.ndarray, rot: np.ndarray) -> np.ndarray:
-        """The tool tip in the workpiece frame (twin.trajectory), rotor at position/rot."""
+    def tool_tip_wp(self, t: np.ndarray, position: np.ndarray, tilt: np.ndarray, spin: np.ndarray) -> np.ndarray:
+        """The tool tip in the workpiece frame (twin.trajectory), the rotor frame origin at
+        position (N, 3), tilted by (α, β) (N, 2) and turned by the spin angle (N,)."""
         raise NotImplementedError
 
     def tool_site(self) -> tuple[str, tuple[float, float, float]]:
@@ -94,13 +95,15 @@ class TurningProcess(Process):
 
     def contact_point(self, t):
         p = self.p
-        rho = np.maximum(p.tool_radius - p.feed_per_rev * p.speed_rpm / 60 * t, 0.0)
-        return np.column_stack([np.zeros_like(t), rho, np.full_like(t, self.case.face_z)])
+        point = np.zeros((len(t), 3))
+        np.maximum(p.tool_radius - p.feed_per_rev * p.speed_rpm / 60 * t, 0.0, out=point[:, 1])
+        point[:, 2] = self.case.face_z
+        return point
 
-    def tool_tip_wp(self, t, position, rot):
+    def tool_tip_wp(self, t, position, tilt, spin):
         # Fixed tool, feeding inward, seen from the rotor; origin on the face centre.
-        local = np.einsum("nji,nj->ni", rot, self.contact_point(t) - position)
-        return local - np.array([0.0, 0.0, self.case.face_z])
+        return tool_tip(position, tilt, spin, np.array([0.0, 0.0, self.case.face_z]), self.contact_point(t),
+                        tool_on_rotor=False)
 
     def tool_site(self):
         return "world", (0.0, self.p.tool_radius, self.case.face_z)
@@ -132,16 +135,20 @@ class RasterProcess(Process):
         up-cutting moves the workpiece +y so that the tool, seen from the workpiece,
         advances along its own cutting motion (−y at contact). Vertical: feed along +z."""
         p = self.p
-        travel = p.feed_per_rev * p.speed_rpm / 60 * t
-        zero = np.zeros_like(t)
+        slide = np.zeros((len(t), 3))
         if p.strategy == "horizontal":
-            return np.column_stack([zero, (1.0 if p.direction == "up" else -1.0) * travel, zero])
-        return np.column_stack([zero, zero, travel])
+            np.multiply((1.0 if p.direction == "up" else -1.0) * p.feed_per_rev * p.speed_rpm / 60, t, out=slide[:, 1])
+        else:
+            np.multiply(p.feed_per_rev * p.speed_rpm / 60, t, out=slide[:, 2])
+        return slide
 
-    def tool_tip_wp(self, t, position, rot):
+    def tool_tip_wp(self, t, position, tilt, spin):
+        # The tool on the arm, seen from the workpiece origin on the nominal surface.
         p = self.p
-        tip = position + np.einsum("nij,j->ni", rot, np.array([p.swing_radius, 0.0, self.case.face_z]))
-        return tip - self.slide_position(t) - np.array([-(p.swing_radius - p.depth), 0.0, self.case.face_z])
+        origin = self.slide_position(t)
+        origin += np.array([-(p.swing_radius - p.depth), 0.0, self.case.face_z])
+        return tool_tip(position, tilt, spin, np.array([p.swing_radius, 0.0, self.case.face_z]), origin,
+                        tool_on_rotor=True)
 
     def tool_site(self):
         return "rotor", (self.p.swing_radius, 0.0, self.case.face_z)

@@ -24,7 +24,7 @@ import numpy as np
 
 from twin.case import Case
 from twin.io import NpzPayload, atomic_write_bytes
-from twin.kinematics import nominal_spin_angle, origin_position, rotation_matrices, rotations, tilts_and_spin
+from twin.kinematics import nominal_spin_angle, rotation_matrices, tilts_and_spin
 from twin.process import owner
 from twin.units import DOF_TABLE, DOFS, dof_scales
 
@@ -125,17 +125,16 @@ def state_fields(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
     tilt, spin = tilts_and_spin(rot, nominal_spin_angle(case, t))
     position = qpos[:, 0:3]
     return {"position_m": position, "tilt_rad": tilt, "spin_angle_rad": spin,
-            "spin_rate_rad_per_s": qvel[:, 5].copy(), "tool_tip_wp_m": owner(case).tool_tip_wp(t, position, rot)}
+            "spin_rate_rad_per_s": qvel[:, 5].copy(), "tool_tip_wp_m": owner(case).tool_tip_wp(t, position, tilt, spin)}
 
 
-def dof_trajectory(case: Case, t: np.ndarray, q: np.ndarray, force: np.ndarray,
+def dof_trajectory(case: Case, t: np.ndarray, position: np.ndarray, tilt: np.ndarray, force: np.ndarray,
                    moment: np.ndarray, meta: dict) -> Trajectory:
-    """A Trajectory from generalized coordinates, spinning at the commanded angle."""
+    """A Trajectory from the rotor frame origin's position (N, 3) and the tilts (N, 2),
+    spinning at the commanded angle."""
     phi = nominal_spin_angle(case, t)
-    position = origin_position(case, q)
-    rot = rotations(q[:, 3], q[:, 4], phi)
     return Trajectory(
-        t_s=t, position_m=position, tilt_rad=q[:, 3:5].copy(), spin_angle_rad=phi,
+        t_s=t, position_m=position, tilt_rad=tilt, spin_angle_rad=phi,
         spin_rate_rad_per_s=np.full(len(t), case.omega), force_N=force, moment_N_m=moment,
-        tool_tip_wp_m=owner(case).tool_tip_wp(t, position, rot), meta=meta,
+        tool_tip_wp_m=owner(case).tool_tip_wp(t, position, tilt, phi), meta=meta,
     )

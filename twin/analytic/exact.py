@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.analytic.linear import Harmonic, LinearRotor, zoh_gain
+from twin.analytic.linear import Harmonic, LinearRotor, split_gain, zoh_gain
 from twin.case import Case
 from twin.errors import CaseError
 from twin.forces import StepForces, step_forces
@@ -162,41 +162,41 @@ def require_constant_speed(case: Case) -> None:
                         "constant; use 'at_speed' or 'steady'")
 
 
-def _one_revolution(case: Case, forces: StepForces) -> np.ndarray:
-    steps = revolution_steps(case, len(forces.force))
-    return wrench_to_dof(forces.force[:steps], forces.moment[:steps])
-
-
 def steady_state(case: Case, forces: StepForces) -> np.ndarray:
     """(q, q̇) at t = 0 of the periodic response to the first revolution's forces,
     with the CoM-offset coupling to first order."""
     rotor = exact_rotor(case)
-    drive = _one_revolution(case, forces)
+    steps = revolution_steps(case, len(forces.force))
+    force, moment = forces.force[:steps], forces.moment[:steps]
+    drive = wrench_to_dof(force, moment)
     x0 = rotor.periodic_state(case.dt, drive, unbalance(case))
     if case.spindle.e == 0:
         return x0
     coupling = np.zeros_like(drive)
-    _coupled_positions(case, rotor, x0, drive, len(drive) + 1, coupling)
+    _coupled_motion(case, rotor, x0, force, moment, steps + 1, coupling)
     return x0 + rotor.periodic_state(case.dt, coupling)
 
 
-def _coupled_positions(case: Case, rotor: LinearRotor, x0: np.ndarray, drive: np.ndarray, samples: int,
-                       coupling: np.ndarray | None = None) -> np.ndarray:
-    """q (samples, 5) on the grid k·dt from x0 under the step-held drive (samples − 1
-    rows) and the unbalance, with the CoM-offset coupling to first order, in one compiled
-    pass; coupling, where given, receives the step-held coupling forces.
+def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.ndarray, moment: np.ndarray,
+                    samples: int, coupling: np.ndarray | None = None) -> np.ndarray:
+    """(samples, 5): the rotor frame origin's position and the tilts on the grid k·dt
+    from x0 under the step-held force and moment about the CoM (samples − 1 rows) and the
+    unbalance, with the CoM-offset coupling to first order, in one compiled pass;
+    coupling, where given, receives the step-held coupling forces.
 
     With the CoM at p + e·u(φ) + e(α sin φ − β cos φ)·ẑ, Newton gives an axial force
     −m·e·d²/dt²(α sin φ − β cos φ) = −m·e·(sin φ·L1 + cos φ·L2), L1 = α̈ − Ω²α + 2Ωβ̇,
     L2 = 2Ωα̇ − β̈ + Ω²β; Euler about the CoM adds −e·u × F_axial, F_axial = −(K₂·q + D₂·q̇).
     Evaluated on the zeroth-order response at the samples, averaged over each step and
     held, they drive a second modal response (first order in e, leaving O((e/a)²)). L1,
-    L2 and F_axial are linear in the modal coordinates, the harmonic and the held drive:
-    their rows are formed once here, and the pass evaluates three dot products a sample."""
-    from twin.kernels import coupled_positions  # numba loads on first use
+    L2 and F_axial are linear in the modal coordinates, the harmonic and the held drive,
+    and so is the output: their rows are formed once here, the products with the held
+    drive are matrix products before the pass, and the pass evaluates three dot products
+    a sample for the coupling."""
+    from twin.kernels import coupled_positions, wrench_products  # numba loads on first use
 
     lam, vec, vec_inv, modal_input = rotor.modes()
-    dt, w, e = case.dt, case.omega, case.spindle.e
+    dt, w, e, z_c = case.dt, case.omega, case.spindle.e, case.spindle.com_axial_offset
     harmonics = unbalance(case)
     force_phasor = sum((h.amplitude for h in harmonics), np.zeros(5, dtype=complex))
     phasor = sum((rotor.harmonic_phasor(h) for h in harmonics), np.zeros(10, dtype=complex))
@@ -208,14 +208,21 @@ def _coupled_positions(case: Case, rotor: LinearRotor, x0: np.ndarray, drive: np
     rows[0, [13, 3, 9]] = 1.0, -w**2, 2 * w  # L1
     rows[1, [8, 14, 4]] = 2 * w, -1.0, w**2  # L2
     rows[2, :10] = -np.concatenate([rotor.stiffness[2], rotor.damping[2]])  # F_axial
+    # The output (origin position, tilts) from q: the origin sits z_c below the CoM plane.
+    output = np.eye(5)
+    output[0, 4], output[1, 3] = -z_c, z_c
     gain = zoh_gain(lam, dt)[:, None]
-    eta0 = vec_inv @ (x0 - phasor.real)
+    # The held drive through the modal gains and the coupling rows, side by side.
+    gains = np.hstack([split_gain(modal_input * gain), (rows @ force_to_y).T])
+    products = np.empty((len(force) if force.any() or moment.any() else 0, gains.shape[1]))
+    if len(products):
+        wrench_products(force, moment, gains, products)
+    drive, rows_drive = products[:, :-3], products[:, -3:]
     out = np.empty((samples, 5))
     coupled_positions(
-        np.exp(lam * dt), modal_input * gain, eta0, np.ascontiguousarray(drive, dtype=float),
-        np.ascontiguousarray(vec[:5]), phasor[:5].copy(), rows @ to_y @ vec,
-        rows @ (to_y @ phasor + force_to_y @ force_phasor), rows @ force_to_y,
-        np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e, bool(drive.any()),
+        np.exp(lam * dt), vec_inv @ (x0 - phasor.real), drive, output @ vec[:5], output @ phasor[:5],
+        rows @ to_y @ vec, rows @ (to_y @ phasor + force_to_y @ force_phasor), rows_drive,
+        np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e,
         out, np.zeros((0, 5)) if coupling is None else coupling)
     return out
 
@@ -228,7 +235,7 @@ def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:
     forces = forces or step_forces(case, case.dt * np.arange(n + 2))
     rotor = exact_rotor(case)
     x0 = steady_state(case, forces) if case.simulation.start == "steady" else np.zeros(10)
-    q = _coupled_positions(case, rotor, x0, wrench_to_dof(forces.force[:n], forces.moment[:n]), n + 1)
     every = case.simulation.output_every
-    return dof_trajectory(case, t[::every], q[::every], forces.force[: n + 1: every],
+    motion = _coupled_motion(case, rotor, x0, forces.force[:n], forces.moment[:n], n + 1)[::every]
+    return dof_trajectory(case, t[::every], motion[:, :3], motion[:, 3:], forces.force[: n + 1: every],
                           forces.moment[: n + 1: every], trajectory_meta(case, "exact", "modal"))

@@ -102,7 +102,7 @@ class LinearRotor:
         lam, vec, vec_inv, modal_input = self.modes()
         dt = t[1] - t[0] if len(t) > 1 else 0.0
         phasors = np.array([self.harmonic_phasor(h) for h in harmonics], dtype=complex).reshape(-1, len(x0))
-        force = np.zeros((0, self.n_dof)) if zoh_force is None else np.ascontiguousarray(zoh_force, dtype=float)
+        force = np.zeros((0, self.n_dof)) if zoh_force is None else np.asarray(zoh_force, dtype=float)
         # Columns: Re η, Im η, cos ω_h·t, sin ω_h·t; the state is one product with their weights.
         modes, count = len(lam), len(harmonics)
         basis = np.empty((len(t), 2 * modes + 2 * count))
@@ -111,8 +111,8 @@ class LinearRotor:
             np.sin(h.omega * t, out=basis[:, 2 * modes + count + i])
         from twin.kernels import modal_recursion  # numba loads on first use
 
-        modal_recursion(np.exp(lam * dt), modal_input * zoh_gain(lam, dt)[:, None],
-                        vec_inv @ (x0 - phasors.real.sum(axis=0)), force, basis)
+        modal_recursion(np.exp(lam * dt), vec_inv @ (x0 - phasors.real.sum(axis=0)),
+                        force @ split_gain(modal_input * zoh_gain(lam, dt)[:, None]), basis)
         return basis @ np.vstack([vec.real.T, -vec.imag.T, phasors.real, -phasors.imag])
 
     def periodic_state(self, dt: float, zoh_force: np.ndarray,
@@ -133,3 +133,10 @@ class LinearRotor:
 def zoh_gain(lam: np.ndarray, dt: float) -> np.ndarray:
     """∫₀^dt e^{λs} ds, written with expm1 to stay exact for small λ·dt."""
     return np.where(np.abs(lam * dt) > 1e-12, np.expm1(lam * dt) / lam, dt)
+
+
+def split_gain(gain: np.ndarray) -> np.ndarray:
+    """(m, n) complex gains -> (n, 2m) real, so that u @ it holds Re(gain·u) and then
+    Im(gain·u) side by side: one real matrix product for a whole record of held inputs,
+    laid out as the compiled passes read it."""
+    return np.vstack([gain.real, gain.imag]).T

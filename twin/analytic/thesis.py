@@ -31,6 +31,7 @@ from twin.analytic.linear import Harmonic, LinearRotor
 from twin.case import Case, Spindle
 from twin.errors import CaseError
 from twin.forces import engagement, mean_magnitudes_N
+from twin.kinematics import origin_position
 from twin.process import owner
 from twin.trajectory import dof_trajectory, trajectory_meta
 from twin.units import rpm_to_Hz, rpm_to_rad_per_s
@@ -212,5 +213,6 @@ def simulate_thesis(case: Case):
     every = case.simulation.output_every
     force = held[: n + 1: every, :3]
     moment = np.column_stack([held[: n + 1: every, 3:5], np.zeros(len(force))])
-    return dof_trajectory(case, t[::every], state[::every, :5], force, moment,
+    q = state[::every, :5]
+    return dof_trajectory(case, t[::every], origin_position(case, q), q[:, 3:5].copy(), force, moment,
                           trajectory_meta(case, "thesis", "modal"))
