@@ -143,6 +143,35 @@ def test_rotations_are_scipys_intrinsic_xyz_matrices_to_round_off(scale):
     assert np.abs(rotations(alpha, beta, phi) - reference).max() <= 4 * np.finfo(float).eps
 
 
+@pytest.mark.parametrize("preset", ["updt", "uprm"])
+def test_tool_tip_is_the_tool_seen_from_the_workpiece_through_scipys_rotations(preset):
+    """The compiled tool-tip pass (rotations never stored) against the frame definitions
+    worked with SciPy's matrices: turning sees the fixed tool from the rotor,
+    Rᵀ·(tool − p) − face centre; fly-cutting sees the arm's tip, p + R·(d1, 0, z_face),
+    from the workpiece origin on its slides. µm motions and mrad tilts so that every term
+    counts; to round-off of the 3 mm – 0.1 m lengths."""
+    from scipy.spatial.transform import Rotation
+
+    from twin.process import owner
+
+    case = load_case(preset, {"simulation": {"duration_s": 0.01}})
+    rng = np.random.default_rng(5)
+    t = np.sort(rng.uniform(0, 0.01, 300))
+    position, tilt = rng.normal(0, 1e-6, (300, 3)), rng.normal(0, 1e-3, (300, 2))
+    spin = case.omega * t
+    rot = Rotation.from_euler("XYZ", np.column_stack([tilt, spin])).as_matrix()
+    process, p, face = owner(case), case.process, case.face_z
+    if preset == "updt":
+        rho = p.tool_radius - p.feed_per_rev * p.speed_rpm / 60 * t
+        tool = np.column_stack([np.zeros_like(t), rho, np.full_like(t, face)])
+        expected = np.einsum("nji,nj->ni", rot, tool - position) - [0.0, 0.0, face]
+    else:
+        arm = position + rot @ np.array([p.swing_radius, 0.0, face])
+        slide = np.column_stack([np.zeros_like(t), p.feed_per_rev * p.speed_rpm / 60 * t, np.zeros_like(t)])
+        expected = arm - slide - [p.depth - p.swing_radius, 0.0, face]
+    tip = process.tool_tip_wp(t, position, tilt, spin)
+    assert np.abs(tip - expected).max() <= 1e-17 + 8 * np.finfo(float).eps * 0.1
+
 def test_turning_tool_tip_spirals_inward_on_the_face():
     case = load_case("updt", {"simulation": {"duration_s": 0.04}})
     traj = simulate(case)
