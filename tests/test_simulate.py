@@ -145,8 +145,8 @@ def test_rotations_are_scipys_intrinsic_xyz_matrices_to_round_off(scale):
 
 @pytest.mark.parametrize("preset", ["updt", "uprm"])
 def test_tool_tip_is_the_tool_seen_from_the_workpiece_through_scipys_rotations(preset):
-    """The compiled tool-tip pass (rotations never stored) against the frame definitions
-    worked with SciPy's matrices: turning sees the fixed tool from the rotor,
+    """The tool tip, by the compiled pass (rotations never stored) and from given matrices,
+    against the frame definitions worked with SciPy's matrices: turning sees the fixed tool from the rotor,
     Rᵀ·(tool − p) − face centre; fly-cutting sees the arm's tip, p + R·(d1, 0, z_face),
     from the workpiece origin on its slides. µm motions and mrad tilts so that every term
     counts; to round-off of the 3 mm – 0.1 m lengths."""
@@ -169,8 +169,8 @@ def test_tool_tip_is_the_tool_seen_from_the_workpiece_through_scipys_rotations(p
         arm = position + rot @ np.array([p.swing_radius, 0.0, face])
         slide = np.column_stack([np.zeros_like(t), p.feed_per_rev * p.speed_rpm / 60 * t, np.zeros_like(t)])
         expected = arm - slide - [p.depth - p.swing_radius, 0.0, face]
-    tip = process.tool_tip_wp(t, position, tilt, spin)
-    assert np.abs(tip - expected).max() <= 1e-17 + 8 * np.finfo(float).eps * 0.1
+    for tip in (process.tool_tip_wp(t, position, tilt, spin), process.tool_tip_wp(t, position, tilt, spin, rot)):
+        assert np.abs(tip - expected).max() <= 1e-17 + 8 * np.finfo(float).eps * 0.1
 
 def test_turning_tool_tip_spirals_inward_on_the_face():
     case = load_case("updt", {"simulation": {"duration_s": 0.04}})

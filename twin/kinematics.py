@@ -100,12 +100,18 @@ def origin_position(case: Case, q: np.ndarray) -> np.ndarray:
 
 
 def tool_tip(position: np.ndarray, tilt: np.ndarray, spin: np.ndarray, rotor_point: np.ndarray,
-             world: np.ndarray, tool_on_rotor: bool) -> np.ndarray:
+             world: np.ndarray, tool_on_rotor: bool, rot: np.ndarray | None = None) -> np.ndarray:
     """(N, 3) tool tip seen from the workpiece, one of the two riding on the rotor (at
     rotor_point in its frame) and the other moving in the world (at world, (N, 3)): with
     the tool on the rotor, p + R·rotor_point − world in world axes; with the workpiece on
     it, Rᵀ·(world − p) − rotor_point in the rotor's. R from the tilts (N, 2) and spin
-    angles (N,) in one compiled pass, never stored."""
+    angles (N,) in one compiled pass, never stored; or rot (N, 3, 3), where an engine
+    has the matrices already (the twin, from its quaternions, which spares the main job
+    loading the compiler)."""
+    if rot is not None:
+        if tool_on_rotor:
+            return position + rot @ np.asarray(rotor_point, dtype=float) - world
+        return np.einsum("nji,nj->ni", rot, world - position) - rotor_point
     from twin.kernels import tool_tip as kernel  # numba loads on first use
 
     out = np.empty((len(spin), 3))

@@ -53,9 +53,11 @@ class Process:
         """Where the cutting force acts, world frame."""
         raise NotImplementedError
 
-    def tool_tip_wp(self, t: np.ndarray, position: np.ndarray, tilt: np.ndarray, spin: np.ndarray) -> np.ndarray:
+    def tool_tip_wp(self, t: np.ndarray, position: np.ndarray, tilt: np.ndarray, spin: np.ndarray,
+                    rot: np.ndarray | None = None) -> np.ndarray:
         """The tool tip in the workpiece frame (twin.trajectory), the rotor frame origin at
-        position (N, 3), tilted by (α, β) (N, 2) and turned by the spin angle (N,)."""
+        position (N, 3), tilted by (α, β) (N, 2) and turned by the spin angle (N,), whose
+        rotation matrices rot are, where given (kinematics.tool_tip)."""
         raise NotImplementedError
 
     def tool_site(self) -> tuple[str, tuple[float, float, float]]:
@@ -100,10 +102,10 @@ class TurningProcess(Process):
         point[:, 2] = self.case.face_z
         return point
 
-    def tool_tip_wp(self, t, position, tilt, spin):
+    def tool_tip_wp(self, t, position, tilt, spin, rot=None):
         # Fixed tool, feeding inward, seen from the rotor; origin on the face centre.
         return tool_tip(position, tilt, spin, np.array([0.0, 0.0, self.case.face_z]), self.contact_point(t),
-                        tool_on_rotor=False)
+                        tool_on_rotor=False, rot=rot)
 
     def tool_site(self):
         return "world", (0.0, self.p.tool_radius, self.case.face_z)
@@ -142,13 +144,13 @@ class RasterProcess(Process):
             np.multiply(p.feed_per_rev * p.speed_rpm / 60, t, out=slide[:, 2])
         return slide
 
-    def tool_tip_wp(self, t, position, tilt, spin):
+    def tool_tip_wp(self, t, position, tilt, spin, rot=None):
         # The tool on the arm, seen from the workpiece origin on the nominal surface.
         p = self.p
         origin = self.slide_position(t)
         origin += np.array([-(p.swing_radius - p.depth), 0.0, self.case.face_z])
         return tool_tip(position, tilt, spin, np.array([p.swing_radius, 0.0, self.case.face_z]), origin,
-                        tool_on_rotor=True)
+                        tool_on_rotor=True, rot=rot)
 
     def tool_site(self):
         return "rotor", (self.p.swing_radius, 0.0, self.case.face_z)
