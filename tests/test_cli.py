@@ -101,3 +101,18 @@ def test_check_prints_frequencies():
     assert result.exit_code == 0
     report = json.loads(result.output)
     assert round(report["natural_frequencies_Hz"]["tilt_forward"], 2) == 1976.66
+
+
+def test_a_twin_run_with_its_surfaces_never_loads_the_compiler(tmp_path):
+    """numba costs the main job ~0.4 s of its 5 (import and cache load, under the GIL):
+    the twin's path, surfaces and figures included, must not need it."""
+    import subprocess
+    import sys
+
+    script = ("import sys; from twin.cli import main\n"
+              "try:\n    main(['run', 'updt', '--duration', '0.02', '--quiet', '--no-rrd', '--out', sys.argv[1]])\n"
+              "except SystemExit as done:\n    assert done.code == 0, done.code\n"
+              "print(sorted(m for m in sys.modules if m.split('.')[0] == 'numba')[:3])")
+    found = subprocess.run([sys.executable, "-c", script, str(tmp_path / "run")], capture_output=True, text=True,
+                           check=True)
+    assert found.stdout.strip() == "[]", found.stdout
