@@ -212,6 +212,8 @@ BLOCK_STEPS = 65536
 def step_forces(case: Case, t_edges: np.ndarray) -> StepForces:
     """The step-averaged wrench for every step between consecutive t_edges."""
     n = len(t_edges) - 1
+    if case.forces.model == "none":  # a free or unbalance-only run: nothing to fluctuate
+        return StepForces(t_edges=t_edges, force=np.zeros((n, 3)), moment=np.zeros((n, 3)))
     t_mid = 0.5 * (t_edges[1:] + t_edges[:-1])
     if case.forces.model == "recorded":
         force = recorded_force(case, t_edges)

@@ -200,10 +200,9 @@ def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.nd
     harmonics = unbalance(case)
     force_phasor = sum((h.amplitude for h in harmonics), np.zeros(5, dtype=complex))
     phasor = sum((rotor.harmonic_phasor(h) for h in harmonics), np.zeros(10, dtype=complex))
-    m_inv = np.linalg.inv(rotor.mass)
     # y = (q, q̇, q̈) from the state and the applied force: q̈ = M⁻¹(f − D q̇ − K q).
-    to_y = np.vstack([np.eye(10), -m_inv @ np.hstack([rotor.stiffness, rotor.damping])])
-    force_to_y = np.vstack([np.zeros((10, 5)), m_inv])
+    to_y = np.vstack([np.eye(10), rotor.state_matrix[5:]])
+    force_to_y = np.vstack([np.zeros((5, 5)), rotor.input_matrix])
     rows = np.zeros((3, 15))
     rows[0, [13, 3, 9]] = 1.0, -w**2, 2 * w  # L1
     rows[1, [8, 14, 4]] = 2 * w, -1.0, w**2  # L2

@@ -42,17 +42,22 @@ class LinearRotor:
 
     # Cached: a run asks for the same matrices and modes several times (frozen, so safe).
     @functools.cached_property
+    def mass_inverse(self) -> np.ndarray:
+        return np.linalg.inv(self.mass)
+
+    @functools.cached_property
     def state_matrix(self) -> np.ndarray:
         """A of ẋ = A x + B f with x = (q, q̇)."""
         n = self.n_dof
-        m_inv = np.linalg.inv(self.mass)
-        return np.block([[np.zeros((n, n)), np.eye(n)],
-                         [-m_inv @ self.stiffness, -m_inv @ self.damping]])
+        a = np.zeros((2 * n, 2 * n))
+        a[:n, n:] = np.eye(n)
+        a[n:, :n], a[n:, n:] = -self.mass_inverse @ self.stiffness, -self.mass_inverse @ self.damping
+        return a
 
     @functools.cached_property
     def input_matrix(self) -> np.ndarray:
         n = self.n_dof
-        return np.vstack([np.zeros((n, n)), np.linalg.inv(self.mass)])
+        return np.vstack([np.zeros((n, n)), self.mass_inverse])
 
     def eigenvalues(self) -> np.ndarray:
         return np.linalg.eigvals(self.state_matrix)
