@@ -22,8 +22,7 @@ def modal_step(er, ei, zr, zi, drive, row):
     its real and imaginary parts; w, the step-held input already through the modal gains,
     is row `row` of `drive` (real parts in its first m columns, imaginary in the next m;
     an index, not a view: a view a sample makes a pass a third slower), none past its
-    last row. Inlined into the
-    passes: a call a sample would double their time."""
+    last row. Inlined into the passes: a call a sample would double their time."""
     modes, driven = len(er), row < drive.shape[0]
     for j in range(modes):
         real = zr[j] * er[j] - zi[j] * ei[j]
@@ -106,9 +105,9 @@ def coupled_positions(z, eta, drive, shape, phasor, rows, rows_harmonic, rows_dr
 
 @jit
 def wrench_products(force, moment, matrix, out):
-    """out[n] = (force[n], moment[n, :2])·matrix for each row of out, the generalized
-    force (x, y, z, α, β) of each held wrench times a (5, c) matrix: a record of held inputs through several
-    gains at once (a tenth of what BLAS takes on so skinny a product)."""
+    """out[n] = (force[n], moment[n, :2])·matrix for each row of out: the generalized
+    force (x, y, z, α, β) of each held wrench through a (5, c) matrix of gains, a whole
+    record at once (a fifth of the time BLAS takes on products this skinny)."""
     for n in range(out.shape[0]):
         f0, f1, f2, m0, m1 = force[n, 0], force[n, 1], force[n, 2], moment[n, 0], moment[n, 1]
         for c in range(matrix.shape[1]):

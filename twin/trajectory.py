@@ -124,8 +124,8 @@ def state_fields(case: Case, t: np.ndarray, qpos: np.ndarray, qvel: np.ndarray,
     rot = rotation_matrices(qpos[:, 3:7]) if rot is None else rot
     tilt, spin = tilts_and_spin(rot, nominal_spin_angle(case, t))
     position = qpos[:, 0:3]
-    return {"position_m": position, "tilt_rad": tilt, "spin_angle_rad": spin,
-            "spin_rate_rad_per_s": qvel[:, 5].copy(), "tool_tip_wp_m": owner(case).tool_tip_wp(t, position, tilt, spin, rot)}
+    return {"position_m": position, "tilt_rad": tilt, "spin_angle_rad": spin, "spin_rate_rad_per_s": qvel[:, 5].copy(),
+            "tool_tip_wp_m": owner(case).tool_tip_wp(t, position, tilt, spin, rot)}
 
 
 def dof_trajectory(case: Case, t: np.ndarray, position: np.ndarray, tilt: np.ndarray, force: np.ndarray,

@@ -190,9 +190,9 @@ def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.nd
     Evaluated on the zeroth-order response at the samples, averaged over each step and
     held, they drive a second modal response (first order in e, leaving O((e/a)²)). L1,
     L2 and F_axial are linear in the modal coordinates, the harmonic and the held drive,
-    and so is the output: their rows are formed once here, the products with the held
-    drive are matrix products before the pass, and the pass evaluates three dot products
-    a sample for the coupling."""
+    and so is the output (the origin and the tilts): their rows are formed once here, the
+    held drive goes through the modal gains and the coupling rows in one compiled product
+    before the pass, and the pass evaluates three dot products a sample for the coupling."""
     from twin.kernels import coupled_positions, wrench_products  # numba loads on first use
 
     lam, vec, vec_inv, modal_input = rotor.modes()
