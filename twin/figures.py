@@ -4,6 +4,7 @@ until the edge (a report, a CLI file) turns them into PNG bytes here."""
 from __future__ import annotations
 
 import io
+import math
 import warnings
 
 import matplotlib
@@ -13,11 +14,34 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
-def figure_png(fig) -> bytes:
-    """The figure as PNG bytes (no timestamp or software tag: equal figures, equal bytes);
-    the figure is closed."""
+def figure_png(fig, dpi: int = 110, pad_inches: float = 0.1) -> bytes:
+    """The figure as PNG bytes cropped to its ink and a pad (savefig's "tight" box), no
+    timestamp or software tag (equal figures, equal bytes); the figure is closed. It is
+    drawn once and the drawing cropped, the pad filled with the face colour where it
+    reaches past the canvas: savefig's tight box lays every text out twice, which took a
+    fifth of the main job. Ink past the canvas, which a crop would cut, goes to savefig,
+    which grows the canvas instead."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    fig.set_dpi(dpi)
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    ink = fig.get_tightbbox(canvas.get_renderer())
+    width, height = canvas.get_width_height()
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    if ink.x0 < 0 or ink.y0 < 0 or ink.x1 * dpi > width or ink.y1 * dpi > height:
+        fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight", pad_inches=pad_inches,
+                    metadata={"Software": None})
+    else:
+        box = ink.padded(pad_inches)
+        left, right = math.floor(box.x0 * dpi), math.ceil(box.x1 * dpi)
+        top, bottom = math.floor(height - box.y1 * dpi), math.ceil(height - box.y0 * dpi)
+        image = np.empty((bottom - top, right - left, 4), dtype=np.uint8)
+        image[:] = np.round(np.array(fig.get_facecolor()) * 255)
+        drawn = np.asarray(canvas.buffer_rgba())[max(top, 0):bottom, max(left, 0):right]
+        image[max(-top, 0):max(-top, 0) + drawn.shape[0], max(-left, 0):max(-left, 0) + drawn.shape[1]] = drawn
+        Image.fromarray(image).save(buffer, format="png", dpi=(dpi, dpi))
     plt.close(fig)
     return buffer.getvalue()
 
