@@ -12,6 +12,8 @@ import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from PIL import Image  # noqa: E402
 
 
 def figure_png(fig, dpi: int = 110, pad_inches: float = 0.1) -> bytes:
@@ -21,9 +23,6 @@ def figure_png(fig, dpi: int = 110, pad_inches: float = 0.1) -> bytes:
     reaches past the canvas: savefig's tight box lays every text out twice, which took a
     fifth of the main job. Ink past the canvas, which a crop would cut, goes to savefig,
     which grows the canvas instead."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image
-
     fig.set_dpi(dpi)
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()

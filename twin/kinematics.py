@@ -74,8 +74,8 @@ def free_joint_state(case: Case, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def rotations(alpha: np.ndarray, beta: np.ndarray, phi: np.ndarray) -> np.ndarray:
-    """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3), multiplied out in closed form, one compiled
-    pass (an engine's record is long: the numpy version took three times as long)."""
+    """R = R_x(α)·R_y(β)·R_z(φ), (N, 3, 3): the closed form the tool-tip pass multiplies
+    out (kernels.rotation), stored."""
     from twin.kernels import rotations as kernel  # numba loads on first use
 
     rot = np.empty((len(alpha), 3, 3))
@@ -95,8 +95,6 @@ def origin_position(case: Case, q: np.ndarray) -> np.ndarray:
     """Rotor frame origin (−z_c from the CoM plane along the axis) from q."""
     z_c = case.spindle.com_axial_offset
     return np.column_stack([q[:, 0] - z_c * q[:, 4], q[:, 1] + z_c * q[:, 3], q[:, 2]])
-
-
 
 
 def tool_tip(position: np.ndarray, tilt: np.ndarray, spin: np.ndarray, rotor_point: np.ndarray,

@@ -137,11 +137,12 @@ class RasterProcess(Process):
         up-cutting moves the workpiece +y so that the tool, seen from the workpiece,
         advances along its own cutting motion (−y at contact). Vertical: feed along +z."""
         p = self.p
+        travel = p.feed_per_rev * p.speed_rpm / 60 * t
         slide = np.zeros((len(t), 3))
         if p.strategy == "horizontal":
-            np.multiply((1.0 if p.direction == "up" else -1.0) * p.feed_per_rev * p.speed_rpm / 60, t, out=slide[:, 1])
+            slide[:, 1] = travel if p.direction == "up" else -travel
         else:
-            np.multiply(p.feed_per_rev * p.speed_rpm / 60, t, out=slide[:, 2])
+            slide[:, 2] = travel
         return slide
 
     def tool_tip_wp(self, t, position, tilt, spin, rot=None):
