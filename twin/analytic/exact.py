@@ -162,10 +162,11 @@ def require_constant_speed(case: Case) -> None:
                         "constant; use 'at_speed' or 'steady'")
 
 
-def steady_state(case: Case, forces: StepForces) -> np.ndarray:
+def steady_state(case: Case, forces: StepForces, rotor: LinearRotor | None = None) -> np.ndarray:
     """(q, q̇) at t = 0 of the periodic response to the first revolution's forces,
-    with the CoM-offset coupling to first order."""
-    rotor = exact_rotor(case)
+    with the CoM-offset coupling to first order; rotor: the case's exact_rotor, where the
+    caller has it (its modes are then found once)."""
+    rotor = rotor or exact_rotor(case)
     steps = revolution_steps(case, len(forces.force))
     force, moment = forces.force[:steps], forces.moment[:steps]
     drive = wrench_to_dof(force, moment)
@@ -233,7 +234,7 @@ def simulate_exact(case: Case, forces: StepForces | None = None) -> Trajectory:
     t = case.dt * np.arange(n + 1)
     forces = forces or step_forces(case, case.dt * np.arange(n + 2))
     rotor = exact_rotor(case)
-    x0 = steady_state(case, forces) if case.simulation.start == "steady" else np.zeros(10)
+    x0 = steady_state(case, forces, rotor) if case.simulation.start == "steady" else np.zeros(10)
     every = case.simulation.output_every
     motion = _coupled_motion(case, rotor, x0, forces.force[:n], forces.moment[:n], n + 1)[::every]
     return dof_trajectory(case, t[::every], motion[:, :3], motion[:, 3:], forces.force[: n + 1: every],
