@@ -46,8 +46,8 @@ def modal_recursion(z, eta, drive, basis):
 
 
 @jit
-def coupled_positions(z, eta, drive, shape, phasor, rows, rows_harmonic, rows_drive, coupling_gain,
-                      angle_step, mass_e, e, out, coupling):
+def coupled_motion(z, eta, drive, shape, phasor, rows, rows_harmonic, rows_drive, coupling_gain,
+                   angle_step, mass_e, e, out, coupling):
     """out[k] = Re(shape·(η_k + η2_k) + phasor·e^{iφ_k}), φ_k = k·angle_step, with
     η_k+1 = z·η_k + w_k (w_k row k of drive, split as modal_step reads it) and
     η2_k = z·η2_k−1 + coupling_gain·½(c_k−1 + c_k), c_k = (−m·e·(sin φ·L1 + cos φ·L2),

@@ -194,7 +194,7 @@ def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.nd
     and so is the output (the origin and the tilts): their rows are formed once here, the
     held drive goes through the modal gains and the coupling rows in one compiled product
     before the pass, and the pass evaluates three dot products a sample for the coupling."""
-    from twin.kernels import coupled_positions, wrench_products  # numba loads on first use
+    from twin.kernels import coupled_motion, wrench_products  # numba loads on first use
 
     lam, vec, vec_inv, modal_input = rotor.modes()
     dt, w, e, z_c = case.dt, case.omega, case.spindle.e, case.spindle.com_axial_offset
@@ -219,7 +219,7 @@ def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.nd
         wrench_products(force, moment, gains, products)
     drive, rows_drive = products[:, :-3], products[:, -3:]
     out = np.empty((samples, 5))
-    coupled_positions(
+    coupled_motion(
         np.exp(lam * dt), vec_inv @ (x0 - phasor.real), drive, output @ vec[:5], output @ phasor[:5],
         rows @ to_y @ vec, rows @ (to_y @ phasor + force_to_y @ force_phasor), rows_drive,
         np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e,
