@@ -12,52 +12,62 @@ import math
 
 import numba
 import numpy as np
+# A tuple with one element replaced, compiled in place: numba's own, for state held in registers.
+from numba.cpython.unsafe.tuple import tuple_setitem
 
 jit = functools.partial(numba.njit, cache=True, nogil=True)
 
 
+def modal_pair(values: np.ndarray) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """A complex modal vector as modal_step takes it: (real parts, imaginary parts)."""
+    return tuple(values.real.tolist()), tuple(values.imag.tolist())
+
+
 @jit(inline="always")
 def modal_step(er, ei, zr, zi, drive, row):
-    """The modal recursion's one step, η ← z·η + w in place, each complex array split into
-    its real and imaginary parts; w, the step-held input already through the modal gains,
-    is row `row` of `drive` (real parts in its first m columns, imaginary in the next m;
-    an index, not a view: a view a sample makes a pass a third slower), none past its
-    last row. Inlined into the passes: a call a sample would double their time."""
+    """The modal recursion's one step, η ← z·η + w: returns the new (Re η, Im η). Each
+    complex vector is a pair of tuples, one element a mode: their length is then part
+    of the type, the compiler unrolls the modes and holds the state in registers (in
+    arrays it would reload the state after every store to an output, 1.7× the time).
+    w, the step-held input already through the modal gains, is row `row` of `drive`
+    (real parts in its first m columns, imaginary in the next m; an index, not a view:
+    a view a sample makes a pass a third slower), none past its last row. Inlined into
+    the passes: a call a sample would double their time."""
     modes, driven = len(er), row < drive.shape[0]
     for j in range(modes):
         real = zr[j] * er[j] - zi[j] * ei[j]
         imag = zr[j] * ei[j] + zi[j] * er[j]
         if driven:
             real, imag = real + drive[row, j], imag + drive[row, modes + j]
-        er[j], ei[j] = real, imag
+        er, ei = tuple_setitem(er, j, real), tuple_setitem(ei, j, imag)
+    return er, ei
 
 
 @jit
-def modal_recursion(z, eta, drive, basis):
+def modal_recursion(zr, zi, er, ei, drive, basis):
     """basis[k, :m], basis[k, m:2m] = Re η_k, Im η_k, with η_k+1 = z·η_k + w_k, w_k row k
-    of drive (no drive past its last row): the one sequential part, in a compiled pass."""
-    modes = len(z)
-    er, ei = eta.real.copy(), eta.imag.copy()
-    zr, zi = z.real.copy(), z.imag.copy()
+    of drive (no drive past its last row), z and η_0 as modal_step takes them: the one
+    sequential part, in a compiled pass."""
+    modes = len(er)
     for k in range(basis.shape[0]):
         for j in range(modes):
             basis[k, j], basis[k, modes + j] = er[j], ei[j]
-        modal_step(er, ei, zr, zi, drive, k)
+        er, ei = modal_step(er, ei, zr, zi, drive, k)
 
 
 @jit
-def coupled_motion(z, eta, drive, shape, phasor, rows, rows_harmonic, rows_drive, coupling_gain,
+def coupled_motion(zr, zi, er, ei, drive, shape, phasor, rows, rows_harmonic, rows_drive, coupling_gain,
                    angle_step, mass_e, e, out, coupling):
     """out[k] = Re(shape·(η_k + η2_k) + phasor·e^{iφ_k}), φ_k = k·angle_step, with
-    η_k+1 = z·η_k + w_k (w_k row k of drive, split as modal_step reads it) and
+    η_k+1 = z·η_k + w_k (z, η_0 and w_k, row k of drive, as modal_step takes them) and
     η2_k = z·η2_k−1 + coupling_gain·½(c_k−1 + c_k), c_k = (−m·e·(sin φ·L1 + cos φ·L2),
     −e·sin φ·F_a, e·cos φ·F_a) from (L1, L2, F_a) = Re(rows·η_k + rows_harmonic·e^{iφ_k})
     + rows_drive[k] (its last row past the end; none when it has none); coupling, unless
     empty, receives the held ½(c_k−1 + c_k) in its columns 2…4."""
-    modes = len(z)
-    er, ei = eta.real.copy(), eta.imag.copy()  # η, the zeroth order
-    fr, fi = np.zeros(modes), np.zeros(modes)  # η2, the first order in e
-    zr, zi = z.real.copy(), z.imag.copy()
+    modes = len(er)
+    fr, fi = er, ei  # η2, the first order in e, from zero
+    for j in range(modes):
+        fr, fi = tuple_setitem(fr, j, 0.0), tuple_setitem(fi, j, 0.0)
     cr, ci = coupling_gain.real.copy(), coupling_gain.imag.copy()
     sr, si = shape.real.copy(), shape.imag.copy()
     rr, ri = rows.real.copy(), rows.imag.copy()
@@ -89,7 +99,7 @@ def coupled_motion(z, eta, drive, shape, phasor, rows, rows_harmonic, rows_drive
                         wr += cr[j, r] * force[r]
                         wi += ci[j, r] * force[r]
                     held[0, j], held[0, modes + j] = wr, wi
-                modal_step(fr, fi, zr, zi, held, 0)
+                fr, fi = modal_step(fr, fi, zr, zi, held, 0)
                 if coupling.shape[0]:
                     coupling[k - 1, 2:] = force
         for d in range(out.shape[1]):
@@ -97,7 +107,7 @@ def coupled_motion(z, eta, drive, shape, phasor, rows, rows_harmonic, rows_drive
             for j in range(modes):
                 value += sr[d, j] * (er[j] + fr[j]) - si[d, j] * (ei[j] + fi[j])
             out[k, d] = value
-        modal_step(er, ei, zr, zi, drive, k)
+        er, ei = modal_step(er, ei, zr, zi, drive, k)
         next_cos = cos * cos_step - sin * sin_step
         sin = sin * cos_step + cos * sin_step
         cos = next_cos

@@ -194,7 +194,7 @@ def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.nd
     and so is the output (the origin and the tilts): their rows are formed once here, the
     held drive goes through the modal gains and the coupling rows in one compiled product
     before the pass, and the pass evaluates three dot products a sample for the coupling."""
-    from twin.kernels import coupled_motion, wrench_products  # numba loads on first use
+    from twin.kernels import coupled_motion, modal_pair, wrench_products  # numba loads on first use
 
     lam, vec, vec_inv, modal_input = rotor.modes()
     dt, w, e, z_c = case.dt, case.omega, case.spindle.e, case.spindle.com_axial_offset
@@ -213,15 +213,15 @@ def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.nd
     output[0, 4], output[1, 3] = -z_c, z_c
     gain = zoh_gain(lam, dt)[:, None]
     # The held drive through the modal gains and the coupling rows, side by side.
-    gains = np.hstack([split_gain(modal_input * gain), (rows @ force_to_y).T])
+    gains = np.ascontiguousarray(np.hstack([split_gain(modal_input * gain), (rows @ force_to_y).T]))
     products = np.empty((len(force) if force.any() or moment.any() else 0, gains.shape[1]))
     if len(products):
         wrench_products(force, moment, gains, products)
     drive, rows_drive = products[:, :-3], products[:, -3:]
     out = np.empty((samples, 5))
     coupled_motion(
-        np.exp(lam * dt), vec_inv @ (x0 - phasor.real), drive, output @ vec[:5], output @ phasor[:5],
-        rows @ to_y @ vec, rows @ (to_y @ phasor + force_to_y @ force_phasor), rows_drive,
+        *modal_pair(np.exp(lam * dt)), *modal_pair(vec_inv @ (x0 - phasor.real)), drive, output @ vec[:5],
+        output @ phasor[:5], rows @ to_y @ vec, rows @ (to_y @ phasor + force_to_y @ force_phasor), rows_drive,
         np.ascontiguousarray(modal_input[:, 2:5] * gain), w * dt, case.spindle.m * e, e,
         out, np.zeros((0, 5)) if coupling is None else coupling)
     return out

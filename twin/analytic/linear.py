@@ -114,9 +114,9 @@ class LinearRotor:
         for i, h in enumerate(harmonics):
             np.cos(h.omega * t, out=basis[:, 2 * modes + i])
             np.sin(h.omega * t, out=basis[:, 2 * modes + count + i])
-        from twin.kernels import modal_recursion  # numba loads on first use
+        from twin.kernels import modal_pair, modal_recursion  # numba loads on first use
 
-        modal_recursion(np.exp(lam * dt), vec_inv @ (x0 - phasors.real.sum(axis=0)),
+        modal_recursion(*modal_pair(np.exp(lam * dt)), *modal_pair(vec_inv @ (x0 - phasors.real.sum(axis=0))),
                         force @ split_gain(modal_input * zoh_gain(lam, dt)[:, None]), basis)
         return basis @ np.vstack([vec.real.T, -vec.imag.T, phasors.real, -phasors.imag])
 
