@@ -39,12 +39,9 @@
       <geom name="thrust_disk" size="0.05 0.005" pos="-1e-06 0 -0.07" type="cylinder" rgba="0.62 0.64 0.68 1"/>
       <geom name="workpiece" size="0.01 0.005" pos="-1e-06 0 0.055" type="cylinder" rgba="0.83 0.85 0.88 1"/>
       <site name="spin_axis" pos="-1e-06 0 0"/>
-      <site name="radial_x_front_rotor" pos="-1e-06 0 0.103833"/>
-      <site name="radial_x_rear_rotor" pos="-1e-06 0 -0.103833"/>
-      <site name="radial_y_front_rotor" pos="-1e-06 0 0.103833"/>
-      <site name="radial_y_rear_rotor" pos="-1e-06 0 -0.103833"/>
-      <site name="damper_x_rotor" pos="-1e-06 0 0"/>
-      <site name="damper_y_rotor" pos="-1e-06 0 0"/>
+      <site name="radial_front_rotor" pos="-1e-06 0 0.103833"/>
+      <site name="radial_rear_rotor" pos="-1e-06 0 -0.103833"/>
+      <site name="damper_rotor" pos="-1e-06 0 0"/>
       <site name="axial_rotor" pos="-1e-06 0 0"/>
     </body>
   </worldbody>
@@ -52,27 +49,27 @@
   <tendon>
     <spatial name="radial_x_front" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_x_front_anchor"/>
-      <site site="radial_x_front_rotor"/>
+      <site site="radial_front_rotor"/>
     </spatial>
     <spatial name="radial_x_rear" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_x_rear_anchor"/>
-      <site site="radial_x_rear_rotor"/>
+      <site site="radial_rear_rotor"/>
     </spatial>
     <spatial name="radial_y_front" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_y_front_anchor"/>
-      <site site="radial_y_front_rotor"/>
+      <site site="radial_front_rotor"/>
     </spatial>
     <spatial name="radial_y_rear" width="0.0005" stiffness="10000000" damping="0.0805776" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_y_rear_anchor"/>
-      <site site="radial_y_rear_rotor"/>
+      <site site="radial_rear_rotor"/>
     </spatial>
     <spatial name="damper_x" width="0.0005" damping="157.953" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="damper_x_anchor"/>
-      <site site="damper_x_rotor"/>
+      <site site="damper_rotor"/>
     </spatial>
     <spatial name="damper_y" width="0.0005" damping="157.953" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="damper_y_anchor"/>
-      <site site="damper_y_rotor"/>
+      <site site="damper_rotor"/>
     </spatial>
     <spatial name="axial" width="0.0005" stiffness="25000000" damping="176.777" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="axial_anchor"/>

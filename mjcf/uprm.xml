@@ -40,12 +40,9 @@
       <geom name="flycutter_tool" size="0.0015" pos="0.023 0 0.18" rgba="0.3 0.75 0.95 1"/>
       <site name="spin_axis"/>
       <site name="tool_tip" pos="0.023 0 0.18"/>
-      <site name="radial_x_front_rotor" pos="0 0 0.20219"/>
-      <site name="radial_x_rear_rotor" pos="0 0 -0.20219"/>
-      <site name="radial_y_front_rotor" pos="0 0 0.20219"/>
-      <site name="radial_y_rear_rotor" pos="0 0 -0.20219"/>
-      <site name="damper_x_rotor"/>
-      <site name="damper_y_rotor"/>
+      <site name="radial_front_rotor" pos="0 0 0.20219"/>
+      <site name="radial_rear_rotor" pos="0 0 -0.20219"/>
+      <site name="damper_rotor"/>
       <site name="axial_rotor"/>
     </body>
   </worldbody>
@@ -53,27 +50,27 @@
   <tendon>
     <spatial name="radial_x_front" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_x_front_anchor"/>
-      <site site="radial_x_front_rotor"/>
+      <site site="radial_front_rotor"/>
     </spatial>
     <spatial name="radial_x_rear" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_x_rear_anchor"/>
-      <site site="radial_x_rear_rotor"/>
+      <site site="radial_rear_rotor"/>
     </spatial>
     <spatial name="radial_y_front" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_y_front_anchor"/>
-      <site site="radial_y_front_rotor"/>
+      <site site="radial_front_rotor"/>
     </spatial>
     <spatial name="radial_y_rear" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="radial_y_rear_anchor"/>
-      <site site="radial_y_rear_rotor"/>
+      <site site="radial_rear_rotor"/>
     </spatial>
     <spatial name="damper_x" width="0.0005" damping="370.526" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="damper_x_anchor"/>
-      <site site="damper_x_rotor"/>
+      <site site="damper_rotor"/>
     </spatial>
     <spatial name="damper_y" width="0.0005" damping="370.526" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="damper_y_anchor"/>
-      <site site="damper_y_rotor"/>
+      <site site="damper_rotor"/>
     </spatial>
     <spatial name="axial" width="0.0005" stiffness="31000000" damping="440.17" rgba="0.9 0.3 0.2 0.35" springlength="1">
       <site site="axial_anchor"/>

@@ -45,6 +45,7 @@ class BearingTendon:
     δ = direction · (displacement of rotor_point)."""
 
     name: str
+    rotor_site: str  # where it ends on the rotor: the x and y tendons of a plane share one
     rotor_point: tuple[float, float, float]  # rotor frame, on the spin axis
     direction: tuple[float, float, float]  # world unit vector, anchor -> rotor site
     stiffness: float  # N/m
@@ -79,11 +80,12 @@ def bearing_tendons(case: Case) -> list[BearingTendon]:
         damper, d_front, d_rear = _equivalent_pair(s.plane_damping)
         shared, dampers = 0.0, [("_front", d_front, damper), ("_rear", d_rear, damper)]
     axes = (("x", x), ("y", y))
-    tendons = [BearingTendon(f"radial_{axis}{end}", (0.0, 0.0, z_c + height), direction, spring, shared)
+    tendons = [BearingTendon(f"radial_{axis}{end}", f"radial{end}", (0.0, 0.0, z_c + height), direction, spring,
+                             shared)
                for axis, direction in axes for end, height in (("_front", front), ("_rear", rear))]
-    tendons += [BearingTendon(f"damper_{axis}{end}", (0.0, 0.0, z_c + height), direction, 0.0, value)
+    tendons += [BearingTendon(f"damper_{axis}{end}", f"damper{end}", (0.0, 0.0, z_c + height), direction, 0.0, value)
                 for axis, direction in axes for end, height, value in dampers]
-    return tendons + [BearingTendon("axial", (0.0, 0.0, z_c), z, s.k_axial, s.c_axial)]
+    return tendons + [BearingTendon("axial", "axial", (0.0, 0.0, z_c), z, s.k_axial, s.c_axial)]
 
 
 def motor_gain(case: Case) -> float:
@@ -145,15 +147,19 @@ def build_spec(case: Case, presentation: bool = True) -> mujoco.MjSpec:
     where, position = process.tool_site()
     bodies[where].add_site(name=TOOL_SITE, pos=list(np.array(position) - shifts[where]))
 
+    ends = set()  # each rotor site costs ~1 % of a step: a plane's x and y tendons share one
     for bearing in bearing_tendons(case):
         point = np.array(bearing.rotor_point)
-        rotor.add_site(name=f"{bearing.name}_rotor", pos=list(point - offset))
+        end = f"{bearing.rotor_site}_rotor"
+        if end not in ends:
+            ends.add(end)
+            rotor.add_site(name=end, pos=list(point - offset))
         world.add_site(name=f"{bearing.name}_anchor", pos=list(point - ANCHOR_ARM_M * np.array(bearing.direction)))
         tendon = spec.add_tendon(name=bearing.name, stiffness=[bearing.stiffness, 0.0, 0.0],
                                  damping=[bearing.damping, 0.0, 0.0], springlength=[ANCHOR_ARM_M, ANCHOR_ARM_M],
                                  width=0.0005, rgba=list(_TENDON))
         tendon.wrap_site(f"{bearing.name}_anchor")
-        tendon.wrap_site(f"{bearing.name}_rotor")
+        tendon.wrap_site(end)
 
     # Torque about the spin axis: the free joint's last DOF is the rotation about the body's
     # z, the spin axis (a joint transmission needs no site Jacobian: 5 % of a step).
