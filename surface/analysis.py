@@ -222,14 +222,12 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
 
 
 def psd_figure(analysis: Analysis, title: str, marks: dict[str, float] | None = None):
-    from twin.figures import plt
+    from twin.figures import psd_axes
 
-    fig, ax = plt.subplots(figsize=(9, 4))
-    ax.loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9)
+    fig, ax = psd_axes(title)
+    ax.plot(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9)
     mark_axis(ax, marks or {f"{w['wavelength_um']:.3g} µm": w["spatial_frequency_per_mm"]
                             for w in analysis.patterns["dominant_wavelengths"][:3]})
-    ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title=title)
-    ax.grid(alpha=0.3, which="both")
     return fig
 
 

@@ -45,6 +45,17 @@ def figure_png(fig, dpi: int = 110, pad_inches: float = 0.1) -> bytes:
     return buffer.getvalue()
 
 
+def psd_axes(title: str):
+    """A profile-PSD figure's (figure, axes): nm²·mm over mm⁻¹, log-log, gridded. The bottom
+    margin leaves room for the decades' superscripts above the x label: with the default
+    one the label ends below the canvas and figure_png takes savefig's second layout."""
+    fig, ax = plt.subplots(figsize=(9, 4))
+    fig.subplots_adjust(bottom=0.14)
+    ax.set(xscale="log", yscale="log", xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title=title)
+    ax.grid(alpha=0.3, which="both")
+    return fig, ax
+
+
 def mark_frequencies(ax, marks: dict[str, float], span: tuple[float, float], log: bool = False) -> None:
     """Dashed vertical lines at the marks, labelled at the top; labels closer than 4 % of
     the axis span (linear, or decades on a log axis) step down, so that neighbours such as

@@ -7,7 +7,7 @@ from surface.heightmap import Heightmap
 from surface.metrics import feed_profile
 from surface.psd import psd
 from twin import plots
-from twin.figures import figure_png, plt
+from twin.figures import figure_png, psd_axes
 from twin.analytic import thesis
 from twin.case import Case
 from twin.report import Figure, Heading, Paragraph, Table
@@ -37,13 +37,11 @@ def characteristic_marks(case: Case) -> dict[str, float]:
 
 
 def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
-    fig, ax = plt.subplots(figsize=(9, 4))
+    fig, ax = psd_axes("feed-direction profile PSD")
     for name, surface in surfaces.items():
         x, z, _ = feed_profile(surface)
         f, p = psd(z * 1e9, (x[1] - x[0]) * 1e3)  # nm over mm: frequencies in mm⁻¹
-        ax.loglog(f[1:], p[1:], label=name)
-    ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction profile PSD")
-    ax.grid(alpha=0.3, which="both")
+        ax.plot(f[1:], p[1:], label=name)
     ax.legend()
     return figure_png(fig)
 
