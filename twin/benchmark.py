@@ -10,6 +10,7 @@ segment by segment so that no step straddles a force jump. Errors are the larges
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import os
 import subprocess
@@ -29,13 +30,13 @@ from surface.generate import heightmap, patch_case
 from twin.analytic.exact import exact_rotor, simulate_exact, unbalance, wrench_to_dof
 from twin.case import Case, Patch, load_case, load_case_like
 from twin.forces import StepForces, step_forces
-from twin.mjcf import build_twin
+from twin.mjcf import build_spec, build_twin
 from twin.prediction import contact_states
 from twin.process import owner
 from twin.results import Result
 from twin.sweeps import sweep
 from twin.simulation import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
-                           set_rotor_state, simulate)
+                           set_rotor_state, simulate, stage_timers_off)
 
 
 REPEATS = 5
@@ -383,9 +384,31 @@ def mujoco_stages(case: Case, steps: int = 20000) -> dict:
     return stages
 
 
+def tendon_cost(case: Case, steps: int = 20000) -> dict:
+    """µs per rollout step (stage timers off) of the twin's model and of the same model
+    without its bearing tendons (the free body and its motor alone), timed in turn: the
+    floor under the twin's step and what each tendon adds to it."""
+    bare = build_spec(case, presentation=False)
+    for tendon in list(bare.tendons):
+        bare.delete(tendon)
+    models = {"twin": build_twin(case).model, "free_body_and_motor": bare.compile()}
+
+    def steps_of(model):
+        data = mujoco.MjData(model)
+        set_rotor_state(case, data, np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([0.0, 0, 0, 0, 0, case.omega]))
+        rollout.rollout(model, data, full_state(model, data)[None, :], np.full((1, steps, model.nu), case.omega))
+
+    with stage_timers_off():
+        runs = timed_together({name: functools.partial(steps_of, model) for name, model in models.items()})
+    us = {name: run.best_s / steps * 1e6 for name, run in runs.items()}
+    tendons = models["twin"].ntendon
+    return {**{f"{name}_us_per_step": value for name, value in us.items()}, "tendons": tendons,
+            "per_tendon_us": (us["twin"] - us["free_body_and_motor"]) / tendons}
+
+
 def profile_figures() -> dict:
     """What limits each engine now: the hot spots of the exact engine, of the UPRM
-    heightmap and of the twin's run, and the twin's MuJoCo stages."""
+    heightmap and of the twin's run, the twin's MuJoCo stages and its tendons' cost."""
     case = load_case("updt", {"simulation": {"duration_s": 0.5}})
     forces = bench_forces(case)
     patch = Patch(name="b", feed_mm=0.1, cross_mm=0.04)
@@ -394,7 +417,7 @@ def profile_figures() -> dict:
     return {"exact_updt": _hot_spots(simulate_exact, case, forces),
             "twin_updt": _hot_spots(lambda: simulate(case, forces=forces)),
             "heightmap_uprm": _hot_spots(heightmap, raster, raster_run, patch),
-            "mujoco_stages_us_per_step": mujoco_stages(case)}
+            "mujoco_stages_us_per_step": mujoco_stages(case), "twin_step_floor": tendon_cost(case)}
 
 
 def environment() -> dict:
@@ -517,11 +540,15 @@ def table(result: dict) -> str:
     else:
         lines.append("peers: ROSS not installed (pip install 'spindle-twin[peers]')")
     for name, spots in result.get("profile", {}).items():
-        if name != "mujoco_stages_us_per_step":
+        if name not in ("mujoco_stages_us_per_step", "twin_step_floor"):
             lines.append(f"hot spots, {name}: " + ", ".join(f"{s['function']} {s['share']:.0%}" for s in spots[:4]))
     if "profile" in result:
         stages = result["profile"]["mujoco_stages_us_per_step"]
         lines.append("MuJoCo stages (timers on), µs/step: " + ", ".join(f"{k} {v:.2f}" for k, v in stages.items()))
+        floor = result["profile"]["twin_step_floor"]
+        lines.append(f"twin rollout step (timers off): {floor['twin_us_per_step']:.2f} µs, the free body and its motor "
+                     f"alone {floor['free_body_and_motor_us_per_step']:.2f} µs, {floor['per_tendon_us']:.2f} µs for "
+                     f"each of its {floor['tendons']} tendons")
     lines.append(f"{'target':<28}{'measured':>12}{'target':>12}  met")
     for key, t in result["targets"].items():
         lines.append(f"{key:<28}{t['measured']:>12.4g}{t['target']:>12}  {'yes' if t['met'] else 'no'}")
