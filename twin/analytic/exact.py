@@ -213,7 +213,7 @@ def _coupled_motion(case: Case, rotor: LinearRotor, x0: np.ndarray, force: np.nd
     output[0, 4], output[1, 3] = -z_c, z_c
     gain = zoh_gain(lam, dt)[:, None]
     # The held drive through the modal gains and the coupling rows, side by side.
-    gains = np.ascontiguousarray(np.hstack([split_gain(modal_input * gain), (rows @ force_to_y).T]))
+    gains = np.hstack([split_gain(modal_input * gain), (rows @ force_to_y).T])
     products = np.empty((len(force) if force.any() or moment.any() else 0, gains.shape[1]))
     if len(products):
         wrench_products(force, moment, gains, products)

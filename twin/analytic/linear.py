@@ -143,5 +143,5 @@ def zoh_gain(lam: np.ndarray, dt: float) -> np.ndarray:
 def split_gain(gain: np.ndarray) -> np.ndarray:
     """(m, n) complex gains -> (n, 2m) real, so that u @ it holds Re(gain·u) and then
     Im(gain·u) side by side: one real matrix product for a whole record of held inputs,
-    laid out as the compiled passes read it."""
-    return np.vstack([gain.real, gain.imag]).T
+    laid out (row-major) as the compiled passes read it."""
+    return np.ascontiguousarray(np.vstack([gain.real, gain.imag]).T)
