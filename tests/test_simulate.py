@@ -172,6 +172,7 @@ def test_tool_tip_is_the_tool_seen_from_the_workpiece_through_scipys_rotations(p
     for tip in (process.tool_tip_wp(t, position, tilt, spin), process.tool_tip_wp(t, position, tilt, spin, rot)):
         assert np.abs(tip - expected).max() <= 1e-17 + 8 * np.finfo(float).eps * 0.1
 
+
 def test_turning_tool_tip_spirals_inward_on_the_face():
     case = load_case("updt", {"simulation": {"duration_s": 0.04}})
     traj = simulate(case)

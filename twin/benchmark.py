@@ -368,11 +368,17 @@ def _hot_spots(fn, *args, top: int = 6) -> list[dict]:
     return [{"function": where, "share": own / total} for own, where in rows]
 
 
+def _spinning(case: Case, model) -> mujoco.MjData:
+    """The model's data with the rotor centred and spinning at Ω (the at-speed start)."""
+    data = mujoco.MjData(model)
+    set_rotor_state(case, data, np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([0.0, 0, 0, 0, 0, case.omega]))
+    return data
+
+
 def mujoco_stages(case: Case, steps: int = 20000) -> dict:
     """µs per step in each of MuJoCo's stages (its own timers, on for this measurement)."""
     model = build_twin(case).model
-    data = mujoco.MjData(model)
-    set_rotor_state(case, data, np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([0.0, 0, 0, 0, 0, case.omega]))
+    data = _spinning(case, model)
     for _ in range(steps):
         mujoco.mj_step(model, data)
     stages = {}
@@ -394,8 +400,7 @@ def tendon_cost(case: Case, steps: int = 20000) -> dict:
     models = {"twin": build_twin(case).model, "free_body_and_motor": bare.compile()}
 
     def steps_of(model):
-        data = mujoco.MjData(model)
-        set_rotor_state(case, data, np.array([0.0, 0, 0, 1, 0, 0, 0]), np.array([0.0, 0, 0, 0, 0, case.omega]))
+        data = _spinning(case, model)
         rollout.rollout(model, data, full_state(model, data)[None, :], np.full((1, steps, model.nu), case.omega))
 
     with stage_timers_off():
