@@ -17,6 +17,11 @@ from twin.errors import SurfaceError
 from twin.units import rpm_to_Hz
 
 PEAKS = 5
+SPIKE_SIGMAS = 10
+# a kurtosis no machined or polished surface reaches (a Gaussian's is 3): spikes
+OUTLIER_KURTOSIS = 20
+# the instrument's parameter and ours agree where they differ by at most this share
+INSTRUMENT_AGREEMENT = 0.05
 # Aliased raster patterns name every (n ± δ)·SRF: list those up to beyond the spindle modes.
 CANDIDATES_UP_TO_HZ = 3000.0
 
@@ -39,16 +44,50 @@ def _nm(values: dict) -> dict:
 def feed_direction_profile(surface: Heightmap) -> tuple[np.ndarray, float]:
     """The profile the standards evaluate: across the lay (along the feed) through the
     middle of the patch, with its spacing. A generated patch knows its feed axis; for a
-    measured one it is the axis along which the heights change fastest (RMS slope)."""
+    measured one it is the axis along which the heights change fastest (RMS slope). Where
+    points are missing, the line with the most measured points, the nearest the middle of
+    those."""
     axis = surface.meta.get("feed_axis")
     if axis is None and len(surface.y_m) > 2:
         dx, dy = surface.spacing
         slope_x = np.nanmean(np.diff(surface.z_m, axis=1) ** 2) / dx**2
         slope_y = np.nanmean(np.diff(surface.z_m, axis=0) ** 2) / dy**2
         axis = "y" if slope_y > slope_x else "x"
-    if axis == "y" and len(surface.y_m) > 1:
-        return surface.z_m[:, len(surface.x_m) // 2], surface.spacing[1]
-    return surface.z_m[len(surface.y_m) // 2], surface.spacing[0]
+    along_y = axis == "y" and len(surface.y_m) > 1
+    lines = surface.z_m.T if along_y else surface.z_m
+    measured = np.isfinite(lines).sum(axis=1)
+    index = np.arange(len(lines))
+    chosen = int(np.lexsort((np.abs(index - len(lines) // 2), -measured))[0])
+    return lines[chosen], surface.spacing[1 if along_y else 0]
+
+
+def longest_measured_run(profile: np.ndarray) -> np.ndarray:
+    """The longest stretch of a profile without a missing point (spectra need one)."""
+    measured = np.concatenate([[False], np.isfinite(profile), [False]])
+    edges = np.flatnonzero(np.diff(measured.astype(int)))
+    starts, ends = edges[::2], edges[1::2]
+    longest = int(np.argmax(ends - starts))
+    return profile[starts[longest]: ends[longest]]
+
+
+def spike_points(z: np.ndarray) -> int:
+    """Points that stand out of their neighbourhood as no machined or polished surface
+    does: further from the median of their 3 (profile) or 3 × 3 (surface) neighbours than
+    both SPIKE_SIGMAS robust standard deviations of that difference (1.4826 × its median
+    absolute deviation) and the surface's whole 0.5–99.5 % height range (a cusp's crest
+    stands out of its neighbours by less than the cusp height)."""
+    from scipy.ndimage import median_filter
+
+    values = np.asarray(z, dtype=float)
+    measured = np.isfinite(values)
+    if measured.sum() < 9:
+        return 0
+    # a missing neighbour counts as the surface's median height
+    local = median_filter(np.where(measured, values, np.nanmedian(values)), size=3, mode="nearest")
+    residual = np.abs(values - local)[measured]
+    sigma = 1.4826 * np.median(np.abs(residual - np.median(residual)))
+    low, high = np.percentile(values[measured], [0.5, 99.5])
+    return int(np.count_nonzero(residual > max(SPIKE_SIGMAS * sigma, high - low)))
 
 
 def dominant_wavelengths(z: np.ndarray, spacing: float, count: int = PEAKS) -> list[dict]:
@@ -159,27 +198,40 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
     the standard's choice from the surface; 0: that filter off. With `machining`, the
     patterns are also read as the vibrations behind them."""
     profile, spacing = feed_direction_profile(surface)
-    if np.isnan(profile).all():
-        raise SurfaceError("surface: no measured point on its middle profile")
-    finite = np.where(np.isfinite(profile), profile, np.nanmean(profile))
-    chosen = iso.profile_defaults(iso.remove_form(finite, np.arange(len(finite)) * spacing, form="line"), spacing)
-    lc = chosen.lc_mm if lc_mm is None else (lc_mm or None)
-    ls = chosen.ls_um if ls_um is None else (ls_um or None)
+    if np.isfinite(profile).sum() < 10:
+        raise SurfaceError(f"surface: its profile has {int(np.isfinite(profile).sum())} measured points; "
+                           "at least 10 are needed for ISO 4287's parameters")
+    run = longest_measured_run(profile)
+    x = np.arange(len(profile)) * spacing
+    chosen = iso.profile_defaults(iso.remove_form(profile, x, form="line"), spacing)
+    instrument = surface.meta.get("instrument", {})
+    from_file = lc_mm is None and ls_um is None and instrument.get("lc_mm")
+    lc = (instrument["lc_mm"] if from_file else chosen.lc_mm) if lc_mm is None else (lc_mm or None)
+    ls = ((iso.LAMBDA_S_UM.get(lc, chosen.ls_um) if from_file else chosen.ls_um) if ls_um is None
+          else (ls_um or None))
     warnings = []
-    waves = dominant_wavelengths(finite, spacing)
+    waves = dominant_wavelengths(run, spacing)
     if ls and waves:
         feed = waves[0]["wavelength_um"] * 1e-6
         kept = iso.transmission(feed, ls * 1e-6)
         if kept < 0.9:
             warnings.append(f"λs = {ls:g} µm passes {kept:.0%} of the {feed * 1e6:.3g} µm feed marks: their "
                             "Rz/Rt are lowered; --ls-um 0 turns λs off")
+    coarsest = surface.meta.get("resampled", {}).get("median_spacing_m") or (
+        max(surface.spacing) if len(surface.y_m) > 2 else spacing)
+    if ls and coarsest > ls * 1e-6 / iso.LAMBDA_S_PER_SPACING * (1 + 1e-9):
+        warnings.append(f"sampled at {coarsest * 1e6:.3g} µm, coarser than the λs/{iso.LAMBDA_S_PER_SPACING} = "
+                        f"{ls / iso.LAMBDA_S_PER_SPACING:.3g} µm ISO 3274 asks for with λs = {ls:g} µm: the "
+                        "sampling, not λs, sets the short-wave limit, and peak heights (Rp, Rt, Sp, Sz) read low")
+    missing = float(np.mean(~np.isfinite(surface.z_m)))
     length = len(profile) * spacing
     if lc and length < 2 * lc * 1e-3:
         warnings.append(f"the profile ({length * 1e3:.3g} mm) is shorter than the 2 λc = {2 * lc:g} mm "
-                        "the filter needs: R-parameters are not given")
+                        "the filter needs: R-parameters are not given (the P-parameters are)")
         lc = None
-    standard = chosen.standard if (lc_mm is None and ls_um is None) else "as asked (--lc-mm/--ls-um)"
-    r = iso.profile_parameters(finite, spacing, None if lc is None else lc * 1e-3,
+    standard = ("the instrument's λc (in the file); λs by ISO 3274" if from_file else
+                chosen.standard if (lc_mm is None and ls_um is None) else "as asked (--lc-mm/--ls-um)")
+    r = iso.profile_parameters(profile, spacing, None if lc is None else lc * 1e-3,
                                None if ls is None else ls * 1e-6, form="line")
     if lc and r.get("evaluation_length", 0) < 5 * lc * 1e-3 * (1 - 1e-9):
         warnings.append(f"{r['sampling_lengths']} sampling lengths instead of ISO 4288's 5")
@@ -188,19 +240,24 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
     if areal:
         dx, dy = surface.spacing
         z = iso.remove_form(surface.z_m, surface.x_m, surface.y_m, form=form)
-        z = np.where(np.isfinite(z), z, np.nanmean(z))
         if ls:
-            z = iso.mean_line(iso.mean_line(z, ls * 1e-6, dx, axis=1), ls * 1e-6, dy, axis=0)
+            z = iso.areal_mean(z, ls * 1e-6, dx, dy)
         if lc and min(np.ptp(surface.x_m), np.ptp(surface.y_m)) > 2 * lc * 1e-3:
-            z = z - iso.mean_line(iso.mean_line(z, lc * 1e-3, dx, axis=1), lc * 1e-3, dy, axis=0)
+            z = z - iso.areal_mean(z, lc * 1e-3, dx, dy)
         roughness.update(_nm(iso.areal_parameters(z, dx, dy)))
+    spikes = spike_points(surface.z_m if areal else profile)
+    kurtosis = roughness.get("Sku") if areal else roughness.get("Rku", roughness.get("Pku"))
+    if spikes or (kurtosis is not None and kurtosis > OUTLIER_KURTOSIS):
+        warnings.append(f"{spikes} spike point(s) stand out of their neighbours (more than {SPIKE_SIGMAS} robust σ); "
+                        f"kurtosis {kurtosis if kurtosis is None else f'{kurtosis:.3g}'}: instrument outliers dominate Sp/Sv/Sz/Rt and the kurtosis; "
+                        "remove them before trusting those")
     unfiltered = {f"{k}_nm": (None if v is None else v * 1e9)
-                  for k, v in profile_roughness(finite, np.arange(len(finite)) * spacing).items()
+                  for k, v in profile_roughness(profile, x).items()
                   if not k.endswith("bound")}
     if areal:
         unfiltered.update({f"{k}_nm": (None if v is None else v * 1e9)
                            for k, v in areal_roughness(surface).items() if not k.endswith("bound")})
-    f, p = psd(finite, spacing)
+    f, p = psd(run, spacing)
     spectra_2d = {}
     if areal:
         kx, ky, power = spectra.psd_2d(surface)
@@ -208,17 +265,51 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
                                   power.shape)
         spectra_2d = {"psd_2d_peak": {"kx_per_mm": float(kx[ix]), "ky_per_mm": float(ky[iy]),
                                       "wavelength_um": float(1e3 / np.hypot(kx[ix], ky[iy]))}}
+    measured_points = {"measured_fraction": 1.0 - missing, "spike_points": spikes}
+    stored = {k: surface.meta[k] for k in ("stored_as", "resampled") if k in surface.meta}
     return Analysis(
         source={"nb_grid_pts": [len(surface.x_m), len(surface.y_m)],
                 "physical_sizes_m": [len(surface.x_m) * surface.spacing[0], len(surface.y_m) * surface.spacing[1]],
+                "kind": "surface" if areal else "profile", **measured_points, **stored,
+                **({"instrument": instrument_comparison(instrument, roughness)}
+                   if {"parameters_m", "lc_mm"} & set(instrument) else {}),
                 **(source or {})},
         filter={"lc_mm": lc, "ls_um": ls, "form": form, "standard": standard, "warnings": warnings},
         roughness=roughness, unfiltered=unfiltered,
         psd={"method": "Hamming-smoothed periodogram of the feed-direction profile (thesis)",
              "spatial_frequency_per_mm": (f[1:] * 1e-3).tolist(), "psd_nm2_mm": (p[1:] * 1e21).tolist(),
-             "surfacetopography": _st_psd(finite, spacing), **spectra_2d},
+             "surfacetopography": _st_psd(run, spacing), **spectra_2d},
         patterns={"dominant_wavelengths": waves, "lay_direction_deg": roughness.get("Std_deg"),
                   **({"vibrations": vibration_patterns(surface, machining, waves)} if machining else {})})
+
+
+HEADLINE = (("Ra_nm", "Rz_nm", "Sa_nm", "Sq_nm"), ("Pa_nm", "Pq_nm", "Pt_nm"))
+
+
+def headline(roughness: dict) -> str:
+    """The parameters a one-line summary names: Ra, Rz, Sa, Sq where there are any, else
+    (a profile too short for λc) the primary profile's Pa, Pq, Pt."""
+    for names in HEADLINE:
+        shown = ", ".join(f"{k} {roughness[k]:.4g}" for k in names if roughness.get(k) is not None)
+        if shown:
+            return shown
+    return "no parameter"
+
+
+def instrument_comparison(instrument: dict, roughness: dict) -> dict:
+    """The instrument's own parameters beside ours (same name, nm): the difference and
+    whether they agree within INSTRUMENT_AGREEMENT."""
+    rows = []
+    for name, value in instrument.get("parameters_m", {}).items():
+        ours = roughness.get(f"{name}_nm")
+        theirs = value * 1e9
+        row = {"parameter": name, "instrument_nm": theirs, "ours_nm": ours}
+        if ours is not None and theirs:
+            row["relative_difference"] = (ours - theirs) / theirs
+            row["agree"] = bool(abs(row["relative_difference"]) <= INSTRUMENT_AGREEMENT)
+        rows.append(row)
+    return {**{k: v for k, v in instrument.items() if k != "parameters_m"}, "agreement_tolerance": INSTRUMENT_AGREEMENT,
+            "parameters": rows}
 
 
 def psd_figure(analysis: Analysis, title: str, marks: dict[str, float] | None = None):

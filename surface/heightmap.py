@@ -36,7 +36,11 @@ class Heightmap:
         """Least-squares mean plane removed (ISO 25178 F-operation, plane)."""
         xx, yy = np.meshgrid(self.x_m - self.x_m.mean(), self.y_m - self.y_m.mean())
         design = np.column_stack([np.ones(xx.size), xx.ravel(), yy.ravel()])
-        coef, *_ = np.linalg.lstsq(design, self.z_m.ravel(), rcond=None)
+        measured = np.isfinite(self.z_m.ravel())
+        if measured.all():
+            coef, *_ = np.linalg.lstsq(design, self.z_m.ravel(), rcond=None)
+        else:  # missing points (NaN) stay missing and out of the fit
+            coef, *_ = np.linalg.lstsq(design[measured], self.z_m.ravel()[measured], rcond=None)
         x0, y0 = self.x_m.mean(), self.y_m.mean()
         sampler = None
         if self.sampler is not None:

@@ -19,6 +19,7 @@ without λs or λc), so thesis comparisons still hold.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,14 @@ RSM_UPPER_MM = (0.04, 0.13, 0.4, 1.3, 4.0)
 RA_UPPER_UM = (0.02, 0.1, 2.0, 10.0, 80.0)
 LAMBDA_S_UM = {0.08: 2.5, 0.25: 2.5, 0.8: 2.5, 2.5: 8.0, 8.0: 25.0}
 SAMPLING_LENGTHS = 5
+# Where less than this share of the Gaussian's weight falls on measured points, the mean
+# line there is not estimated (missing): a quarter keeps a point beside a long gap, whose
+# kernel is half on data, and drops one inside it.
+MIN_MEASURED_WEIGHT = 0.25
+# ISO 3274: the sampling spacing of a profile is at most λs/5 (λs's ratio to the spacing
+# in its Table 1 is 5 for every λc).
+LAMBDA_S_PER_SPACING = 5
+STD_SECTORS = 360  # Std's angular resolution: 0.5°
 
 
 def gaussian_weights(cutoff: float, spacing: float) -> np.ndarray:
@@ -43,9 +52,35 @@ def gaussian_weights(cutoff: float, spacing: float) -> np.ndarray:
     return w / w.sum()
 
 
+def masked_smooth(z: np.ndarray, smooth) -> np.ndarray:
+    """A linear smoothing `smooth` of z that leaves missing points (NaN) out: the
+    normalised convolution smooth(z·m) / smooth(m) with m the measured-point mask, the
+    kernel's weight renormalised over the measured points as ISO 16610-28 does at a
+    profile's ends. Missing points stay missing, and so does a point whose kernel holds
+    less than MIN_MEASURED_WEIGHT of measured weight. Without missing points: smooth(z)."""
+    z = np.asarray(z, dtype=float)
+    measured = np.isfinite(z)
+    if measured.all():
+        return smooth(z)
+    weight = smooth(measured.astype(float))
+    out = smooth(np.where(measured, z, 0.0)) / np.where(weight > MIN_MEASURED_WEIGHT, weight, np.nan)
+    out[~measured] = np.nan
+    return out
+
+
 def mean_line(z: np.ndarray, cutoff: float, spacing: float, axis: int = -1) -> np.ndarray:
-    """The Gaussian low-pass of z along axis (edges mirrored; give up cutoff/2 each end)."""
-    return convolve1d(np.asarray(z, dtype=float), gaussian_weights(cutoff, spacing), axis=axis, mode="reflect")
+    """The Gaussian low-pass of z along axis (edges mirrored; give up cutoff/2 each end),
+    missing points left out (masked_smooth)."""
+    weights = gaussian_weights(cutoff, spacing)
+    return masked_smooth(z, lambda v: convolve1d(v, weights, axis=axis, mode="reflect"))
+
+
+def areal_mean(z: np.ndarray, cutoff: float, dx: float, dy: float) -> np.ndarray:
+    """The ISO 16610-61 areal Gaussian low-pass (separable: along x, then along y), missing
+    points left out of the whole 2-D kernel at once."""
+    wx, wy = gaussian_weights(cutoff, dx), gaussian_weights(cutoff, dy)
+    return masked_smooth(z, lambda v: convolve1d(convolve1d(v, wx, axis=1, mode="reflect"), wy, axis=0,
+                                                 mode="reflect"))
 
 
 def transmission(wavelength: float, cutoff: float) -> float:
@@ -76,20 +111,24 @@ class FilterChoice:
 def profile_elements_width(r: np.ndarray, spacing: float, sampling_length: float) -> float | None:
     """RSm (ISO 4287): the mean width of profile elements, an element being a peak and the
     valley beside it, with ISO 4287's discrimination (height ≥ 10 % of the profile's
-    peak-to-valley, width ≥ 1 % of the sampling length)."""
+    peak-to-valley, width ≥ 1 % of the sampling length). An element must lie on measured
+    points: one that spans a missing point is not counted."""
+    measured = np.isfinite(r)
     sign = np.signbit(r)
-    crossings = np.flatnonzero(sign[1:] != sign[:-1])
+    crossings = np.flatnonzero((sign[1:] != sign[:-1]) & measured[1:] & measured[:-1])
     if len(crossings) < 3:
         return None
     # An element: from an upward crossing to the next upward crossing.
     upward = crossings[sign[crossings] & ~sign[crossings + 1]]
     if len(upward) < 2:
         return None
+    gaps = np.cumsum(~measured)
+    whole = gaps[upward[1:]] == gaps[upward[:-1]]
     widths, heights = np.diff(upward) * spacing, []
     for a, b in zip(upward[:-1], upward[1:]):
-        heights.append(r[a:b].max() - r[a:b].min())
-    rz = np.ptp(r)
-    keep = (np.array(heights) >= 0.1 * rz) & (widths >= 0.01 * sampling_length)
+        heights.append(np.nanmax(r[a:b]) - np.nanmin(r[a:b]))
+    rz = np.nanmax(r) - np.nanmin(r)
+    keep = whole & (np.array(heights) >= 0.1 * rz) & (widths >= 0.01 * sampling_length)
     return float(widths[keep].mean()) if keep.any() else None
 
 
@@ -108,6 +147,8 @@ def profile_defaults(z: np.ndarray, spacing: float) -> FilterChoice:
 
 
 def _moments(r: np.ndarray) -> tuple[float, float, float, float]:
+    """Ra, Rq, Rsk, Rku (or their P and S kin) about zero, over the measured points."""
+    r = r[np.isfinite(r)] if np.isnan(r).any() else r
     rq = float(np.sqrt(np.mean(r**2)))
     skew = float(np.mean(r**3) / rq**3) if rq > 0 else 0.0
     kurt = float(np.mean(r**4) / rq**4) if rq > 0 else 0.0
@@ -184,21 +225,28 @@ def profile_parameters(z: np.ndarray, spacing: float, lc: float | None, ls: floa
     trim = int(round((lc or 0.0) / 2 / spacing))
     if lc:
         r = (primary - mean_line(primary, lc, spacing))[trim: len(z) - trim]
-        n_lengths = int(len(r) * spacing / lc + 1e-9)
+        per = int(round(lc / spacing))
+        # whole sampling lengths of `per` samples (λc need not be a whole number of spacings)
+        n_lengths = min(int(len(r) * spacing / lc + 1e-9), len(r) // per)
         if n_lengths < 1:
             raise SurfaceError(f"profile: {len(z) * spacing * 1e3:.4g} mm is shorter than 2 cut-offs "
                                f"λc = {lc * 1e3:g} mm (one sampling length plus the filter's run-in)")
-        per = int(round(lc / spacing))
         r = r[: n_lengths * per]
         ra, rq, rsk, rku = _moments(r)
         rp, rv = _extremes(r)
         segments = r.reshape(n_lengths, per)
+        if np.isnan(segments).any():
+            with warnings.catch_warnings():  # a sampling length with no measured point is left out
+                warnings.simplefilter("ignore", RuntimeWarning)
+                heights = np.nanmax(segments, axis=1) - np.nanmin(segments, axis=1)
+        else:
+            heights = segments.max(axis=1) - segments.min(axis=1)
         out.update({"Ra": ra, "Rq": rq, "Rp": rp, "Rv": rv, "Rt": rp + rv,
-                    "Rz": float(np.mean(segments.max(axis=1) - segments.min(axis=1))),
+                    "Rz": float(np.nanmean(heights)),
                     "Rsk": rsk, "Rku": rku, "RSm": profile_elements_width(r, spacing, lc),
                     "sampling_lengths": n_lengths, "evaluation_length": n_lengths * lc})
     p = primary[trim: len(z) - trim] if lc else primary
-    p = p - np.mean(p)
+    p = p - np.nanmean(p)
     pa, pq, psk, pku = _moments(p)
     pp, pv = _extremes(p)
     out.update({"Pa": pa, "Pq": pq, "Pp": pp, "Pv": pv, "Pt": pp + pv, "Psk": psk, "Pku": pku})
@@ -207,51 +255,70 @@ def profile_parameters(z: np.ndarray, spacing: float, lc: float | None, ls: floa
 
 def areal_parameters(z: np.ndarray, dx: float, dy: float) -> dict:
     """ISO 25178-2 height, hybrid and spatial parameters of an (already filtered) surface
-    about its mean plane: Sa Sq Sp Sv Sz Ssk Sku Sdq Sdr, and Sal Str Std from the
-    autocorrelation and the angular spectrum (threshold s = 0.2)."""
+    about its mean plane, over its measured points: Sa Sq Sp Sv Sz Ssk Sku Sdq Sdr, and
+    Sal Str Std from the autocorrelation and the angular spectrum (threshold s = 0.2)."""
     z = np.asarray(z, dtype=float) - np.nanmean(z)
-    z = np.where(np.isfinite(z), z, 0.0)
     sa, sq, ssk, sku = _moments(z.ravel())
     sp, sv = _extremes(z)
     gy, gx = np.gradient(z, dy, dx)
-    slope2 = gx**2 + gy**2
+    slope2 = gx**2 + gy**2  # NaN beside a missing point: left out
     out = {"Sa": sa, "Sq": sq, "Sp": sp, "Sv": sv, "Sz": sp + sv, "Ssk": ssk, "Sku": sku,
-           "Sdq": float(np.sqrt(np.mean(slope2))), "Sdr": float(np.mean(np.sqrt(1 + slope2) - 1))}
+           "Sdq": float(np.sqrt(np.nanmean(slope2))), "Sdr": float(np.nanmean(np.sqrt(1 + slope2) - 1))}
     out.update(spatial_parameters(z, dx, dy))
     return out
 
 
+def autocorrelation(z: np.ndarray) -> np.ndarray:
+    """The areal autocorrelation f_ACF of ISO 25178-2 on the lag grid (2ny−1, 2nx−1), zero lag
+    at (ny−1, nx−1), normalised to 1 there: the mean over the overlapping measured points
+    of z(x, y)·z(x+tx, y+ty) (the unbiased estimator: a large lag is not shrunk because
+    fewer points overlap, nor a lag across missing points because they are missing)."""
+    from scipy.signal import fftconvolve
+
+    measured = np.isfinite(z)
+    values = np.where(measured, z, 0.0)
+    mask = measured.astype(float)
+    products = fftconvolve(values, values[::-1, ::-1], mode="full")
+    pairs = np.rint(fftconvolve(mask, mask[::-1, ::-1], mode="full"))
+    ny, nx = z.shape
+    with np.errstate(invalid="ignore", divide="ignore"):
+        acf = np.where(pairs > 0, products / pairs, np.nan)
+    return acf / acf[ny - 1, nx - 1]
+
+
 def spatial_parameters(z: np.ndarray, dx: float, dy: float, threshold: float = 0.2,
-                       directions: int = 180) -> dict:
-    """Sal: the shortest lag at which the autocorrelation (ACF) decays to `threshold`, over
-    all directions; Str: Sal over the longest such lag (1: isotropic, → 0: a lay); Std: the
-    direction (degrees from x) of the strongest line of the angular power spectrum."""
+                       directions: int = 720) -> dict:
+    """ISO 25178-2 spatial parameters. Sal: the shortest lag at which the autocorrelation
+    decays to `threshold` (its central lobe's boundary, along rays every 0.25°, the crossing
+    interpolated between lag samples); Str: Sal over the longest such lag (1: isotropic,
+    → 0: a lay; 0 where some direction never decays within the surface). Std: the angle
+    (degrees from +x, y up the map) of the maximum of the angular amplitude density
+    (|DFT| summed over 0.5° sectors of the spatial-frequency plane), the direction across
+    the lay."""
     from scipy.ndimage import map_coordinates
 
     ny, nx = z.shape
-    spectrum = np.abs(np.fft.fft2(z, s=(2 * ny, 2 * nx))) ** 2
-    acf = np.fft.fftshift(np.real(np.fft.ifft2(spectrum)))
-    acf /= acf.max()
-    cy, cx = ny, nx  # the zero lag after fftshift of a 2ny × 2nx array
-    step = min(dx, dy) / 2
-    lags = np.arange(1, int(max(nx * dx, ny * dy) / step)) * step
+    acf = autocorrelation(z)
+    cy, cx = ny - 1, nx - 1
+    step = min(dx, dy) / 4
+    lags = np.arange(0, int(max(nx * dx, ny * dy) / step)) * step
     decay = []
     for theta in np.linspace(0, math.pi, directions, endpoint=False):
         rows = cy + lags * math.sin(theta) / dy
         cols = cx + lags * math.cos(theta) / dx
-        inside = (rows < 2 * ny - 1) & (cols >= 0) & (cols < 2 * nx - 1) & (rows >= 0)
-        along = map_coordinates(acf, [rows[inside], cols[inside]], order=1)
+        inside = (rows <= 2 * ny - 2) & (cols >= 0) & (cols <= 2 * nx - 2)
+        along = map_coordinates(np.nan_to_num(acf, nan=1.0), [rows[inside], cols[inside]], order=1)
         below = np.flatnonzero(along <= threshold)
         if below.size:
-            decay.append(lags[inside][below[0]])
+            i = below[0]
+            # linear between the last lag above the threshold and the first at or below it
+            frac = (along[i - 1] - threshold) / (along[i - 1] - along[i])
+            decay.append(lags[inside][i - 1] + frac * step)
     sal = float(min(decay)) if decay else None
-    # A direction that never decays (a perfect lay) has its longest lag unbounded.
     str_ = (sal / max(decay) if len(decay) == directions else 0.0) if decay else None
-    fy = np.fft.fftshift(np.fft.fftfreq(2 * ny, dy))
-    fx = np.fft.fftshift(np.fft.fftfreq(2 * nx, dx))
-    ffy, ffx = np.meshgrid(fy, fx, indexing="ij")
-    power = np.fft.fftshift(spectrum)
-    angle = np.degrees(np.arctan2(ffy, ffx)) % 180
-    nonzero = (ffx != 0) | (ffy != 0)
-    weights = np.histogram(angle[nonzero], bins=180, range=(0, 180), weights=power[nonzero])[0]
-    return {"Sal": sal, "Str": str_, "Std_deg": float(np.argmax(weights) + 0.5)}
+    amplitude = np.abs(np.fft.fft2(np.where(np.isfinite(z), z - np.nanmean(z), 0.0)))
+    fy, fx = np.meshgrid(np.fft.fftfreq(ny, dy), np.fft.fftfreq(nx, dx), indexing="ij")
+    nonzero = (fx != 0) | (fy != 0)
+    angle = np.degrees(np.arctan2(fy[nonzero], fx[nonzero])) % 180
+    sectors = np.histogram(angle, bins=STD_SECTORS, range=(0, 180), weights=amplitude[nonzero])[0]
+    return {"Sal": sal, "Str": str_, "Std_deg": float((np.argmax(sectors) + 0.5) * 180 / STD_SECTORS)}

@@ -1,31 +1,35 @@
 """Measured surfaces and profiles in: any file SurfaceTopography reads (Wyko/Veeco .opd,
-Zygo MetroPro .dat and .datx, .x3p, Sensofar .plu, Digital Surf .sur, plain matrix and xyz
-text, ...), stylus-profilometer CSV (Dektak's layout: a lateral column and a height column,
-units in the header) and our own .npz, as a Heightmap in metres with its physical sizes.
-Missing points stay NaN; a profile is a one-row Heightmap.
+Bruker .opdx, Zygo MetroPro .dat and .datx, .x3p, Sensofar .plu, Digital Surf .sur, FRT,
+TrueMap, Mitutoyo .xlsx, plain matrix text, ...), stylus and profiler text exports (surface.profile_text:
+preamble sections, units in the header or on a line of their own, missing points) and our
+own .npz, as a Heightmap in metres with its physical sizes.
+
+Missing points stay NaN, through filtering and parameters (surface.iso). A profile is a
+one-row Heightmap, also where the instrument stored it as a one-row (or one-column) map.
+A profile sampled at uneven positions is resampled linearly onto an even grid at its
+median spacing (ISO 16610 filters are defined on one), and says so in its meta. Where the
+file carries the instrument's own roughness parameters and cut-off, they are kept in
+meta["instrument"] for the analysis to report beside ours.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import re
 from pathlib import Path
 
 import numpy as np
 
 from surface.heightmap import Heightmap
+from surface.profile_text import UNITS_M, even_profile, read_text_profile, text_table
 from twin.errors import SurfaceError
 
-# Length units as profilometers write them in CSV headers, in metres.
-UNITS_M = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "μm": 1e-6, "nm": 1e-9, "a": 1e-10, "å": 1e-10,
-           "angstrom": 1e-10, "ang": 1e-10}
 
-
-def read_measurement(path: str | Path, spacing_m: float | None = None, height_unit: str | None = None) -> Heightmap:
+def read_measurement(path: str | Path, spacing_m: float | None = None, height_unit: str | None = None,
+                     lateral_unit: str | None = None) -> Heightmap:
     """The surface or profile in the file, heights and coordinates in metres; SurfaceError
-    (exit 2 at the CLI) for a file that cannot be read as one. spacing_m and height_unit
-    are for files that do not carry them (a plain matrix of numbers)."""
+    (exit 2 at the CLI) for a file that cannot be read as one. spacing_m, height_unit and
+    lateral_unit (default: the height unit) are for files that do not carry them (a plain
+    matrix of numbers, a profile table without units); a file that carries its own is read
+    with its own."""
     path = Path(path)
     if not path.is_file():
         raise SurfaceError(f"{path}: no such file")
@@ -34,10 +38,11 @@ def read_measurement(path: str | Path, spacing_m: float | None = None, height_un
             return Heightmap.load(path)
         except SurfaceError:
             pass  # not ours: SurfaceTopography reads numpy containers too
-    if path.suffix.lower() == ".csv":
-        return read_profile_csv(path)
+    table = text_table(path)
+    if table is not None:
+        return read_text_profile(path, table, height_unit, lateral_unit)
     try:
-        return _read_topography(path, spacing_m, height_unit)
+        return _as_profile(_read_topography(path, spacing_m, height_unit))
     except SurfaceError:
         if path.suffix.lower() != ".x3p":
             raise
@@ -69,6 +74,8 @@ def _read_topography(path: Path, spacing_m: float | None, height_unit: str | Non
         channel = reader.default_channel
         given = {}
         if channel.physical_sizes is None or channel.unit is None:
+            if height_unit is not None and height_unit not in UNITS_M:
+                raise SurfaceError(f"--height-unit {height_unit!r}: one of m, mm, um, nm")
             if spacing_m is None or height_unit is None:
                 raise SurfaceError(f"{path}: the file carries no {'lateral size' if channel.physical_sizes is None else 'unit'}: "
                                    "give --spacing-um and --height-unit (m, mm, um, nm)")
@@ -87,8 +94,10 @@ def _read_topography(path: Path, spacing_m: float | None, height_unit: str | Non
     sizes = np.atleast_1d(topography.physical_sizes).astype(float) * factor
     counts = np.atleast_1d(topography.nb_grid_pts)
     meta = {"source": path.name, "format": type(reader).__name__.removesuffix("Reader"),
-            "unit_in_file": topography.unit}
+            "unit_in_file": topography.unit, **_instrument(channel.info)}
     if heights.ndim == 1:
+        if not topography.is_uniform:
+            return even_profile(np.asarray(topography.positions(), dtype=float) * factor, heights, meta, str(path))
         x = np.arange(counts[0]) * sizes[0] / counts[0]
         return Heightmap(x_m=x, y_m=np.array([0.0]), z_m=heights[None, :], meta={**meta, "feed_axis": "x"})
     # An x3p's axis offsets place the patch on the part (SurfaceTopography keeps them raw).
@@ -100,40 +109,34 @@ def _read_topography(path: Path, spacing_m: float | None, height_unit: str | Non
     return Heightmap(x_m=x, y_m=y, z_m=np.ascontiguousarray(heights.T), meta=meta)
 
 
-def _unit_of(header: str) -> float | None:
-    found = re.search(r"[\(\[]\s*([A-Za-zµμÅå]+)\s*[\)\]]", header)
-    return UNITS_M.get(found.group(1).lower()) if found else None
+def _as_profile(surface: Heightmap) -> Heightmap:
+    """A one-row or one-column map is the profile it holds."""
+    if surface.z_m.ndim == 2 and surface.z_m.shape[1] == 1 and surface.z_m.shape[0] > 1:
+        return Heightmap(x_m=surface.y_m - surface.y_m[0], y_m=np.array([0.0]), z_m=surface.z_m.T.copy(),
+                         meta={**surface.meta, "feed_axis": "x", "stored_as": "one-column map"})
+    if surface.z_m.shape[0] == 1 and "feed_axis" not in surface.meta:
+        return Heightmap(surface.x_m, surface.y_m, surface.z_m, {**surface.meta, "feed_axis": "x",
+                                                                 "stored_as": "one-row map"})
+    return surface
 
 
-def read_profile_csv(path: Path) -> Heightmap:
-    """A stylus profile: the last header row naming at least two columns with units in
-    brackets, e.g. Dektak's `Lateral(µm),Total Profile(Å)`; the first such pair is
-    (lateral, height). Preamble rows before it are skipped."""
-    try:
-        text = path.read_text(encoding="utf-8-sig", errors="replace")
-    except OSError as exc:
-        raise SurfaceError(f"{path}: cannot be read ({exc.strerror or exc})") from None
-    rows = list(csv.reader(io.StringIO(text)))
-    for start, row in enumerate(rows):
-        units = [_unit_of(cell) for cell in row]
-        if sum(u is not None for u in units) >= 2:
-            break
-    else:
-        raise SurfaceError(f"{path}: no header row with a lateral and a height column and their units "
-                           "in brackets, e.g. Lateral(um),Height(nm)")
-    lateral, height = [i for i, u in enumerate(units) if u is not None][:2]
-    values = []
-    for row in rows[start + 1:]:
+def _instrument(info: dict | None) -> dict:
+    """The instrument's own results where the reader passes them on (Mitutoyo's
+    roughness_metrics and cut-off): parameters in metres, λc in mm."""
+    raw = (info or {}).get("raw_metadata") or {}
+    found = {}
+    for entry in raw.get("roughness_metrics") or []:
         try:
-            values.append((float(row[lateral]), float(row[height]) if row[height].strip() else np.nan))
-        except (ValueError, IndexError):
-            continue  # footers and blank lines
-    if len(values) < 3:
-        raise SurfaceError(f"{path}: fewer than 3 numeric rows under its header")
-    data = np.array(values)
-    x = data[:, 0] * units[lateral]
-    spacing = np.diff(x)
-    if not np.all(spacing > 0) or np.ptp(spacing) > 1e-6 * np.mean(spacing):
-        raise SurfaceError(f"{path}: the lateral column must be evenly spaced and increasing")
-    return Heightmap(x_m=x - x[0], y_m=np.array([0.0]), z_m=data[None, :, 1] * units[height],
-                     meta={"source": path.name, "format": "profile CSV", "feed_axis": "x"})
+            found[str(entry["key"])] = float(entry["value"]) * UNITS_M[str(entry["unit"]).strip().lower()]
+        except (KeyError, TypeError, ValueError):
+            continue  # a parameter without a length unit (Rsk, Rmr) is not compared
+    cut_off = raw.get("cut_off") or {}
+    out = {}
+    if found:
+        out["parameters_m"] = found
+    try:
+        out["lc_mm"] = float(cut_off["value"]) * UNITS_M[str(cut_off["unit"]).strip().lower()] * 1e3
+    except (KeyError, TypeError, ValueError):
+        pass
+    vendor = ((info or {}).get("instrument") or {}).get("vendor")
+    return {"instrument": {**out, **({"vendor": vendor} if vendor else {})}} if out or vendor else {}

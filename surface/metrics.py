@@ -72,11 +72,14 @@ def golden_extreme(f, lo: np.ndarray, hi: np.ndarray, maximize) -> tuple[np.ndar
 
 
 def _steepest(z: np.ndarray, spacing: float) -> float:
-    steps = [np.abs(np.diff(z, axis=axis)).max() for axis in range(z.ndim) if z.shape[axis] > 1]
+    """The largest height step between neighbouring measured points, over the spacing."""
+    steps = [np.nanmax(np.abs(np.diff(z, axis=axis)), initial=0.0) for axis in range(z.ndim) if z.shape[axis] > 1]
     return float(max(steps)) / spacing
 
 
 def _local_extrema_index(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Samples above (below) their left and not below (above) their right neighbour; a
+    comparison with a missing point is false, so no extreme sits beside a gap."""
     inner = z[1:-1]
     peaks = np.flatnonzero((inner > z[:-2]) & (inner >= z[2:])) + 1
     valleys = np.flatnonzero((inner < z[:-2]) & (inner <= z[2:])) + 1
@@ -100,7 +103,8 @@ def profile_roughness(z: np.ndarray, x: np.ndarray | None = None, sampler=None,
         raise SurfaceError(f"profile: {len(z)} points, need at least {2 * SAMPLING_LENGTHS}")
     x = np.arange(len(z), dtype=float) if x is None else np.asarray(x, dtype=float)
     spacing = float(x[1] - x[0])
-    coef = np.polyfit(x, z, 1) if level else np.array([0.0, float(np.mean(z))])
+    measured = np.isfinite(z)
+    coef = (np.polyfit(x[measured], z[measured], 1) if level else np.array([0.0, float(np.nanmean(z))]))
     r = z - np.polyval(coef, x)
     peak_i, valley_i = _local_extrema_index(r)
     peaks, valleys = r[peak_i], r[valley_i]
@@ -116,23 +120,24 @@ def profile_roughness(z: np.ndarray, x: np.ndarray | None = None, sampler=None,
         bound = _steepest(r, spacing) * 2 * spacing * GOLDEN**REFINE_ITERATIONS
     else:
         bound = 0.5 * _steepest(r, spacing) * spacing
-    top = max(float(r.max()), float(peaks.max(initial=-np.inf)))
-    bottom = min(float(r.min()), float(valleys.min(initial=np.inf)))
+    top = max(float(np.nanmax(r)), float(peaks.max(initial=-np.inf)))
+    bottom = min(float(np.nanmin(r)), float(valleys.min(initial=np.inf)))
     segments = np.array_split(np.arange(len(r)), SAMPLING_LENGTHS)
 
     def segment_range(index: np.ndarray) -> float:
         lo, hi = index[0], index[-1]
         seg_peaks = peaks[(peak_i >= lo) & (peak_i <= hi)]
         seg_valleys = valleys[(valley_i >= lo) & (valley_i <= hi)]
-        return max(r[index].max(), seg_peaks.max(initial=-np.inf)) - min(r[index].min(), seg_valleys.min(initial=np.inf))
+        return (max(np.nanmax(r[index], initial=-np.inf), seg_peaks.max(initial=-np.inf))
+                - min(np.nanmin(r[index], initial=np.inf), seg_valleys.min(initial=np.inf)))
 
     return {
-        "Ra": float(np.mean(np.abs(r))),
-        "Rq": float(np.sqrt(np.mean(r**2))),
+        "Ra": float(np.nanmean(np.abs(r))),
+        "Rq": float(np.sqrt(np.nanmean(r**2))),
         "Rp": top,
         "Rv": -bottom,
         "Rt": top - bottom,
-        "Rz": float(np.mean([segment_range(index) for index in segments])),
+        "Rz": float(np.mean([h for h in map(segment_range, segments) if np.isfinite(h)])),
         "Rz_JIS": _ten_point(peaks, valleys),
         "R_peak_sampling_bound": bound,
     }
@@ -142,7 +147,9 @@ def _candidates(surface: Heightmap, z: np.ndarray, maximize: bool) -> tuple[np.n
     """The values of the 3×3 local extremes of z, and the order and flat indices of the
     most extreme of them, those that can hold the surface's extreme."""
     filt = maximum_filter if maximize else minimum_filter
-    index = np.flatnonzero(z == filt(z, size=3, mode="nearest"))
+    # a missing point is never the extreme: −∞ to a maximum filter, +∞ to a minimum one
+    ranked = np.where(np.isfinite(z), z, -np.inf if maximize else np.inf) if np.isnan(z).any() else z
+    index = np.flatnonzero((ranked == filt(ranked, size=3, mode="nearest")) & np.isfinite(ranked))
     values = z.ravel()[index]
     # The true extreme lies within a grid step of a sample no more than one steepest step
     # (in x plus in y) from the sampled extreme; only those can hold it.
@@ -181,17 +188,17 @@ def areal_roughness(surface: Heightmap, level: bool = True) -> dict[str, float |
     patch is already measured from the nominal plane, which a least-squares plane over a
     patch holding a fraction of a vibration cycle would tilt."""
     source = surface.levelled() if level else surface
-    offset = 0.0 if level else float(surface.z_m.mean())
+    offset = 0.0 if level else float(np.nanmean(surface.z_m))
     z = source.z_m - offset
     peaks, pits = _areal_extremes(source, z, offset)
     spacing = min(surface.spacing)
     steepest = _steepest(z, spacing)
     bound = (steepest * 2 * spacing * GOLDEN**REFINE_ITERATIONS if source.sampler is not None
              else 0.5 * steepest * spacing)
-    sp, sv = max(float(z.max()), float(peaks.max())), -min(float(z.min()), float(pits.min()))
+    sp, sv = max(float(np.nanmax(z)), float(peaks.max())), -min(float(np.nanmin(z)), float(pits.min()))
     return {
-        "Sa": float(np.mean(np.abs(z))),
-        "Sq": float(np.sqrt(np.mean(z**2))),
+        "Sa": float(np.nanmean(np.abs(z))),
+        "Sq": float(np.sqrt(np.nanmean(z**2))),
         "Sp": sp,
         "Sv": sv,
         "Sz": sp + sv,

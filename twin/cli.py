@@ -533,8 +533,10 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
               help="Form removal: none, plane, sphere, cylinder, poly1..poly10.")
 @click.option("--spacing-um", type=click.FloatRange(min=1e-6, max=1e6), default=None,
               help="Grid spacing, µm, for a file that carries none (a plain matrix).")
-@click.option("--height-unit", type=click.Choice(["m", "mm", "um", "nm"]), default=None,
+@click.option("--height-unit", type=click.Choice(["m", "mm", "um", "nm", "A"]), default=None,
               help="Height unit, for a file that carries none.")
+@click.option("--lateral-unit", type=click.Choice(["m", "mm", "um", "nm"]), default=None,
+              help="Unit of a profile table's positions, where the file names none [default: the height unit].")
 @click.option("--process", type=click.Choice(["turning", "raster_milling"]), default=None,
               help="How the surface was cut: read its patterns as vibrations (needs --speed-rpm, --feed-um-per-rev).")
 @click.option("--speed-rpm", type=click.FloatRange(min=1, max=1e5), default=None, help="Spindle speed of the cut.")
@@ -552,18 +554,20 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<file>-analysis-<UTC time>).")
 @_json_flag
-def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
+def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
             radius_mm, step_um, line_period_s, case_name, out_dir, as_json) -> None:
     """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
 
-    FILE: .opd, .dat, .datx, .x3p, .plu, .sur, matrix/xyz text, a profilometer CSV (Dektak
-    layout) or a spindle-twin surface .npz.
+    FILE: .opd, .opdx, .dat, .datx, .x3p, .plu, .sur, .frt, .tmd, Mitutoyo .xlsx, matrix
+    text, a profile table as profilometers export it (CSV or text, preamble and units in
+    the header or on a line of their own) or a spindle-twin surface .npz. Missing points
+    stay missing through the filters and parameters.
 
     \b
     Example:
       spindle-twin analyze runs/updt/surface_r3mm.x3p --out runs/analysis
     """
-    from surface.analysis import Machining, analysis_files, analyze as run_analysis, feed_marks
+    from surface.analysis import Machining, analysis_files, analyze as run_analysis, feed_marks, headline
     from surface.iso import check_form
     from surface.measured import read_measurement
 
@@ -586,16 +590,16 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, process, speed_rp
         machining = Machining(process, speed_rpm, feed_um_per_rev,
                               None if centre is None else (centre[0] * 1e-3, centre[1] * 1e-3),
                               None if radius_mm is None else radius_mm * 1e-3, step_um, line_period_s)
-    surface = read_measurement(file, None if spacing_um is None else spacing_um * 1e-6, height_unit)
+    surface = read_measurement(file, None if spacing_um is None else spacing_um * 1e-6, height_unit, lateral_unit)
     check_form(form)  # an unknown --form is refused before any work
     out_dir = _out_path(out_dir, f"{Path(file).stem}-analysis")
     with OutputFolder(out_dir) as folder:
         result = run_analysis(surface, lc_mm, ls_um, form, machining=machining,
                               source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
         folder.commit(analysis_files(surface, result, Path(file).name, feed_marks(machining, modes) or None))
-    r = result.roughness
-    shown = ", ".join(f"{k} {r[k]:.4g}" for k in ("Ra_nm", "Rz_nm", "Sa_nm", "Sq_nm") if r.get(k) is not None)
-    _done(f"{shown}; wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "analysis.json", as_json)
+    for warning in result.filter["warnings"]:
+        click.echo(f"spindle-twin: warning: {warning}", err=True)
+    _done(f"{headline(result.roughness)}; wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "analysis.json", as_json)
 
 
 @main.command()
