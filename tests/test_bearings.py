@@ -14,7 +14,7 @@ import pytest
 
 from twin.analytic.exact import rotor_modes, exact_rotor, simulate_exact
 from twin.case import load_case
-from twin.identify import twin_modes
+from twin.pencil import twin_modes
 from twin.simulation import simulate
 
 ASYMMETRIC = Path(__file__).parent.parent / "docs" / "examples" / "asymmetric.toml"

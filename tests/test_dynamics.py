@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from conftest import free_case, kicked
-from twin.identify import matrix_pencil
+from twin.pencil import matrix_pencil
 from twin.mjcf import build_model, build_twin
 from twin.simulation import run_states, simulate
 from twin.kinematics import rotation_matrices, tilts_and_spin

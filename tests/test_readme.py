@@ -47,3 +47,30 @@ def test_readme_command_exits_0(command, tmp_path):
         words = shlex.split(part)
         if words[1] in LONG_COMMANDS and "--quiet" not in words:
             assert "100%" in result.stderr, (part, "no progress on stderr")  # tqdm's finished bar
+
+
+def test_every_api_name_the_readme_calls_is_the_api_function_even_after_every_submodule_is_imported():
+    """A submodule named like an API function (twin/identify.py was) replaces the function
+    on the package once anything imports it; every name the README calls, in its blocks or
+    its prose, must stay the API's."""
+    import importlib
+    import pkgutil
+
+    import twin
+    import twin.api
+
+    for info in pkgutil.walk_packages(twin.__path__, "twin."):
+        importlib.import_module(info.name)
+    called = set(re.findall(r"\btwin\.([A-Za-z_]\w*)\s*\(", README.read_text()))
+    assert {"identify", "read_signals", "calibrate", "run", "analyze"} <= called
+    for name in called:
+        assert getattr(twin, name) is getattr(twin.api, name), name
+
+
+def test_the_readmes_prose_identify_call_runs_on_its_example_record():
+    import twin
+
+    records = twin.read_signals(README.parent / "docs" / "examples" / "tap.toml")
+    twin.campbell  # noqa: B018 - what made twin.identify a module before
+    found = twin.identify(records, twin.Case.preset("updt"))
+    assert isinstance(found, dict) and found

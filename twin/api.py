@@ -26,7 +26,8 @@ from twin.case import Case, Patch
 from twin.engines import engine
 from twin.error_motion import ErrorMotionResult, from_signals, from_trajectory
 from twin.frequency_response import FRFResult, frf
-from twin.identification import identify
+from twin.io import strict_json
+from twin.identification import identify as identify_records
 from twin.job import RunResult, run_job
 from twin.optimization import OptimizeResult, optimize
 from twin.prediction import MaterialOffsets, Prediction, predict
@@ -60,6 +61,12 @@ def cut(case: Case, patch: Patch, engine_name: str = "twin"):
 
     run_case = patch_case(case, patch)
     return heightmap(run_case, engine(engine_name)(run_case), patch)
+
+
+def identify(records, case: Case) -> dict:
+    """What `spindle-twin identify` writes to identify.json, as plain Python (floats, None
+    for what could not be identified), from read records (twin.read_signals) and the case."""
+    return strict_json(identify_records(records, case))
 
 
 def error_motions(source) -> ErrorMotionResult:

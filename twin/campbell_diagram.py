@@ -18,7 +18,7 @@ from twin.analytic.exact import MODES, exact_rotor, rotor_modes
 from twin.case import MAX_SPEED_RPM, Case
 from twin.errors import CaseError
 from twin.figures import figure_png
-from twin.identify import twin_modes_Hz
+from twin.pencil import twin_modes_Hz
 from twin.mjcf import motor_gain
 from twin.process import owner
 from twin.results import Result, rows_dataframe

@@ -18,7 +18,7 @@ from twin.analytic import thesis
 from twin.analytic.references import TABLE_4_2, TABLE_5_4, ctf_table, is_optoform_30
 from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact
 from twin.case import Case, load_case_like
-from twin.identify import twin_modes_Hz
+from twin.pencil import twin_modes_Hz
 from twin.mjcf import ANCHOR_ARM_M
 from twin.simulation import simulate
 from twin.trajectory import DOFS, Trajectory

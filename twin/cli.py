@@ -23,7 +23,7 @@ from pathlib import Path
 import click
 
 from twin.case import Case, load_case, safe_name
-from twin.engines import ENGINES
+from twin.engines import ENGINES, require_supported
 from twin.errors import CaseError, OutputError, SimulationError, SurfaceError
 from twin.io import OutputFolder, json_bytes
 
@@ -53,16 +53,20 @@ def _fail(message: str, code: int) -> None:
     sys.exit(code)
 
 
-def _json_flag(command):
-    """--json: the result's JSON file on stdout (for scripts), the one-line message on stderr."""
-    return click.option("--json", "as_json", is_flag=True,
-                        help="Print the result's JSON to stdout; the message goes to stderr.")(command)
+def _reporting(command):
+    """The options every command that writes a result takes: --quiet (no progress bar, no
+    closing message; warnings and errors still on stderr) and --json (the result's JSON
+    file on stdout, for scripts; the message on stderr)."""
+    command = click.option("--json", "as_json", is_flag=True,
+                           help="Print the result's JSON to stdout; the message goes to stderr.")(command)
+    return click.option("--quiet", is_flag=True, help="No progress bar and no closing message.")(command)
 
 
 def _done(message: str, out_dir: Path, main_file: str, as_json: bool) -> None:
     if as_json:
         click.echo((Path(out_dir) / main_file).read_text(), nl=False)
-    click.echo(message, err=as_json)
+    if not click.get_current_context().params.get("quiet"):
+        click.echo(message, err=as_json)
 
 
 def _crash_log() -> Path:
@@ -152,6 +156,7 @@ def _progress(total: int, quiet: bool, **options):
     return tqdm(total=total, disable=quiet, file=sys.stderr, **options)
 
 
+CHECK_DIGITS = 12  # what a derived SI parameter carries of its inputs (3-6 figures) with room
 SET_HELP = "Override a case field: section.key=value, or section.table.key=value (repeatable)."
 
 
@@ -191,7 +196,7 @@ def console() -> None:
 
 
 @main.command()
-@click.argument("case_name", metavar="CASE", default="updt")
+@click.argument("case_name", metavar="[CASE]", default="updt")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Run folder (default runs/<case>-<UTC time>).")
 @click.option("--duration", "duration_s", type=float, default=None, help="Simulated time, s.")
@@ -240,12 +245,11 @@ def run(case_name, out_dir, duration_s, dt_s, start, method, assignments, no_sur
 
 
 @main.command()
-@click.argument("case_name", metavar="CASE", default="updt")
+@click.argument("case_name", metavar="[CASE]", default="updt")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-validate-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-@click.option("--quiet", is_flag=True, help="No progress bar.")
-@_json_flag
+@_reporting
 def validate(case_name, out_dir, assignments, quiet, as_json) -> None:
     """Run twin, exact and thesis models on CASE; write validate.json and report.{md,html}.
 
@@ -279,8 +283,8 @@ def validate(case_name, out_dir, assignments, quiet, as_json) -> None:
               help="A run's second target, mm from the CoM (default 100 mm behind the tool).")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<source>-error-motion-<UTC time>).")
-@_json_flag
-def error_motion(source, second_mm, out_dir, as_json) -> None:
+@_reporting
+def error_motion(source, second_mm, out_dir, as_json, quiet) -> None:
     """ISO 230-7 error motions of a run folder (its trajectory) or a probe record (.toml).
 
     Radial (fixed and rotating sensitive direction) at two axial positions, tilt, axial and
@@ -312,7 +316,7 @@ def error_motion(source, second_mm, out_dir, as_json) -> None:
 
 
 @main.command()
-@click.argument("case_name", metavar="CASE", default="updt")
+@click.argument("case_name", metavar="[CASE]", default="updt")
 @click.option("--speeds", default="0,5000", show_default=True, help="rpm: start:stop:step or a,b,c (at most 10).")
 @click.option("--site", "where", default="tool", show_default=True,
               help="'tool' (the tool tip, spindle at angle 0) or 'axis:H' (spin axis, H mm from the CoM).")
@@ -321,8 +325,7 @@ def error_motion(source, second_mm, out_dir, as_json) -> None:
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-frf-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-@click.option("--quiet", is_flag=True, help="No progress bar.")
-@_json_flag
+@_reporting
 def frf(case_name, speeds, where, direction, out_dir, assignments, quiet, as_json) -> None:
     """Dynamic compliance FRF of CASE at a site: exact (analytic) and twin (impulse + matrix
     pencil), magnitude/phase and real/imaginary, at rest and at speed.
@@ -346,13 +349,12 @@ def frf(case_name, speeds, where, direction, out_dir, assignments, quiet, as_jso
 
 
 @main.command()
-@click.argument("case_name", metavar="CASE", default="updt")
+@click.argument("case_name", metavar="[CASE]", default="updt")
 @click.option("--speeds", default="0:8000:500", show_default=True, help="rpm: start:stop:step or a,b,c.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-campbell-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
-@click.option("--quiet", is_flag=True, help="No progress bar.")
-@_json_flag
+@_reporting
 def campbell(case_name, speeds, out_dir, assignments, quiet, as_json) -> None:
     """Campbell diagram of CASE: twin (identified), exact and thesis frequencies vs speed.
 
@@ -399,7 +401,7 @@ def _client(scheduler: str | None):
 
 
 @main.command()
-@click.argument("case_name", metavar="CASE", default="updt")
+@click.argument("case_name", metavar="[CASE]", default="updt")
 @click.option("--speeds", default=None, help="rpm: start:stop:step or a,b,c (default: the case speed).")
 @click.option("--depths-um", default=None, help="Depths of cut, µm, comma list (default: the case depth).")
 @ENGINE_OPTION
@@ -414,8 +416,7 @@ def _client(scheduler: str | None):
               help="Thesis 'modified' prediction: 12–15 nm.")
 @click.option("--swelling-nm", type=click.FloatRange(0, 1000), default=0.0, help="Thesis 'modified' prediction: ~20 nm.")
 @FRESH_OPTION
-@click.option("--quiet", is_flag=True, help="No progress bar.")
-@_json_flag
+@_reporting
 def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
           pile_up_raster_nm, swelling_nm, fresh, quiet, as_json) -> None:
     """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
@@ -434,6 +435,7 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
     speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [case.process.speed_rpm]
     depth_list = _number_list(depths_um, "--depths-um", 0, 1e4) if depths_um else [case.process.depth_um]
     offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
+    require_supported(case, engine)
     out_dir = _out_path(out_dir, f"{case.name}-sweep")
     client = _client(scheduler)
     try:
@@ -453,7 +455,7 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
 
 
 @main.command()
-@click.argument("case_name", metavar="CASE", default="uprm")
+@click.argument("case_name", metavar="[CASE]", default="uprm")
 @click.option("--speed-range", default=None, help="rpm lo:hi (default ±10 % of the case speed).")
 @click.option("--step", "step_rpm", type=click.FloatRange(min=0.01, max=10000), default=20.0, show_default=True,
               help="Sweep step, rpm.")
@@ -467,8 +469,7 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
 @click.option("--calibration", "calibration_file", type=click.Path(path_type=Path), default=None,
               help="A calibration.json: optimise across its parameters' uncertainties (CASE: its calibrated.toml).")
 @FRESH_OPTION
-@click.option("--quiet", is_flag=True, help="No progress bar.")
-@_json_flag
+@_reporting
 def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments,
              calibration_file, fresh, quiet, as_json) -> None:
     """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.
@@ -504,6 +505,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     if not 1 <= lo < hi or (hi - lo) / step_rpm + 1 > MAX_SPEEDS:
         raise CaseError(f"--speed-range {lo:g}:{hi:g} --step {step_rpm:g}: need 1 <= lo < hi <= "
                         f"{MAX_SPEED_RPM:g} rpm and at most {MAX_SPEEDS} speeds")
+    require_supported(case, engine)
     out_dir = _out_path(out_dir, f"{case.name}-optimize")
     client = _client(scheduler)
     try:
@@ -516,6 +518,8 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     finally:
         if client is not None:
             client.close()
+    for warning in result.result["warnings"]:
+        click.echo(f"spindle-twin: warning: {warning}", err=True)
     best = result.result["recommended_rpm"][0]
     robust = result.result.get("uncertainty", {}).get("robust_recommended_rpm", [{}])[0]
     shown = f"; robust {robust['speed_rpm']:g} rpm (expected St {robust['St_expected_nm']:.3f} nm)" if robust else ""
@@ -553,9 +557,10 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
                    "modes and CTFs marked on the PSD.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<file>-analysis-<UTC time>).")
-@_json_flag
+@click.option("--set", "assignments", multiple=True, help="With --case: " + SET_HELP)
+@_reporting
 def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
-            radius_mm, step_um, line_period_s, case_name, out_dir, as_json) -> None:
+            radius_mm, step_um, line_period_s, case_name, out_dir, assignments, as_json, quiet) -> None:
     """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
 
     FILE: .opd, .opdx, .dat, .datx, .x3p, .plu, .sur, .frt, .tmd, Mitutoyo .xlsx, matrix
@@ -575,7 +580,7 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
     if case_name:
         from twin.analytic.thesis import coupled_tilting_frequencies_Hz
 
-        cut_by = _load(case_name, ())
+        cut_by = _load(case_name, assignments)
         process = process or cut_by.process.kind
         speed_rpm = speed_rpm or cut_by.process.speed_rpm
         feed_um_per_rev = feed_um_per_rev or cut_by.process.feed_per_rev * 1e6
@@ -610,8 +615,8 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
 @click.option("--ls-um", type=click.FloatRange(min=0, max=10000), default=None, help="λs, µm (default: ISO 3274's).")
 @click.option("--form", default="plane", show_default=True, help="Form removal for both.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
-@_json_flag
-def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json) -> None:
+@_reporting
+def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -> None:
     """A simulated patch of RUN_DIR beside the measured surface FILE: compare.{json,png}, report.
 
     \b
@@ -652,8 +657,9 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json) -> None:
 @click.option("--case", "case_name", default="updt", show_default=True,
               help="The spindle's case (its modes are listed beside the identified ones).")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
-@_json_flag
-def identify(record, case_name, out_dir, as_json) -> None:
+@click.option("--set", "assignments", multiple=True, help="With --case: " + SET_HELP)
+@_reporting
+def identify(record, case_name, out_dir, assignments, as_json, quiet) -> None:
     """Modal frequencies, damping ratios, whirl pairs (free decay) or the 1× component
     (operating) of a measured record, with standard uncertainties: identify.json.
 
@@ -666,7 +672,7 @@ def identify(record, case_name, out_dir, as_json) -> None:
     from twin.identification import identify as run_identify
     from twin.signals import read_signals
 
-    case = _load(case_name, ())
+    case = _load(case_name, assignments)
     signals = read_signals(record)
     out_dir = _out_path(out_dir, f"{Path(record).stem}-identify")
     with OutputFolder(out_dir) as folder:
@@ -684,8 +690,9 @@ def identify(record, case_name, out_dir, as_json) -> None:
 @click.option("--surface-speed-rpm", "surface_speeds", multiple=True, type=click.FloatRange(min=1, max=1e5),
               help="The spindle speed each --surface was cut at, in the same order.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
-@_json_flag
-def calibrate(case_name, signals, surfaces, surface_speeds, out_dir, as_json) -> None:
+@click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@_reporting
+def calibrate(case_name, signals, surfaces, surface_speeds, out_dir, assignments, as_json, quiet) -> None:
     """Fit CASE's spindle to the features identified from measured records: calibrated.toml
     (a case every command accepts) and calibration.json (prior, fitted, standard
     uncertainty per parameter; residual per feature; the fit's condition).
@@ -699,7 +706,7 @@ def calibrate(case_name, signals, surfaces, surface_speeds, out_dir, as_json) ->
     from twin.calibration import calibration
     from twin.signals import read_signals
 
-    prior = _load(case_name, ())
+    prior = _load(case_name, assignments)
     records = [read_signals(path) for path in signals]
     measured = [read_measurement(path) for path in surfaces]
     out_dir = _out_path(out_dir, f"{prior.name}-calibration")
@@ -713,11 +720,10 @@ def calibrate(case_name, signals, surfaces, surface_speeds, out_dir, as_json) ->
 
 
 @main.command()
-@click.option("--quick", is_flag=True, help="Shorter runs: under a minute.")
+@click.option("--quick", is_flag=True, help="Shorter runs: 1-2 minutes on two cores (longer when they are busy).")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/bench-<UTC time>).")
-@click.option("--quiet", is_flag=True, help="No progress bar.")
-@_json_flag
+@_reporting
 def bench(quick, out_dir, quiet, as_json) -> None:
     """Benchmark twin, exact and an RK45 baseline side by side: bench.json and a table.
 
@@ -779,8 +785,8 @@ def _rerun_viewer() -> str | None:
 
 @main.command()
 @click.argument("case_name", metavar="CASE")
-@click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
-              help="Where to write the MJCF XML ('-' for standard output).")
+@click.option("-o", "--output", type=click.Path(path_type=Path), default=Path("-"), show_default=True,
+              help="Where to write the MJCF XML ('-': standard output).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 def mjcf(case_name, output, assignments) -> None:
     """Write the MuJoCo model (MJCF) of CASE.
@@ -800,7 +806,7 @@ def mjcf(case_name, output, assignments) -> None:
 
 
 @main.command()
-@click.argument("case_name", metavar="CASE", default="updt")
+@click.argument("case_name", metavar="[CASE]", default="updt")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 def check(case_name, assignments) -> None:
     """Validate CASE and print its SI parameters, time step, natural frequencies and what
@@ -830,7 +836,22 @@ def check(case_name, assignments) -> None:
                          "time_s": plan.seconds},
         "warnings": case.plausibility_warnings(),
     }
-    click.echo(json.dumps(report, indent=2))
+    click.echo(json.dumps(_significant(report), indent=2))
+
+
+def _significant(payload, digits: int = CHECK_DIGITS):
+    """Floats to `digits` significant figures (a parameter derived in SI reads 899375, not
+    899375.0000000001), numpy scalars as Python numbers."""
+    from twin.io import strict_json
+
+    payload = strict_json(payload)
+    if isinstance(payload, float):
+        return float(f"{payload:.{digits}g}")
+    if isinstance(payload, dict):
+        return {k: _significant(v, digits) for k, v in payload.items()}
+    if isinstance(payload, list):
+        return [_significant(v, digits) for v in payload]
+    return payload
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 from importlib import import_module
 from typing import Callable
 
+from twin.case import Case
 from twin.errors import CaseError
 
 ENGINES = {"exact": ("twin.analytic.exact", "simulate_exact"),
@@ -26,3 +27,14 @@ def engine(name: str) -> Callable:
         raise CaseError(f"engine {name!r}: must be one of {', '.join(ENGINES)}")
     module, function = ENGINES[name]
     return getattr(import_module(module), function)
+
+
+def require_supported(case: Case, name: str) -> None:
+    """Refuse (CaseError) a case the engine cannot carry, before any work: the thesis's
+    equations have constant force magnitudes and lumped bearings (thesis.unsupported); the
+    exact and twin engines carry every case."""
+    engine(name)
+    if name == "thesis":
+        from twin.analytic.thesis import require_supported as thesis_supports
+
+        thesis_supports(case)

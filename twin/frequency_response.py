@@ -31,7 +31,7 @@ from twin.case import Case, nice_floor
 from twin.errors import CaseError
 from twin.figures import figure_png
 from twin.identification import model_order
-from twin.identify import free_response, pencil_poles
+from twin.pencil import free_response, pencil_poles
 from twin.process import owner
 from twin.results import Result
 

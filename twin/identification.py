@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 from twin.analytic.exact import classify_modes, exact_rotor
 from twin.case import Case
 from twin.errors import CaseError
-from twin.identify import matrix_pencil
+from twin.pencil import matrix_pencil
 from twin.process import owner
 from twin.signals import Signals
 from twin.units import rpm_to_rad_per_s

@@ -89,6 +89,9 @@ def strategy_cases(case: Case) -> dict[str, Case]:
     return {name: load_case_like(case, change, plan_patches=False) for name, change in variants.items()}
 
 
+# Differences in St below this share of it are not a reason to pick a speed: below what a
+# white-light interferometer repeats on a 17 nm St, and below the thesis's measured scatter.
+FLAT_FRACTION = 0.01
 OBJECTIVE = "St_nm"  # the thesis's Rt of a surface: its highest peak over its deepest valley
 
 
@@ -313,6 +316,27 @@ def under_uncertainty(case: Case, spread: Spread, speeds: list[float], avoid: li
             "sensitivity": sensitivity}
 
 
+def recommendation_warnings(speeds: list[float], st: np.ndarray, best: int, uncertainty: dict | None) -> list[str]:
+    """What the recommendation cannot say: an optimum at the edge of the range swept (the
+    best speed may lie beyond it), and a spread of St over speed smaller than what the
+    prediction resolves (the larger of FLAT_FRACTION of St and, with an uncertainty study,
+    the standard deviation of St over its Monte Carlo spindles at the recommended speed)."""
+    found = []
+    if best in (0, len(speeds) - 1) and len(speeds) > 2:
+        found.append(f"the lowest St sits at the edge of the range swept ({speeds[best]:g} rpm): the best speed may lie "
+                     "beyond it; widen --speed-range")
+    resolved = FLAT_FRACTION * float(np.median(st))
+    basis = f"{FLAT_FRACTION:.0%} of St"
+    per_speed = (uncertainty or {}).get("per_speed") or []
+    at_best = [p for p in per_speed if p.get("speed_rpm") == speeds[best] and p.get("St_std_nm") is not None]
+    if at_best and at_best[0]["St_std_nm"] > resolved:
+        resolved, basis = float(at_best[0]["St_std_nm"]), "the spread of St over the uncertain spindles"
+    if np.ptp(st) < resolved:
+        found.append(f"St varies by {np.ptp(st):.3g} nm over the range, less than the {resolved:.3g} nm the prediction "
+                     f"resolves ({basis}): no speed in it is better than another")
+    return found
+
+
 def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact", out_dir: Path | None = None,
              workers: int | None = None, client=None, confirm_with_twin: bool = True,
              on_row=None, fresh: bool = False, calibration: dict | None = None) -> OptimizeResult:
@@ -366,6 +390,7 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
     if spread is not None:
         result["uncertainty"] = under_uncertainty(case, spread, [r["speed_rpm"] for r in rows], avoid, engine, out_dir,
                                                   workers, client, fresh, on_row)
+    result["warnings"] = recommendation_warnings([r["speed_rpm"] for r in rows], st, best, result.get("uncertainty"))
     if confirm_with_twin:
         result["twin_confirmation"] = [
             {"speed_rpm": rows[i]["speed_rpm"], f"engine_{OBJECTIVE}": rows[i][OBJECTIVE],

@@ -28,6 +28,7 @@ from twin.case import Case, parse_case
 from twin.errors import CaseError, TwinError
 from twin.figures import figure_png
 from twin.io import atomic_write_bytes, json_bytes, strict_json
+from twin.engines import require_supported
 from twin.prediction import ENGINES, MaterialOffsets, predict
 from twin.results import Result, rows_dataframe
 
@@ -140,6 +141,7 @@ def run_sweep(case: Case, speeds: list[float], depths: list[float], engine: str,
     removed, so a folder holding sweep.csv always holds a finished sweep."""
     if engine not in ENGINES:
         raise CaseError(f"--engine {engine!r}: must be one of {', '.join(ENGINES)}")
+    require_supported(case, engine)  # one refusal, not an error row per point
     workers = default_workers(engine) if workers is None else workers
     if workers < 1:
         raise CaseError(f"--workers {workers}: must be >= 1")
