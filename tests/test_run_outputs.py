@@ -36,6 +36,18 @@ def test_main_job_writes_the_promised_files(main_job):
     assert set(summary["surfaces"]) == {"r3mm", "centre"}
 
 
+def test_the_readme_table_names_every_file_the_main_job_writes(main_job):
+    section = (ROOT / "README.md").read_text().split("## What the main job writes", 1)[1].split("\n## ", 1)[0]
+    named = set()
+    for cell in re.findall(r"^\| ([^|]+) \|", section, flags=re.M):
+        for name in re.findall(r"`([^`]+)`", cell):
+            stem, _, ext = name.partition(".{")
+            names = [f"{stem}.{e}" for e in ext.rstrip("}").split(",")] if ext else [name]
+            named |= {n.replace("<patch>", patch) for n in names for patch in ("r3mm", "centre")}
+    written = {p.name for p in main_job.iterdir()}
+    assert len(written) == 17 and written <= named, written - named
+
+
 def test_recording_holds_every_entity_over_the_simulated_interval(main_job):
     summary = json.loads((main_job / "summary.json").read_text())
     spans, static = {}, set()
