@@ -3,6 +3,7 @@
 import io
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from twin.figures import figure_png, plt
@@ -54,3 +55,38 @@ def test_ink_past_the_canvas_is_kept_not_cut():
 
 def test_equal_figures_give_equal_bytes():
     assert figure_png(_figure()) == figure_png(_figure())
+
+
+def test_both_reports_mark_the_lower_ctf_as_f_theta_as_table_5_4_does(tmp_path, monkeypatch):
+    """Table 5.4 at 3000 rpm: f_θ = 1953 Hz, f_φ = 2001 Hz. The run report's marks and
+    `analyze --case`'s come from one function and agree with it."""
+    import surface.analysis
+    from twin.case import load_case
+    from twin.cli import main
+    from twin.run_report import characteristic_marks
+
+    case = load_case("updt", {"process": {"speed_rpm": 3000.0}})
+    run_marks = characteristic_marks(case)
+    # within the 3 Hz validate allows Table 5.4 (its ±1 Hz and the preset's rounded inertias)
+    assert run_marks["CTF θ"] == pytest.approx(1953, abs=3) and run_marks["CTF φ"] == pytest.approx(2001, abs=3)
+    seen = {}
+    drawn = surface.analysis.analysis_files
+
+    def spy(surface_, analysis, name, marks=None):
+        seen.update(marks or {})
+        return drawn(surface_, analysis, name, marks)
+
+    monkeypatch.setattr(surface.analysis, "analysis_files", spy)
+    rng = np.random.default_rng(2)
+    np.savetxt(tmp_path / "m.txt", rng.normal(0, 1e-3, (40, 60)))
+    from click.testing import CliRunner
+
+    result = CliRunner().invoke(main, ["analyze", str(tmp_path / "m.txt"), "--spacing-um", "0.5", "--height-unit",
+                                       "um", "--case", "updt", "--set", "process.speed_rpm=3000", "--out",
+                                       str(tmp_path / "a")])
+    assert result.exit_code == 0, result.output
+    from surface.analysis import feed_marks, Machining
+
+    expected = feed_marks(Machining("turning", 3000.0, case.process.feed_per_rev * 1e6), run_marks)
+    assert seen == pytest.approx(expected)
+    assert "CTF θ" in seen

@@ -578,14 +578,13 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
 
     machining, modes = None, {}
     if case_name:
-        from twin.analytic.thesis import coupled_tilting_frequencies_Hz
+        from twin.run_report import characteristic_marks
 
         cut_by = _load(case_name, assignments)
         process = process or cut_by.process.kind
         speed_rpm = speed_rpm or cut_by.process.speed_rpm
         feed_um_per_rev = feed_um_per_rev or cut_by.process.feed_per_rev * 1e6
-        modes = {k: v for k, v in cut_by.spindle.natural_frequencies_Hz(speed_rpm).items() if k != "tilt"}
-        modes.update(zip(("CTF θ", "CTF φ"), coupled_tilting_frequencies_Hz(cut_by.spindle, speed_rpm)))
+        modes = characteristic_marks(cut_by.with_(process__speed_rpm=speed_rpm))
     if process:
         if speed_rpm is None or feed_um_per_rev is None:
             raise CaseError("--process: give --speed-rpm and --feed-um-per-rev with it")

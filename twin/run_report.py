@@ -29,6 +29,9 @@ def frequency_rows(summary: dict) -> list[list]:
 
 
 def characteristic_marks(case: Case) -> dict[str, float]:
+    """The frequencies every report marks (Hz): the SRF, the natural and whirl frequencies,
+    and the thesis's CTFs named as its Table 5.4 names them, f_θ the lower and f_φ the
+    higher (its Eq. 4-12/4-13 print the signs the other way round)."""
     f = case.spindle.natural_frequencies_Hz(case.process.speed_rpm)
     high, low = thesis.coupled_tilting_frequencies_Hz(case.spindle, case.process.speed_rpm)
     return {"SRF": rpm_to_Hz(case.process.speed_rpm), "radial": f["radial"], "axial": f["axial"],
