@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import zipfile
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -80,8 +81,8 @@ class Heightmap:
         try:
             with np.load(path, allow_pickle=False) as data:
                 return cls(x_m=data["x_m"], y_m=data["y_m"], z_m=data["z_m"], meta=json.loads(str(data["meta_json"])))
-        except (OSError, KeyError, ValueError) as exc:
-            raise SurfaceError(f"{path}: not a spindle-twin heightmap ({exc})") from None
+        except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+            raise SurfaceError(f"{path}: not a spindle-twin heightmap ({type(exc).__name__})") from None
 
     def to_topography(self):
         """This patch as a SurfaceTopography Topography (heights and sizes in m), for its

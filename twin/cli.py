@@ -3,7 +3,8 @@
 Exit codes: 0 done; 1 validate ran and a check failed; 2 bad input (case, option or
 file; nothing written); 3 the simulation left the modelled physics (non-finite state,
 rotor beyond clearance); 4 an output folder could not be written (unwritable, full,
-locked by another run); 70 an internal error (one line here, the traceback in a log file).
+locked by another run); 5 `view`: the Rerun viewer failed; 70 an internal error (one line
+here, the traceback in a log file).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ EXIT_CHECK_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_SIMULATION = 3
 EXIT_OUTPUT = 4
+EXIT_VIEWER = 5
 EXIT_INTERNAL = 70
 
 
@@ -302,8 +304,6 @@ def error_motion(source, second_mm, out_dir, as_json, quiet) -> None:
     if second_mm is not None and not (math.isfinite(second_mm) and abs(second_mm) <= 1000):
         raise CaseError(f"--second-mm {second_mm}: must be in -1000..1000 mm from the CoM")
     if source.is_dir():
-        if not (source / RunResult.FILE).is_file():
-            raise CaseError(f"{source}: not a run folder (no {RunResult.FILE}); give a run or a probe record .toml")
         run = RunResult.load(source)
         result = from_trajectory(run.case, run.trajectory, second_mm)
     else:
@@ -625,11 +625,10 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -
     from surface.analysis import Machining, compare as run_compare, comparison_files, feed_marks
     from surface.heightmap import Heightmap
     from surface.measured import read_measurement
+    from twin.job import read_summary
 
-    summary = Path(run_dir) / "summary.json"
-    if not summary.is_file():
-        raise CaseError(f"RUN_DIR {str(run_dir)!r}: no summary.json there (not a spindle-twin run folder)")
-    patches = list(json.loads(summary.read_text()).get("surfaces", {}))
+    summary = read_summary(run_dir)
+    patches = list(summary.get("surfaces") or {})
     if not patches:
         raise CaseError(f"RUN_DIR {str(run_dir)!r}: the run cut no surface patch (made with --no-surface?)")
     name = patch or patches[0]
@@ -637,16 +636,21 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -
         raise CaseError(f"--patch {name!r}: not one of the run's patches ({', '.join(patches)})")
     simulated = Heightmap.load(Path(run_dir) / f"surface_{name}.npz")
     measured = read_measurement(file)
-    run_case = json.loads(summary.read_text())["case"]
-    cut, drawn = run_case["process"], simulated.meta.get("patch", {})
-    feed = cut.get("feed_um_per_rev") or cut["feed_mm_per_min"] * 1e3 / cut["speed_rpm"]
-    machining = Machining(cut["kind"], cut["speed_rpm"], feed,
+    try:
+        cut = summary["case"]["process"]
+        speed_rpm = float(cut["speed_rpm"])
+        feed = cut.get("feed_um_per_rev") or cut["feed_mm_per_min"] * 1e3 / speed_rpm
+    except (KeyError, TypeError, ValueError):
+        raise SurfaceError(f"{Path(run_dir) / 'summary.json'}: damaged (no process of the cut); run the case again") \
+            from None
+    drawn = simulated.meta.get("patch", {})
+    machining = Machining(cut.get("kind", "turning"), speed_rpm, feed,
                           radius_m=(drawn.get("radius_mm") or None) and drawn["radius_mm"] * 1e-3)
     out_dir = _out_path(out_dir, f"{Path(file).stem}-compare")
     with OutputFolder(out_dir) as folder:
         names = (Path(file).name, f"simulated {name}")
         result = run_compare(simulated, measured, names[1], names[0], lc_mm, ls_um, form, machining)
-        modes = json.loads(summary.read_text()).get("natural_frequencies_Hz", {})
+        modes = summary.get("natural_frequencies_Hz") or {}
         folder.commit(comparison_files(simulated, measured, result, names, feed_marks(machining, modes)))
     _done(f"wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "compare.json", as_json)
 
@@ -769,10 +773,27 @@ def view(run_dir, web, port) -> None:
               "(pip install rerun-sdk provides `rerun`)", EXIT_BAD_INPUT)
     command = [viewer, str(recording)]
     if web:
+        for taken in (port, port + 1):
+            if not _port_free(taken):
+                _fail(f"--port {port}: 127.0.0.1:{taken} is in use (the viewer needs --port and the next one); "
+                      "choose another --port in 1024..65534", EXIT_BAD_INPUT)
         # Bound to localhost: a recording is not for the whole network.
         command += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(port), "--port", str(port + 1)]
         click.echo(f"serving {recording} at http://127.0.0.1:{port} (Ctrl-C stops)", err=True)
-    sys.exit(subprocess.call(command))
+    code = subprocess.call(command)
+    if code not in (0, -2, 130):  # Ctrl-C ends a served viewer
+        _fail(f"the Rerun viewer stopped with exit status {code}", EXIT_VIEWER)
+
+
+def _port_free(port: int) -> bool:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
 
 
 def _rerun_viewer() -> str | None:

@@ -8,6 +8,7 @@ import contextlib
 import json
 import os
 import time
+import zipfile
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Callable
 from surface.generate import heightmap
 from surface.heightmap import Heightmap
 from twin.case import Case, parse_case
+from twin.errors import CaseError, SurfaceError
 from twin.io import json_bytes
 from twin.preflight import RunPlan, plan_run
 from twin.results import Result, rows_dataframe
@@ -47,13 +49,20 @@ class RunResult(Result):
 
     @classmethod
     def load(cls, directory) -> "RunResult":
+        """The run a folder holds; SurfaceError (exit 2) naming the file for a damaged one."""
         directory = Path(directory)
-        summary = json.loads((directory / cls.FILE).read_text())
+        summary = read_summary(directory)
         surfaces = {name: Heightmap.load(directory / f"surface_{name}.npz") for name in summary.get("surfaces", {})}
         outputs = {p.name: p.read_bytes() for p in sorted(directory.iterdir()) if p.is_file()}
-        return cls(case=parse_case(summary["case"], plan_patches=False),
-                   trajectory=Trajectory.load(directory / "trajectory.npz"), surfaces=surfaces, summary=summary,
-                   outputs=outputs)
+        try:
+            case = parse_case(summary["case"], plan_patches=False)
+        except (KeyError, TypeError, CaseError) as exc:
+            raise SurfaceError(f"{directory / cls.FILE}: its case cannot be read ({type(exc).__name__})") from None
+        try:
+            trajectory = Trajectory.load(directory / "trajectory.npz")
+        except (OSError, ValueError, KeyError, TypeError, EOFError, zipfile.BadZipFile) as exc:
+            raise SurfaceError(f"{directory / 'trajectory.npz'}: missing or damaged ({type(exc).__name__})") from None
+        return cls(case=case, trajectory=trajectory, surfaces=surfaces, summary=summary, outputs=outputs)
 
     def to_dataframe(self, length_unit: str = "nm", angle_unit: str = "urad"):
         """The five DOFs over time, in the chosen units."""
@@ -92,6 +101,21 @@ class RunResult(Result):
             r = entry["roughness"]
             rows.append((f"{name}: Ra / Sa / St (nm)", f"{r['Ra_nm']:.4g} / {r['Sa_nm']:.4g} / {r['St_nm']:.4g}"))
         return rows
+
+
+def read_summary(directory: Path) -> dict:
+    """A run folder's summary.json; SurfaceError (exit 2) where it is missing or damaged."""
+    path = Path(directory) / RunResult.FILE
+    try:
+        summary = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise SurfaceError(f"{directory}: not a run folder (no {RunResult.FILE})") from None
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise SurfaceError(f"{path}: damaged ({type(exc).__name__}); run the case again") from None
+    if not isinstance(summary, dict):
+        raise SurfaceError(f"{path}: damaged (not a JSON object); run the case again")
+    return summary
+
 
 
 def surface_data_files(name: str, surface: Heightmap, title: str,

@@ -186,15 +186,15 @@ class Spread:
         u = case.uncertainty
         samples, seed = (u.samples, u.seed) if u else (32, 0)
         if calibration is not None:
-            params = calibration["parameters"]
-            names = [n for n, p in params.items() if p["standard_uncertainty"] > 0]
-            sigma = {n: params[n]["standard_uncertainty"] / params[n]["fitted"] for n in names}
-            corr = np.array([[calibration["correlations"][a][b] for b in names] for a in names])
+            names, sigma, corr = _calibration_spread(calibration)
         elif u is not None and u.relative_std:
             sigma = u.relative_std
             names, corr = list(sigma), np.eye(len(sigma))
         else:
             return None
+        unknown = [n for n in names if n not in type(case.spindle).model_fields]
+        if unknown:
+            raise CaseError(f"uncertain parameter {unknown[0]!r}: not a spindle field of the case")
         centre = {n: float(case.spindle.value(n)) for n in names}
         return cls(centre, {n: float(sigma[n]) for n in names}, corr, samples, seed)
 
@@ -216,6 +216,43 @@ class Spread:
                     raise CaseError("uncertainty: most draws give invalid spindles; the uncertainties are too "
                                     "large for the case's rules") from None
         return cases, refused
+
+
+def _calibration_spread(calibration: dict) -> tuple[list[str], dict[str, float], np.ndarray]:
+    """The uncertain parameters of a calibration.json, their relative standard deviations
+    and their correlation matrix; CaseError naming what is wrong in a damaged or edited
+    file (a correlation matrix must be symmetric, unit-diagonal and positive semi-definite)."""
+    where = "--calibration"
+    params = calibration.get("parameters")
+    if not isinstance(params, dict) or not params:
+        raise CaseError(f"{where}: 'parameters' is empty or not a table of fitted values")
+    names, sigma = [], {}
+    for name, entry in params.items():
+        try:
+            fitted, u = float(entry["fitted"]), float(entry["standard_uncertainty"])
+        except (KeyError, TypeError, ValueError):
+            raise CaseError(f"{where}: parameters.{name} needs numbers 'fitted' and 'standard_uncertainty'") from None
+        if not (math.isfinite(fitted) and fitted > 0 and math.isfinite(u) and u >= 0):
+            raise CaseError(f"{where}: parameters.{name}: fitted = {fitted:g} must be > 0 and "
+                            f"standard_uncertainty = {u:g} >= 0, both finite")
+        if u > 0:
+            names.append(name)
+            sigma[name] = u / fitted
+    if not names:
+        raise CaseError(f"{where}: no parameter has a standard uncertainty above 0")
+    table = calibration.get("correlations")
+    try:
+        corr = np.array([[float(table[a][b]) for b in names] for a in names])
+    except (KeyError, TypeError, ValueError):
+        raise CaseError(f"{where}: 'correlations' must hold a number for every pair of {', '.join(names)}") from None
+    if (not np.all(np.isfinite(corr)) or np.abs(corr).max() > 1 + 1e-9 or not np.allclose(np.diag(corr), 1.0)
+            or not np.allclose(corr, corr.T)):
+        raise CaseError(f"{where}: 'correlations' is not a correlation matrix (finite, |r| <= 1, 1 on the diagonal, "
+                        "symmetric)")
+    if np.linalg.eigvalsh(corr).min() < -1e-9:
+        raise CaseError(f"{where}: 'correlations' is not positive semi-definite (smallest eigenvalue "
+                        f"{np.linalg.eigvalsh(corr).min():.3g}); no parameters can be drawn from it")
+    return names, sigma, corr
 
 
 def spindle_variant(case: Case, values: dict[str, float]) -> Case:

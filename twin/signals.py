@@ -5,7 +5,8 @@ it, units in the key names as in cases:
 
     kind = "free_decay"            # free_decay (impact / tap test) | operating (at speed_rpm)
     speed_rpm = 0.0
-    data_file = "tap.csv"          # a column t_s, and one column per channel
+    data_file = "tap.csv"          # a column t_s, and one column per channel, in this folder
+                                   # (data_file_outside_folder = true lets it lie elsewhere)
     [channels.front_x]
     column = "front_x_um"          # the data file's column
     quantity = "displacement"      # displacement | force
@@ -50,7 +51,14 @@ class SignalRecord(_Section):
     kind: Literal["free_decay", "operating"]
     speed_rpm: Annotated[float, Field(ge=0, le=1e5)] = 0.0
     data_file: Annotated[str, Field(min_length=1)]
+    # a data file outside the record's folder only when the record says so
+    data_file_outside_folder: bool = False
     channels: Annotated[dict[str, Channel], Field(min_length=1)]
+
+
+# The sampling a probe record can have: from a 100 MHz digitiser to one sample a second.
+DT_RANGE_S = (1e-8, 1.0)
+CSV_FIELD_LIMIT = 1024
 
 
 class Signals:
@@ -76,14 +84,20 @@ def read_signals(path: str | Path) -> Signals:
     except ValidationError as exc:
         problems = "; ".join(f"{'.'.join(str(p) for p in e['loc'])}: {e['msg']}" for e in exc.errors())
         raise CaseError(f"signal record {str(path)!r}: {problems}") from None
-    data_path = path.parent / record.data_file
+    data_path = (path.parent / record.data_file).resolve()
+    if not record.data_file_outside_folder and not data_path.is_relative_to(path.parent.resolve()):
+        raise CaseError(f"data_file = {record.data_file!r}: outside the record's folder {str(path.parent)!r}; "
+                        "put the data beside the record, or set data_file_outside_folder = true")
     columns = _read_columns(data_path)
     if "t_s" not in columns:
         raise CaseError(f"{data_path}: needs a t_s column")
     t = columns["t_s"]
     steps = np.diff(t)
-    if len(t) < 16 or not np.all(steps > 0) or np.ptp(steps) > 1e-6 * np.mean(steps):
+    if len(t) < 16 or not np.all(np.isfinite(t)) or not np.all(steps > 0) or np.ptp(steps) > 1e-6 * np.mean(steps):
         raise CaseError(f"{data_path}: t_s must be evenly spaced and increasing, >= 16 samples")
+    lo, hi = DT_RANGE_S
+    if not lo <= steps[0] <= hi:
+        raise CaseError(f"{data_path}: t_s step = {steps[0]:.3g} s; allowed {lo:g} <= step <= {hi:g} s")
     data = {}
     for name, channel in record.channels.items():
         if channel.column not in columns:
@@ -93,23 +107,59 @@ def read_signals(path: str | Path) -> Signals:
             raise CaseError(f"channels.{name}.unit = {channel.unit!r}: a {channel.quantity} needs "
                             f"{'N' if channel.quantity == 'force' else 'm, mm, um or nm'}")
         values = columns[channel.column] * UNIT_SI[channel.unit]
+        if len(values) != len(t):
+            raise CaseError(f"channels.{name}: {len(values)} samples in {channel.column!r}, t_s has {len(t)}")
         if not np.all(np.isfinite(values)):
             raise CaseError(f"channels.{name}: non-finite samples in {channel.column!r}")
+        if np.ptp(values) == 0:
+            raise CaseError(f"channels.{name}: {channel.column!r} is constant ({values[0]:g}): no signal to identify")
         data[name] = values
     return Signals(record, t, data)
 
 
 def _read_columns(path: Path) -> dict[str, np.ndarray]:
+    """The data file's columns as float arrays; CaseError naming the file, the row and the
+    column (never the file's contents) for anything else."""
     try:
         if path.suffix.lower() == ".npz":
             with np.load(path, allow_pickle=False) as archive:
-                return {k: np.asarray(archive[k], dtype=float) for k in archive.files}
-        with path.open(newline="", encoding="utf-8") as handle:
-            rows = list(csv.reader(handle))
+                arrays = {k: np.asarray(archive[k]) for k in archive.files}
+            for name, values in arrays.items():
+                if values.ndim != 1 or not np.issubdtype(values.dtype, np.number) or np.iscomplexobj(values):
+                    raise CaseError(f"data_file {str(path)!r}: array {name!r} is not one column of real numbers "
+                                    f"({values.dtype}, shape {values.shape})")
+            return {k: v.astype(float) for k, v in arrays.items()}
+        limit = csv.field_size_limit(CSV_FIELD_LIMIT)  # a number is short: a huge field is not data
+        try:
+            with path.open(newline="", encoding="utf-8") as handle:
+                rows = list(csv.reader(handle))
+        finally:
+            csv.field_size_limit(limit)
         header, body = rows[0], [r for r in rows[1:] if r]
-        table = np.array(body, dtype=float)
+        for number, row in enumerate(body, start=2):
+            if len(row) != len(header):
+                raise CaseError(f"data_file {str(path)!r}: line {number} has {len(row)} fields, the header {len(header)}")
+        try:
+            table = np.array(body, dtype=float)
+        except ValueError:
+            bad = next((number, column) for number, row in enumerate(body, start=2) for column, cell in zip(header, row)
+                       if not _is_number(cell))
+            raise CaseError(f"data_file {str(path)!r}: line {bad[0]}, column {bad[1].strip()!r} is not a number") from None
         return {name.strip(): table[:, i] for i, name in enumerate(header)}
     except FileNotFoundError:
         raise CaseError(f"data_file {str(path)!r}: no such file") from None
+    except UnicodeDecodeError:
+        raise CaseError(f"data_file {str(path)!r}: not UTF-8 text") from None
+    except csv.Error:
+        raise CaseError(f"data_file {str(path)!r}: not CSV (a field longer than {CSV_FIELD_LIMIT} characters, "
+                        "or a broken quote)") from None
     except (OSError, ValueError, IndexError, EOFError) as exc:
-        raise CaseError(f"data_file {str(path)!r}: cannot be read as columns ({exc})") from None
+        raise CaseError(f"data_file {str(path)!r}: cannot be read as columns ({type(exc).__name__})") from None
+
+
+def _is_number(cell: str) -> bool:
+    try:
+        float(cell)
+    except ValueError:
+        return False
+    return True
