@@ -146,6 +146,8 @@ def _read_columns(path: Path) -> dict[str, np.ndarray]:
                        if not _is_number(cell))
             raise CaseError(f"data_file {str(path)!r}: line {bad[0]}, column {bad[1].strip()!r} is not a number") from None
         return {name.strip(): table[:, i] for i, name in enumerate(header)}
+    except CaseError:
+        raise
     except FileNotFoundError:
         raise CaseError(f"data_file {str(path)!r}: no such file") from None
     except UnicodeDecodeError:
