@@ -73,3 +73,69 @@ def test_a_killed_sweep_resumes_to_byte_identical_files(tmp_path):
     assert subprocess.run(_sweep(resumed), cwd=tmp_path).returncode == 0
     for name in ("sweep.csv", "sweep.json", "sweep.png"):
         assert (resumed / name).read_bytes() == (whole / name).read_bytes(), name
+
+
+def test_a_commit_killed_between_its_renames_gives_the_old_folder_back_to_the_next_writer(tmp_path):
+    """The state a SIGKILL between `rename(folder, .old)` and `rename(staging, folder)`
+    leaves: no folder, the old one hidden. The next writer restores it before anything."""
+    from twin.io import OutputFolder
+
+    out = tmp_path / "run"
+    with OutputFolder(out) as folder:
+        folder.commit({"summary.json": b'{"run": 1}\n'})
+    hidden = tmp_path / ".run.old-12345"
+    out.rename(hidden)
+    (tmp_path / ".run.staging-12345").mkdir()  # the new one, half written
+    with OutputFolder(out) as folder:
+        assert (out / "summary.json").read_bytes() == b'{"run": 1}\n'
+        folder.commit({"summary.json": b'{"run": 2}\n'})
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run"]
+
+
+def test_out_naming_a_link_writes_the_folder_it_points_to_and_keeps_the_link(tmp_path):
+    from twin.io import OutputFolder
+
+    (tmp_path / "real").mkdir()
+    (tmp_path / "link").symlink_to(tmp_path / "real")
+    for run in (1, 2):
+        with OutputFolder(tmp_path / "link") as folder:
+            folder.commit({"summary.json": f'{{"run": {run}}}\n'.encode()})
+    assert (tmp_path / "link").is_symlink() and (tmp_path / "real" / "summary.json").read_text() == '{"run": 2}\n'
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link", "real"]
+
+
+def test_a_command_that_fails_leaves_no_folder_it_created_and_keeps_one_it_found(tmp_path):
+    from twin.errors import CaseError
+    from twin.io import OutputFolder
+
+    for out, existed in ((tmp_path / "new", False), (tmp_path / "old", True)):
+        if existed:
+            out.mkdir()
+            (out / "sweep.jsonl").write_text("{}\n")
+        try:
+            with OutputFolder(out) as folder:
+                folder.update({"sweep.jsonl": b"{}\n{}\n", "sweep_case.json": b"{}\n"})
+                raise CaseError("found late: bad input")
+        except CaseError:
+            pass
+        assert out.exists() == existed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["old"]
+
+
+def test_killing_a_sweeps_parent_ends_its_workers(tmp_path):
+    psutil = __import__("psutil")
+    argv = [SPINDLE_TWIN, "sweep", "uprm", "--speeds", "4000:4300:20", "--engine", "twin", "--workers", "2",
+            "--quiet", "--out", str(tmp_path / "s")]
+    process = subprocess.Popen(argv, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    parent = psutil.Process(process.pid)
+    deadline = time.monotonic() + 60
+    workers = []
+    while time.monotonic() < deadline and len(workers) < 2:
+        workers = [c for c in parent.children(recursive=True) if "spawn_main" in " ".join(c.cmdline())]
+        time.sleep(0.2)
+    assert len(workers) == 2, "the sweep started no workers"
+    descendants = parent.children(recursive=True)  # the workers and multiprocessing's resource tracker
+    process.send_signal(signal.SIGKILL)
+    process.wait()
+    _, alive = psutil.wait_procs(descendants, timeout=20)
+    assert not alive, [" ".join(p.cmdline()) for p in alive]

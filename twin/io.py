@@ -134,11 +134,15 @@ class OutputFolder:
     what killed writers left behind and checks that the parent is writable, all before any
     long work. `commit(files)` puts a whole new folder in place of the old one;
     `update(files)` replaces files one by one inside it (for resumable work whose rows
-    live in the folder)."""
+    live in the folder). A command that fails with an error leaves no folder it created
+    (a killed one leaves its rows, to resume); a commit killed between its two renames
+    leaves the previous folder as a hidden copy, which the next writer puts back first."""
 
     def __init__(self, path: Path):
-        self.path = Path(path)
+        # --out naming a link writes the folder it points to (the link stays a link)
+        self.path = Path(path).resolve() if Path(path).is_symlink() else Path(path)
         self._lock = None
+        self._created = False
 
     def _sibling(self, tag: str) -> Path:
         return self.path.parent / f".{self.path.name}.{tag}"
@@ -169,8 +173,13 @@ class OutputFolder:
             handle.close()
         for stale in parent.glob(f".{self.path.name}.staging-*"):
             shutil.rmtree(stale, ignore_errors=True)
-        for stale in parent.glob(f".{self.path.name}.old-*"):
+        olds = sorted(parent.glob(f".{self.path.name}.old-*"), key=lambda p: p.stat().st_mtime)
+        if olds and not self.path.exists():
+            # killed between a commit's two renames: the previous run is the newest old copy
+            os.replace(olds.pop(), self.path)
+        for stale in olds:
             shutil.rmtree(stale, ignore_errors=True)
+        self._created = not self.path.exists()
         if self.path.exists() and not self.path.is_dir():
             self.__exit__(None, None, None)
             raise OutputError(f"{self.path}: exists and is not a folder")
@@ -187,7 +196,10 @@ class OutputFolder:
                               f"at least {MIN_FREE_BYTES / 2**20:.0f} MiB")
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, kind=None, *exc) -> None:
+        if kind is not None and issubclass(kind, Exception) and self._created:
+            # failed before its end: a folder this command created holds no result
+            shutil.rmtree(self.path, ignore_errors=True)
         if self._lock is not None:
             self._sibling("lock").unlink(missing_ok=True)
             fcntl.flock(self._lock, fcntl.LOCK_UN)

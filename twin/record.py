@@ -10,8 +10,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import matplotlib
@@ -110,15 +108,12 @@ def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
 
 
 def recording_bytes(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap]) -> bytes:
-    """A .rrd of the run (Rerun writes to a path, so it goes through a temporary file)."""
-    handle, tmp = tempfile.mkstemp(suffix=".rrd")
-    os.close(handle)
-    try:
-        rec = rr.RecordingStream("spindle_twin", recording_id=f"{case.name}")
-        rec.save(tmp)
-        log_run(rec, case, traj, surfaces)
-        rec.flush()
-        rec.disconnect()
-        return Path(tmp).read_bytes()
-    finally:
-        Path(tmp).unlink(missing_ok=True)
+    """A .rrd of the run, built in memory (Rerun's binary stream): the recording reaches
+    the disk only through the output folder, so a full or limited $TMPDIR plays no part."""
+    rec = rr.RecordingStream("spindle_twin", recording_id=f"{case.name}")
+    stream = rec.binary_stream()
+    log_run(rec, case, traj, surfaces)
+    rec.flush()
+    data = stream.read(flush=True) or b""
+    rec.disconnect()
+    return data + (stream.read() or b"")

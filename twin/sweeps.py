@@ -15,6 +15,8 @@ import io
 import json
 import math
 import os
+import signal
+import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
@@ -106,6 +108,22 @@ def connect(scheduler: str):
                         f"({type(exc).__name__}: {exc})") from None
 
 
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def _die_with_parent(parent: int) -> None:
+    """A worker's initializer: it ends with the sweep that started it. A pool's workers
+    otherwise wait on their task queue for ever once the sweep is killed outright (its
+    pipe's other end lives on in every worker); on Linux the kernel sends them SIGTERM
+    when their parent dies."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:  # the sweep died before the signal was armed
+        os._exit(1)
+
+
 def _futures(pending, case_data, engine, workers: int, client, offsets: tuple):
     """Yield finished rows, by whichever executor was asked for."""
     if client is not None:
@@ -115,7 +133,8 @@ def _futures(pending, case_data, engine, workers: int, client, offsets: tuple):
         for future in dask_completed(futures):
             yield future.result()
     elif workers > 1:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn"), initializer=_die_with_parent,
+                                 initargs=(os.getpid(),)) as pool:
             futures = [pool.submit(evaluate, case_data, engine, s, d, offsets) for s, d in pending]
             for future in as_completed(futures):
                 yield future.result()
