@@ -42,7 +42,7 @@ def _ringing(n=400, dt=1e-4):
 
 @pytest.mark.parametrize("make, words", [
     (lambda t, x: {"t_s": t, "x_um": x[:-5]}, "samples"),                    # channels of unequal length
-    (lambda t, x: {"t_s": t, "x_um": 0 * x}, "constant"),                     # an all-zero signal
+    (lambda t, x: {"t_s": t, "x_um": 0 * x}, "every channel is constant"),    # an all-zero signal
     (lambda t, x: {"t_s": t * 1e-6, "x_um": x}, "t_s step"),                 # a 0.1 ns step
     (lambda t, x: {"t_s": t, "x_um": x * (1 + 1j)}, "real numbers"),          # a complex record
     (lambda t, x: {"t_s": t, "x_um": np.stack([x, x])}, "one column"),        # a 2-D array

@@ -2,6 +2,7 @@
 probed and noisy at 30 dB, gives back the exact model's frequencies and damping ratios."""
 
 import json
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -14,6 +15,8 @@ from twin.optimization import exact_mode_frequencies_Hz
 from twin.identification import modes_with_uncertainty
 from twin.signals import read_signals
 from twin.trajectory import Trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_a_tap_test_at_speed_gives_back_frequencies_damping_and_the_whirl_pair(tmp_path):
@@ -225,3 +228,31 @@ def test_raster_surfaces_cut_by_a_hidden_spindle_at_two_speeds_give_back_its_til
     assert fitted == pytest.approx(hidden["tilt_stiffness_N_m_per_rad"], rel=0.01)
     assert calibration["parameters"]["polar_inertia_g_m2"]["fitted"] == pytest.approx(0.3, rel=0.05)
     assert "radial_stiffness_N_per_um" in " ".join(calibration["not_determined"])
+
+
+def test_a_single_probes_blend_of_the_tilt_whirl_pair_is_marked_unresolved(tmp_path):
+    """tap.toml at speed: the tilt whirls are 3 Hz apart, closer than 2/T of its 0.1 s
+    record. The x/y whirl analysis separates them; a single channel's one mode there is
+    their blend (damping far above either) and says so; the degenerate radial pair (one
+    frequency) stays a resolved mode. With one probe only, the case's modes mark it."""
+    import shutil
+
+    example = ROOT / "docs" / "examples"
+    out = tmp_path / "id"
+    assert CliRunner().invoke(main, ["identify", str(example / "tap.toml"), "--out", str(out), "--quiet"]).exit_code == 0
+    found = json.loads((out / "identify.json").read_text())
+    whirl = [m["frequency_Hz"] for side in found["whirl"]["50_mm"].values() for m in side if m["frequency_Hz"] > 1900]
+    tilt = [m for c in found["channels"].values() for m in c["modes"] if m["frequency_Hz"] > 1900]
+    assert tilt and all(not m["resolved"] for m in tilt)
+    assert all(sorted(m["close_pair_Hz"]) == pytest.approx(sorted(whirl)) for m in tilt)
+    radial = [m for c in found["channels"].values() for m in c["modes"] if 990 < m["frequency_Hz"] < 1020]
+    assert radial and all(m["resolved"] for m in radial)
+    single = tmp_path / "single"
+    single.mkdir()
+    shutil.copy(example / "tap.csv", single / "tap.csv")
+    text = (example / "tap.toml").read_text()
+    (single / "tap.toml").write_text(text[: text.index("[channels.front_x]")] + text[text.index("[channels.front_y]"):])
+    assert CliRunner().invoke(main, ["identify", str(single / "tap.toml"), "--out", str(out / "s"), "--quiet"]).exit_code == 0
+    one = json.loads((out / "s" / "identify.json").read_text())
+    tilt = [m for c in one["channels"].values() for m in c["modes"] if m["frequency_Hz"] > 1900]
+    assert tilt and not tilt[0]["resolved"]

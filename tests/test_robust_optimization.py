@@ -86,4 +86,5 @@ def test_each_recommendation_says_whether_it_comes_from_the_transient_and_how_lo
     assert good.exit_code == 0, good.output
     spread = json.loads((tmp_path / "o" / "optimize.json").read_text())["uncertainty"]
     assert spread["parameters"] == {"angular_damping_ratio": {"centre": 5e-5, "sigma_log": pytest.approx(0.2)}}
-    assert spread["samples"] == 2 and "robust" in good.output
+    assert spread["samples"] == 2 and spread["robust_recommended_rpm"]
+    assert "recommended" not in good.output  # --quiet: no closing message

@@ -106,4 +106,7 @@ def test_every_command_that_writes_a_folder_can_print_its_json(tmp_path):
                                       "--out", str(tmp_path / "c")])
     assert shown.exit_code == 0
     assert json.loads(shown.stdout) == json.loads((tmp_path / "c" / "campbell.json").read_text())
-    assert "wrote" in shown.stderr
+    assert shown.stderr == ""  # --quiet: neither progress nor the closing message
+    loud = CliRunner().invoke(main, ["campbell", "updt", "--speeds", "0,4000", "--json", "--out", str(tmp_path / "d")])
+    assert json.loads(loud.stdout) == json.loads((tmp_path / "d" / "campbell.json").read_text())
+    assert "wrote" in loud.stderr

@@ -62,7 +62,7 @@ def features(identified: list[dict], prior: Case) -> list[dict]:
                                                                                           1e-6 * one["amplitude"])})
             continue
         model = {m: f for m, (f, _) in classify_modes(exact_rotor(prior, speed)).items()}
-        candidates = [m for c in result["channels"].values() for m in c.get("modes", [])]
+        candidates = [m for c in result["channels"].values() for m in c.get("modes", []) if m.get("resolved", True)]
         for pair in result["whirl"].values():
             candidates += [{**m, "whirl": "forward"} for m in pair["forward"]]
             candidates += [{**m, "whirl": "backward"} for m in pair["backward"]]

@@ -111,9 +111,9 @@ def read_signals(path: str | Path) -> Signals:
             raise CaseError(f"channels.{name}: {len(values)} samples in {channel.column!r}, t_s has {len(t)}")
         if not np.all(np.isfinite(values)):
             raise CaseError(f"channels.{name}: non-finite samples in {channel.column!r}")
-        if np.ptp(values) == 0:
-            raise CaseError(f"channels.{name}: {channel.column!r} is constant ({values[0]:g}): no signal to identify")
         data[name] = values
+    if all(np.ptp(v) == 0 for v in data.values()):
+        raise CaseError(f"{data_path}: every channel is constant: the record holds no signal")
     return Signals(record, t, data)
 
 
