@@ -2,14 +2,17 @@
 drawn on a base circle, its least-squares circle fitted (Kåsa), and the values read as
 radial differences about that centre."""
 
+import json
 import math
 import subprocess
 import sys
 
 import numpy as np
 import pytest
+from click.testing import CliRunner
 
 from twin.case import load_case
+from twin.cli import main
 from twin.error_motion import axis_motions, error_values, per_revolution, remove_fundamental
 from twin.simulation import simulate
 
@@ -122,3 +125,81 @@ def test_twin_tilt_error_motion_is_the_rotor_tilt():
     # A steady pulsed cut repeats every revolution: the motion is synchronous.
     radial = {m.name: m for m in result.motions}["radial_fixed_x_at_180mm"].values
     assert radial["synchronous"] > 0 and radial["asynchronous"] < 0.05 * radial["synchronous"]
+
+
+def _probe_record(folder, extra_channels="", true_rpm=3000.3, declared_rpm=3000.0, revolutions=100, per_rev=256):
+    """x/y probes at the tool's plane of a spindle turning at true_rpm whose record says
+    declared_rpm: a 400 nm centring offset, 2 nm of 3× and 5× synchronous motion, 0.3 nm of
+    noise; an encoder angle and a 5 V once-per-revolution trigger beside them."""
+    rng = np.random.default_rng(1)
+    dt = 60 / true_rpm / per_rev
+    t = np.arange(revolutions * per_rev) * dt
+    phi = 2 * math.pi * true_rpm / 60 * t
+    x = 400e-9 * np.cos(phi - 0.7) + 2e-9 * np.cos(3 * phi + 0.2) + 0.3e-9 * rng.standard_normal(t.size)
+    y = 400e-9 * np.sin(phi - 0.7) + 2e-9 * np.sin(5 * phi) + 0.3e-9 * rng.standard_normal(t.size)
+    folder.mkdir(parents=True, exist_ok=True)
+    np.savez(folder / "r.npz", t_s=t, x_um=x * 1e6, y_um=y * 1e6, trigger_V=5.0 * (np.mod(phi, 2 * math.pi) < 0.2),
+             encoder_rad=np.mod(phi, 2 * math.pi))
+    channels = "".join(f'[channels.{d}]\ncolumn = "{d}_um"\nquantity = "displacement"\ndirection = "{d}"\nunit = "um"\n'
+                       for d in "xy")
+    (folder / "r.toml").write_text(f'kind = "operating"\nspeed_rpm = {declared_rpm}\ndata_file = "r.npz"\n'
+                                   f"{channels}{extra_channels}")
+    return folder / "r.toml"
+
+
+ENCODER = '[channels.encoder]\ncolumn = "encoder_rad"\nquantity = "angle"\nunit = "rad"\n'
+TRIGGER = '[channels.pulse]\ncolumn = "trigger_V"\nquantity = "once_per_revolution"\nunit = "V"\n'
+
+
+def _motions(tmp_path, record, name):
+    result = CliRunner().invoke(main, ["error-motion", str(record), "--out", str(tmp_path / name), "--quiet"])
+    assert result.exit_code == 0, result.output
+    return json.loads((tmp_path / name / "error_motion.json").read_text())
+
+
+def test_a_record_whose_speed_is_off_by_0_01_percent_is_read_at_the_speed_its_fundamental_shows(tmp_path):
+    """With the declared speed a 400 nm centring offset turns into ~16 nm of false
+    asynchronous motion (rotating direction); the estimated speed gives the encoder's
+    values, and the report says both."""
+    encoder = _motions(tmp_path, _probe_record(tmp_path / "e", ENCODER), "e")
+    plain = _motions(tmp_path, _probe_record(tmp_path / "p"), "p")
+    angle = plain["spindle_angle"]
+    assert angle["source"] == "estimated from the record's fundamental"
+    assert abs(angle["speed_rpm"] - 3000.3) < 3 * angle["speed_std_rpm"] < 1e-3
+    assert angle["relative_speed_error"] == pytest.approx(-1e-4, rel=1e-2)
+    assert encoder["spindle_angle"]["speed_rpm"] == pytest.approx(3000.3, rel=1e-9)
+    for name, values in encoder["motions"].items():
+        assert plain["motions"][name]["asynchronous_nm"] == pytest.approx(values["asynchronous_nm"], rel=0.02)
+        false = angle["asynchronous_with_declared_speed"][f"{name}_nm"]
+        assert false > 5 * values["asynchronous_nm"]
+    assert angle["asynchronous_with_declared_speed"]["radial_rotating_at_0mm_nm"] == pytest.approx(16, rel=0.1)
+
+
+def test_a_once_per_revolution_trigger_gives_the_speed_and_the_encoders_error_motions(tmp_path):
+    encoder = _motions(tmp_path, _probe_record(tmp_path / "e", ENCODER), "e")
+    trigger = _motions(tmp_path, _probe_record(tmp_path / "t", TRIGGER), "t")
+    # a sampled edge is known to half a sample (1/512 of a turn); 99 of them fix the speed
+    # to ~1e-5 and the angle's drift over 100 turns to ~1e-3 rad: < 0.5 nm at 400 nm offset
+    assert trigger["spindle_angle"]["speed_rpm"] == pytest.approx(3000.3, rel=1e-5)
+    assert trigger["spindle_angle"]["pulses"] == 99
+    for name, values in encoder["motions"].items():
+        assert abs(trigger["motions"][name]["asynchronous_nm"] - values["asynchronous_nm"]) < 0.5
+
+
+def test_the_estimated_speeds_95_percent_interval_covers_the_truth_in_90_to_99_percent_of_80_records():
+    """Speeds within ±0.05 % of the declared, random centring phase and synchronous
+    harmonics (2×–7×, 0.5–3 nm), 1 nm white noise, 40 revolutions at 64 samples."""
+    from twin.error_motion import fundamental_speed
+
+    inside, seeds = 0, 80
+    for seed in range(seeds):
+        rng = np.random.default_rng(seed)
+        true_rpm = 3000 * (1 + rng.uniform(-5e-4, 5e-4))
+        t = np.arange(40 * 64) * (60 / 3000 / 64)
+        phi = 2 * math.pi * true_rpm / 60 * t
+        x = (400e-9 * np.cos(phi + rng.uniform(0, 2 * math.pi))
+             + sum(rng.uniform(0.5, 3) * 1e-9 * np.cos(k * phi + rng.uniform(0, 2 * math.pi)) for k in range(2, 8))
+             + 1e-9 * rng.standard_normal(t.size))
+        speed, std = fundamental_speed(t, [x], 3000.0)
+        inside += abs(speed - true_rpm) < 1.96 * std
+    assert 0.90 <= inside / seeds <= 0.99, inside / seeds

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -127,10 +127,17 @@ class ErrorMotionResult(Result):
     source: str
     speed_rpm: float
     motions: list[Motion]
+    # where the spindle angle came from (encoder, trigger, the record's fundamental, a run)
+    spindle_angle: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         scale = {"m": ("nm", 1e9), "rad": ("urad", 1e6)}
-        return {"source": self.source, "speed_rpm": self.speed_rpm, "standard": "ISO 230-7",
+        angle = dict(self.spindle_angle)
+        if "asynchronous_with_declared_speed" in angle:
+            units = {m.name: scale[m.unit] for m in self.motions}
+            angle["asynchronous_with_declared_speed"] = {
+                f"{name}_{units[name][0]}": v * units[name][1] for name, v in angle["asynchronous_with_declared_speed"].items()}
+        return {"source": self.source, "speed_rpm": self.speed_rpm, "standard": "ISO 230-7", "spindle_angle": angle,
                 "revolutions": int(self.motions[0].table.shape[0]),
                 "motions": {m.name: {"fundamental_removed": m.fundamental_removed,
                                      **{f"{k}_{scale[m.unit][0]}": v * scale[m.unit][1] for k, v in m.values.items()}}
@@ -152,7 +159,12 @@ class ErrorMotionResult(Result):
         with np.load(directory / cls.TABLES, allow_pickle=False) as tables:
             motions = [Motion(name, "rad" if any(k.endswith("_urad") for k in entry) else "m", tables[name],
                               entry["fundamental_removed"]) for name, entry in data["motions"].items()]
-        return cls(data["source"], data["speed_rpm"], motions)
+        angle = dict(data.get("spindle_angle", {}))
+        if "asynchronous_with_declared_speed" in angle:  # stored in nm/µrad: back to SI
+            angle["asynchronous_with_declared_speed"] = {
+                k.rsplit("_", 1)[0]: v * (1e-9 if k.endswith("_nm") else 1e-6)
+                for k, v in angle["asynchronous_with_declared_speed"].items()}
+        return cls(data["source"], data["speed_rpm"], motions, angle)
 
     def files(self) -> dict[str, bytes]:
         return {**super().files(), self.TABLES: npz_bytes({m.name: m.table for m in self.motions}),
@@ -182,16 +194,18 @@ def from_trajectory(case, trajectory, second_mm: float | None = None) -> ErrorMo
     motions = axis_motions(angle, {h_tool: at(h_tool), h_second: at(h_second)}, z, (s.radius, z - s.radius * beta))
     normal = owner(case).normal_axis
     motions.append(motion("tool_tip_along_surface_normal", "m", angle, trajectory.tool_tip_wp_m[:, normal]))
-    return ErrorMotionResult(case.name, case.process.speed_rpm, motions)
+    return ErrorMotionResult(case.name, case.process.speed_rpm, motions,
+                             {"source": "the run's spin angle", "speed_rpm": case.process.speed_rpm})
 
 
 def from_signals(signals, source: str) -> ErrorMotionResult:
     """Error motions of a probe record at constant speed: x/y probe pairs at their axial
-    positions, an on-axis z probe (axial), and a z probe at a radial position (face)."""
+    positions, an on-axis z probe (axial), and a z probe at a radial position (face). The
+    spindle angle comes from the record's encoder or once-per-revolution channel, else
+    from the speed the record's fundamental shows (see spindle_angle)."""
     record = signals.record
     if record.speed_rpm <= 0:
         raise CaseError(f"speed_rpm = {record.speed_rpm}: error motions need the spindle turning")
-    angle = 2 * math.pi * record.speed_rpm / 60 * (signals.t - signals.t[0])
     probes = {(c.direction, c.axial_position_mm * 1e-3, c.radial_position_mm * 1e-3): signals.data[name]
               for name, c in record.channels.items() if c.quantity == "displacement"}
     radial = {h: (v, probes[("y", h, 0.0)]) for (d, h, r), v in probes.items() if d == "x" and ("y", h, 0.0) in probes}
@@ -199,4 +213,123 @@ def from_signals(signals, source: str) -> ErrorMotionResult:
     face = next(((r, v) for (d, _, r), v in probes.items() if d == "z" and r != 0), None)
     if not radial and axial is None and face is None:
         raise CaseError(f"{source}: no x/y probe pair at one axial position and no z probe")
-    return ErrorMotionResult(source, record.speed_rpm, axis_motions(angle, radial, axial, face))
+    angle, found = spindle_angle(signals)
+    motions = axis_motions(angle, radial, axial, face)
+    if found["source"] == "estimated from the record's fundamental":
+        declared = 2 * math.pi * record.speed_rpm / 60 * (signals.t - signals.t[0])
+        found["asynchronous_with_declared_speed"] = {
+            m.name: m.values["asynchronous"] for m in axis_motions(declared, radial, axial, face)}
+    return ErrorMotionResult(source, found["speed_rpm"], motions, found)
+
+
+# The fundamental is sought within this share of the declared speed: a spindle's speed
+# servo holds it far closer (the Optoform's to 1e-5), a record's 1× resolution is 1/T.
+SPEED_SEARCH = 0.02
+GRID_PER_RESOLUTION = 4
+# A declared speed the estimate differs from by more than this many of its standard
+# uncertainties is wrong, and the estimate replaces it.
+CONSISTENT_SIGMAS = 3.0
+HARMONICS = 15  # the synchronous content a speed estimate fits, as the error-motion spectrum shows it
+
+
+def spindle_angle(signals) -> tuple[np.ndarray, dict]:
+    """The spindle angle at each sample and where it came from. An encoder channel: its
+    unwrapped angle. A once-per-revolution channel: 2π per interval between its rising
+    edges (threshold half-way between its extremes, crossings interpolated), linear in
+    between. Neither: the declared speed corrected to the one the record shows, the
+    frequency of the strongest 1× sinusoid in the displacement probes (a centring offset's,
+    fitted by least squares, with its standard uncertainty), where it differs from the
+    declared speed by more than CONSISTENT_SIGMAS of that uncertainty. A 0.01 % speed error
+    turns a 400 nm centring offset into ~16 nm of false asynchronous motion."""
+    record, t = signals.record, signals.t - signals.t[0]
+    declared = record.speed_rpm
+    by_kind = {c.quantity: name for name, c in record.channels.items()}
+    if "angle" in by_kind:
+        angle = np.unwrap(signals.data[by_kind["angle"]])
+        angle = angle - angle[0]
+        speed = float(np.polyfit(t, angle, 1)[0]) * 60 / (2 * math.pi)
+        return np.abs(angle), {"source": f"encoder channel {by_kind['angle']!r}", "speed_rpm": abs(speed),
+                               "declared_speed_rpm": declared}
+    if "once_per_revolution" in by_kind:
+        return _from_trigger(t, signals.data[by_kind["once_per_revolution"]], by_kind["once_per_revolution"], declared)
+    displacement = [signals.data[n] for n, c in record.channels.items() if c.quantity == "displacement"]
+    speed, std = fundamental_speed(t, displacement, declared)
+    found = {"speed_rpm": speed, "speed_std_rpm": std, "declared_speed_rpm": declared,
+             "relative_speed_error": (declared - speed) / speed}
+    if abs(speed - declared) <= CONSISTENT_SIGMAS * std:
+        # the record agrees with its declared speed: nothing to correct
+        return 2 * math.pi * declared / 60 * t, {**found, "source": "declared (the record's fundamental agrees)",
+                                                  "speed_rpm": declared, "estimated_speed_rpm": speed}
+    return 2 * math.pi * speed / 60 * t, {**found, "source": "estimated from the record's fundamental"}
+
+
+def _from_trigger(t: np.ndarray, pulse: np.ndarray, name: str, declared: float) -> tuple[np.ndarray, dict]:
+    """The angle from a once-per-revolution trigger: its rising edges (threshold half-way
+    between its extremes, the crossing interpolated) against their revolution count, a
+    least-squares line (the speed and the zero angle). A sampled edge is known to a sample,
+    so the line through all of them holds the angle far closer than any one interval; the
+    edges' scatter about it (speed variation and that sampling) is reported."""
+    level = 0.5 * (pulse.min() + pulse.max())
+    rising = np.flatnonzero((pulse[:-1] < level) & (pulse[1:] >= level))
+    if len(rising) < 3:
+        raise CaseError(f"channels.{name}: {len(rising)} once-per-revolution pulses; the angle needs >= 3")
+    edges = t[rising] + (level - pulse[rising]) / (pulse[rising + 1] - pulse[rising]) * (t[rising + 1] - t[rising])
+    turns = np.arange(len(edges), dtype=float)
+    period, first = np.polyfit(turns, edges, 1)
+    scatter = float(np.std(edges - (first + period * turns)))
+    angle = 2 * math.pi * (t - t[0]) / period
+    return angle, {"source": f"once-per-revolution channel {name!r}", "speed_rpm": float(60 / period),
+                   "declared_speed_rpm": declared, "pulses": int(len(edges)),
+                   "edge_scatter_rad": 2 * math.pi * scatter / period}
+
+
+def fundamental_speed(t: np.ndarray, signals: list[np.ndarray], declared_rpm: float) -> tuple[float, float]:
+    """The spindle speed (rpm) a record's synchronous content shows, and its standard
+    uncertainty. The probe with the strongest 1× (a centring offset's) is fitted by least
+    squares with a sum of the first HARMONICS harmonics of one rotation frequency ω (the
+    synchronous motion is made of them, and each informs ω): separable least squares, the
+    harmonics' amplitudes solved for each ω, ω found on a grid at a quarter of the record's
+    resolution 1/T within SPEED_SEARCH of the declared speed (the misfit's valley is 1/T
+    wide) and refined between its
+    neighbours; σ from the full Jacobian and the residual (the asynchronous motion and the
+    noise)."""
+    from scipy.optimize import minimize_scalar
+
+    omega0 = 2 * math.pi * declared_rpm / 60
+    steps = int(2 * SPEED_SEARCH * omega0 * t[-1] / (2 * math.pi) * GRID_PER_RESOLUTION) + 3
+    grid = omega0 * (1 + np.linspace(-SPEED_SEARCH, SPEED_SEARCH, steps))
+    harmonics = np.arange(1, HARMONICS + 1)
+
+    def design(w):
+        turns = np.exp(1j * w * t)[:, None] ** harmonics
+        return np.column_stack([turns.real, turns.imag, np.ones_like(t)])
+
+    def solved(y, w):
+        coef, *_ = np.linalg.lstsq(design(w), y, rcond=None)
+        return coef
+
+    def one_x(y, w):
+        coef = solved(y, w)
+        return math.hypot(coef[0], coef[HARMONICS])
+
+    y = max(signals, key=lambda v: one_x(v - v.mean(), omega0))
+    y = (y - y.mean()) / np.std(y)
+
+    def misfit(w):
+        return float(np.sum((design(w) @ solved(y, w) - y) ** 2))
+
+    k = int(np.argmin([misfit(w) for w in grid]))
+    lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+    w = minimize_scalar(misfit, bounds=(lo, hi), method="bounded",
+                        options={"xatol": 1e-12 * omega0, "maxiter": 200}).x
+    coef = solved(y, w)
+    phase = np.outer(t, w * harmonics)
+    a, b = coef[:HARMONICS], coef[HARMONICS:2 * HARMONICS]
+    d_omega = (t[:, None] * harmonics) * (-a * np.sin(phase) + b * np.cos(phase))
+    jac = np.column_stack([d_omega.sum(axis=1), design(w)])
+    scale = np.linalg.norm(jac, axis=0)  # columns of one size: pinv's cut-off then drops no parameter
+    residual = design(w) @ coef - y
+    cov = (residual @ residual / max(len(t) - jac.shape[1], 1)
+           * np.linalg.pinv((jac / scale).T @ (jac / scale)) / np.outer(scale, scale))
+    to_rpm = 60 / (2 * math.pi)
+    return float(w * to_rpm), float(math.sqrt(max(cov[0, 0], 0.0)) * to_rpm)

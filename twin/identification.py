@@ -203,3 +203,76 @@ def mark_close_pairs(mode: dict, whirl: dict, reference: dict[str, float], durat
     return {**mode, "resolved": False, "close_pair_Hz": list(close[0]),
             "note": f"two modes within {band:.3g} Hz (2/T of this {duration_s:.3g} s record): one channel cannot "
                     "separate them; its frequency and damping are their blend: read the whirl pair"}
+
+
+def identify_surface(surface, feed_per_rev: float, speed_rpm: float) -> dict:
+    """The aliased vibrations of a raster-milled surface: its contact-bottom record's modes
+    at the SRF, and the candidate vibrations n·SRF ± f_a of each."""
+    from surface.spectra import contact_bottoms
+
+    heights = contact_bottoms(surface, feed_per_rev)
+    srf = speed_rpm / 60
+    if len(heights) < 12:
+        raise CaseError(f"surface: {len(heights)} contacts along the feed; the surface route needs >= 12")
+    # The feed may run against the contact order (up-cutting): read the record the way
+    # its strongest mode decays.
+    found = modes_with_uncertainty(heights - heights.mean(), 1 / srf)
+    backwards = modes_with_uncertainty(heights[::-1] - heights.mean(), 1 / srf)
+    if backwards and (not found or backwards[0]["amplitude"] > found[0]["amplitude"]):
+        found = backwards
+    return {"kind": "surface", "speed_rpm": speed_rpm, "contacts": int(len(heights)),
+            "aliases": [m for m in found if 0 < m["frequency_Hz"] < srf / 2]}
+
+
+def unalias(surfaces: list[dict], near_Hz: list[float], window: float = 0.15) -> list[dict]:
+    """The vibrations behind aliases seen at two or more speeds: for each alias at the first
+    speed, the candidate n·SRF ± f_a (within `window` of a mode in near_Hz) whose nearest
+    candidates at every other speed agree best. Returns, per resolved vibration, its
+    frequency at each speed with the alias's standard uncertainty and the agreement."""
+    if len({s["speed_rpm"] for s in surfaces}) < 2:
+        raise CaseError("calibrate --surface: aliases resolve only with surfaces cut at two or more speeds")
+
+    def candidates(alias: dict, speed: float):
+        srf = speed / 60
+        for mode in near_Hz:
+            for n in range(math.floor(mode * (1 - window) / srf), math.ceil(mode * (1 + window) / srf) + 1):
+                for f in (n * srf + alias["frequency_Hz"], n * srf - alias["frequency_Hz"]):
+                    if abs(f - mode) <= window * mode:
+                        yield f
+
+    first, others = surfaces[0], surfaces[1:]
+    resolved = []
+    for alias in first["aliases"]:
+        best = None
+        for f in set(candidates(alias, first["speed_rpm"])):
+            partners = []
+            for other in others:
+                pool = [(abs(g - f), g, a) for a in other["aliases"] for g in candidates(a, other["speed_rpm"])]
+                if not pool:
+                    break
+                partners.append(min(pool, key=lambda p: p[0]))
+            if len(partners) == len(others):
+                spread = max(p[0] for p in partners)
+                if best is None or spread < best[0]:
+                    best = (spread, f, partners)
+        if best is None:
+            continue
+        spread, f, partners = best
+        at = [(first, f, alias)] + [(o, g, a) for o, (_, g, a) in zip(others, partners)]
+        resolved.append({"agreement_Hz": spread, "at_speeds": [
+            {"speed_rpm": s["speed_rpm"], "frequency_Hz": g, "frequency_std_Hz": a["frequency_std_Hz"],
+             "damping_ratio": a["decay_rate_per_s"] / (2 * math.pi * g),
+             "damping_ratio_std": a["decay_rate_std_per_s"] / (2 * math.pi * g)} for s, g, a in at]})
+    return resolved
+
+
+def identify_surfaces(surfaces: list, speeds_rpm: list[float], case: Case) -> dict:
+    """Raster-milled surfaces cut with the case's process at the given speeds: each one's
+    aliases, and the vibrations they resolve to near the case's modes."""
+    if not owner(case).intermittent:
+        raise CaseError(f"--surface: the surface route reads surfaces cut one contact per revolution (raster "
+                        f"milling); the case's process is {case.process.kind!r}")
+    aliases = [identify_surface(s, case.with_(process__speed_rpm=rpm).process.feed_per_rev, rpm)
+               for s, rpm in zip(surfaces, speeds_rpm)]
+    modes = [f for f, _ in classify_modes(exact_rotor(case)).values()]
+    return {"kind": "surfaces", "aliases": aliases, "vibrations": unalias(aliases, modes)}

@@ -15,12 +15,15 @@ it, units in the key names as in cases:
     unit = "um"                    # m mm um nm (displacement), N (force)
 
 Probes at two or more axial positions, x and y at one position (a whirl pair), an axial
-probe and dynamometer forces all fit this shape.
+probe and dynamometer forces all fit this shape; so do an encoder's angle (quantity =
+"angle", unit rad or deg) and a once-per-revolution trigger (quantity =
+"once_per_revolution", unit V), which `error-motion` takes the spindle angle from.
 """
 
 from __future__ import annotations
 
 import csv
+import math
 import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
@@ -30,7 +33,9 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from twin.errors import CaseError
 
-UNIT_SI = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9, "N": 1.0}
+UNIT_SI = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9, "N": 1.0, "rad": 1.0, "deg": math.pi / 180, "V": 1.0}
+UNITS_OF = {"displacement": ("m", "mm", "um", "nm"), "force": ("N",), "angle": ("rad", "deg"),
+            "once_per_revolution": ("V",)}
 
 
 class _Section(BaseModel):
@@ -39,12 +44,14 @@ class _Section(BaseModel):
 
 class Channel(_Section):
     column: Annotated[str, Field(min_length=1, max_length=200)]
-    quantity: Literal["displacement", "force"]
-    direction: Literal["x", "y", "z"]
+    # angle: an encoder's spindle angle; once_per_revolution: a trigger whose rising edges
+    # mark angle 0 (its unit is whatever the digitiser wrote: V)
+    quantity: Literal["displacement", "force", "angle", "once_per_revolution"]
+    direction: Literal["x", "y", "z"] = "z"
     axial_position_mm: Annotated[float, Field(ge=-1e4, le=1e4)] = 0.0
     # a z probe off the axis reads the face: its distance from the spin axis
     radial_position_mm: Annotated[float, Field(ge=0, le=1e4)] = 0.0
-    unit: Literal["m", "mm", "um", "nm", "N"]
+    unit: Literal["m", "mm", "um", "nm", "N", "rad", "deg", "V"]
 
 
 class SignalRecord(_Section):
@@ -103,9 +110,9 @@ def read_signals(path: str | Path) -> Signals:
         if channel.column not in columns:
             raise CaseError(f"channels.{name}.column = {channel.column!r}: not in {data_path.name} "
                             f"(columns: {', '.join(sorted(columns))})")
-        if (channel.quantity == "force") != (channel.unit == "N"):
+        if channel.unit not in UNITS_OF[channel.quantity]:
             raise CaseError(f"channels.{name}.unit = {channel.unit!r}: a {channel.quantity} needs "
-                            f"{'N' if channel.quantity == 'force' else 'm, mm, um or nm'}")
+                            f"{' or '.join(UNITS_OF[channel.quantity])}")
         values = columns[channel.column] * UNIT_SI[channel.unit]
         if len(values) != len(t):
             raise CaseError(f"channels.{name}: {len(values)} samples in {channel.column!r}, t_s has {len(t)}")
