@@ -48,6 +48,8 @@ UNIT_PATTERNS = (r"[\(\[]\s*([^\)\]\s]+)\s*[\)\]]",  # Lateral(µm), Height [nm]
                  r"\s(\S+)\s*$")                    # Height nm
 TABLE_COLUMNS = (2, 3)
 RESAMPLE_REFINEMENT = 8
+# an uneven profile spans at most this many median spacings per point (a real one: about 1)
+UNEVEN_LIMIT = 4
 MAX_BYTES = 256 * 2**20
 
 
@@ -230,7 +232,11 @@ def even_profile(x: np.ndarray, z: np.ndarray, meta: dict, where: str) -> Height
         return Heightmap(x_m=x - x[0], y_m=np.array([0.0]), z_m=np.asarray(z, dtype=float)[None, :],
                          meta={**meta, "feed_axis": "x"})
     measured = np.isfinite(z)
-    count = int(round((x[-1] - x[0]) / step * RESAMPLE_REFINEMENT)) + 1
+    span = (x[-1] - x[0]) / step
+    if not span <= UNEVEN_LIMIT * len(x):
+        raise SurfaceError(f"{where}: the positions are too uneven to resample (spacings from {spacing.min():.3g} to "
+                           f"{spacing.max():.3g} m): a profile's sampling varies by a few per cent, not by factors")
+    count = int(round(span * RESAMPLE_REFINEMENT)) + 1
     grid = x[0] + np.arange(count) * ((x[-1] - x[0]) / (count - 1))
     heights = np.interp(grid, x[measured], z[measured])
     # a resampled point between two measured ones only: none bridges a missing point

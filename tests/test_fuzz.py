@@ -17,6 +17,7 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from nested_edits import apply_edits, paths
 from twin.case import CaseError, parse_case, read_case_toml
 from twin.cli import main
 from twin.preflight import plan_run
@@ -35,13 +36,6 @@ numbers = st.one_of(
     st.sampled_from([0, -1, 1e-300, 5e-324, 1e300, 1e-9, 1e9, 0.5, 2.0, 1e4, 1e7]))
 values = st.one_of(numbers, st.booleans(), st.text(max_size=12),
                    st.lists(numbers, max_size=3), st.dictionaries(st.text(max_size=5), numbers, max_size=2))
-
-
-def _paths(data, prefix=()):
-    for key, value in data.items():
-        yield prefix + (key,)
-        if isinstance(value, dict):
-            yield from _paths(value, prefix + (key,))
 
 
 def _record(kind: str, detail: str) -> None:
@@ -66,21 +60,7 @@ def _check_outcome(invoke_args) -> tuple[str, str]:
     st.tuples(st.integers(0, 10**6), st.sampled_from(["set", "delete", "add"]), values, st.text(max_size=8)),
     min_size=1, max_size=3))
 def test_mutated_case_dicts_are_accepted_or_refused_naming_a_field(preset, edits):
-    data = copy.deepcopy(PRESETS[preset])
-    for pick, action, value, new_key in edits:
-        paths = list(_paths(data))
-        if not paths:
-            break
-        path = paths[pick % len(paths)]
-        parent = data
-        for key in path[:-1]:
-            parent = parent[key]
-        if action == "set":
-            parent[path[-1]] = value
-        elif action == "delete":
-            del parent[path[-1]]
-        elif isinstance(parent.get(path[-1]), dict):
-            parent[path[-1]][new_key] = value
+    data = apply_edits(copy.deepcopy(PRESETS[preset]), edits)
     try:
         case = parse_case(data)
     except CaseError as exc:
@@ -94,7 +74,7 @@ def test_mutated_case_dicts_are_accepted_or_refused_naming_a_field(preset, edits
     _record("accepted", "")
 
 
-keys = st.sampled_from(sorted({".".join(p) for preset in PRESETS.values() for p in _paths(preset) if len(p) == 2}
+keys = st.sampled_from(sorted({".".join(p) for preset in PRESETS.values() for p in paths(preset) if len(p) == 2}
                               | {"spindle.mass_g", "process.kind", "name", "simulation", "name.x", ".x", "x."}))
 raw_values = st.one_of(st.sampled_from(["inf", "nan", "-inf", "true", "1e400", "'x'", "[1,2]", "{a=1}", "0",
                                         "-3", "1e-320", "3", "4000", "\"raster_milling\"", "[[[[]]]]", ""]),

@@ -2,8 +2,8 @@
 their CSV), measured surface files, calibration.json and run folders. Every input is
 accepted (exit 0) or refused (exit 2, one line naming what is wrong); nothing else escapes.
 
-CI runs a few dozen examples of each; SPINDLE_TWIN_FUZZ_EXAMPLES raises the count, as for
-the case fuzz (tests/test_fuzz.py)."""
+CI runs a dozen examples of each; SPINDLE_TWIN_FUZZ_EXAMPLES raises the count (a tenth of
+it here), as for the case fuzz (tests/test_fuzz.py)."""
 
 import json
 import os
@@ -15,11 +15,14 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from nested_edits import apply_edits
 from twin.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 MEASURED = ROOT.parent / "shared" / "data" / "measured"
-EXAMPLES = max(10, int(os.environ.get("SPINDLE_TWIN_FUZZ_EXAMPLES", "120")) // 4)
+# a tenth of the case fuzz's count: each example here runs a whole command (identify's
+# pencil alone takes a second or two)
+EXAMPLES = max(6, int(os.environ.get("SPINDLE_TWIN_FUZZ_EXAMPLES", "120")) // 10)
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large,
                                        HealthCheck.function_scoped_fixture])
@@ -65,7 +68,9 @@ def test_damaged_signal_records_are_identified_or_refused(tmp_path, toml_edits, 
     _outcome(["identify", folder / "tap.toml", "--out", folder / "out", "--quiet"])
 
 
-SURFACE_FILES = sorted(p.name for p in MEASURED.iterdir() if p.suffix in (".txt", ".csv", ".opdx", ".top", ".tmd"))
+# The text exports our own reader parses (a damaged binary file is SurfaceTopography's to
+# read: a header whose sizes a mutation inflates can make its readers allocate for minutes)
+SURFACE_FILES = sorted(p.name for p in MEASURED.iterdir() if p.suffix in (".txt", ".csv"))
 
 
 @FUZZ
@@ -93,16 +98,9 @@ json_values = st.recursive(st.one_of(st.none(), st.booleans(), st.floats(allow_n
                            max_leaves=6)
 
 
-def _paths(data, prefix=()):
-    if isinstance(data, dict):
-        for key, value in data.items():
-            yield prefix + (key,)
-            yield from _paths(value, prefix + (key,))
-
-
 @FUZZ
-@given(edits=st.lists(st.tuples(st.integers(0, 10**6), st.sampled_from(["set", "delete"]), json_values),
-                      min_size=1, max_size=3))
+@given(edits=st.lists(st.tuples(st.integers(0, 10**6), st.sampled_from(["set", "delete", "add"]), json_values,
+                                st.text(max_size=6)), min_size=1, max_size=3))
 def test_edited_calibrations_are_drawn_from_or_refused(calibration, edits):
     """The spread optimize draws its spindles from: a valid calibration.json gives one, any
     other is refused with CaseError (exit 2 at the CLI), before any sweep."""
@@ -112,19 +110,7 @@ def test_edited_calibrations_are_drawn_from_or_refused(calibration, edits):
     from twin.errors import CaseError
     from twin.optimization import Spread
 
-    data = copy.deepcopy(calibration)
-    for pick, action, value in edits:
-        paths = list(_paths(data))
-        if not paths:
-            break
-        path = paths[pick % len(paths)]
-        parent = data
-        for key in path[:-1]:
-            parent = parent[key]
-        if action == "set":
-            parent[path[-1]] = value
-        else:
-            del parent[path[-1]]
+    data = apply_edits(copy.deepcopy(calibration), edits)
     case = load_case("updt", {"uncertainty": {"samples": 2}})
     try:
         spread = Spread.of(case, data)
@@ -136,13 +122,13 @@ def test_edited_calibrations_are_drawn_from_or_refused(calibration, edits):
 @pytest.fixture(scope="module")
 def run_folder(tmp_path_factory):
     folder = tmp_path_factory.mktemp("run") / "r"
-    assert _outcome(["run", "uprm", "--duration", "0.01", "--no-rrd", "--quiet", "--set", "surface.spacing_um=1",
-                     "--out", folder]) == 0
+    assert _outcome(["run", "updt", "--duration", "0.01", "--no-rrd", "--quiet", "--set",
+                     'surface.patches=[{name="p", radius_mm=1.0, feed_mm=0.01, cross_mm=0.01}]', "--out", folder]) == 0
     return folder
 
 
 @FUZZ
-@given(name=st.sampled_from(["summary.json", "trajectory.npz", "surface_field.npz"]), edits=EDITS)
+@given(name=st.sampled_from(["summary.json", "trajectory.npz", "surface_p.npz"]), edits=EDITS)
 def test_damaged_run_folders_are_read_or_refused(tmp_path, run_folder, name, edits):
     folder = tmp_path / f"f{abs(hash((name, str(edits)))) % 10**9}"
     shutil.copytree(run_folder, folder)
