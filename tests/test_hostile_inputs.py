@@ -79,8 +79,8 @@ def test_a_data_file_outside_the_records_folder_is_refused_unless_the_record_all
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("run") / "r"
-    result = _cli("run", "uprm", "--duration", "0.02", "--no-rrd", "--quiet", "--set", "surface.spacing_um=1",
-                  "--out", folder)
+    result = _cli("run", "updt", "--duration", "0.01", "--no-rrd", "--quiet", "--set",
+                  'surface.patches=[{name="p", radius_mm=1.0, feed_mm=0.01, cross_mm=0.01}]', "--out", folder)
     assert result.exit_code == 0, result.output
     return folder
 

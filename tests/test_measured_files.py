@@ -261,12 +261,14 @@ def test_sal_str_std_agree_with_surfalize_on_gaussian_rough_surfaces(sigmas):
     assert 0 <= ours["Std_deg"] - theirs.Std() <= 0.5
 
 
-def test_sal_str_std_agree_with_surfalize_on_a_simulated_turned_patch(tmp_path):
-    result = CliRunner().invoke(main, ["run", "updt", "--duration", "0.02", "--no-rrd", "--quiet", "--set",
-                                       "surface.spacing_um=0.5", "--out", str(tmp_path / "r")])
-    assert result.exit_code == 0, result.output
-    patch = Heightmap.load(tmp_path / "r" / "surface_r3mm.npz").levelled()
+def test_sal_str_std_agree_with_surfalize_on_a_simulated_turned_patch():
+    import twin
+
+    case = twin.Case.preset("updt").with_(surface__spacing_um=0.5)
+    patch = twin.cut(case, twin.Patch(name="p", radius_mm=3.0, feed_mm=0.12, cross_mm=0.06), "exact").levelled()
     ours, theirs = iso.spatial_parameters(patch.z_m, *patch.spacing), _surfalize(patch.z_m, patch.spacing[0])
     assert ours["Sal"] * 1e6 == pytest.approx(theirs.Sal(), rel=0.02)
-    assert ours["Str"] == pytest.approx(theirs.Str(), rel=0.02)
+    # along the turning marks the autocorrelation does not decay within 60 µm: Str is not
+    # determined, which surfalize says with NaN and we with 0 (a lay)
+    assert math.isnan(theirs.Str()) and ours["Str"] == 0.0
     assert 0 <= ours["Std_deg"] - theirs.Std() <= 0.5
