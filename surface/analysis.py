@@ -344,6 +344,14 @@ def analysis_files(surface: Heightmap, analysis: Analysis, name: str,
               Table(["wavelength (µm)", "spatial frequency (mm⁻¹)", "PSD (nm²·mm)"],
                     [[w["wavelength_um"], w["spatial_frequency_per_mm"], w["psd_nm2_mm"]]
                      for w in analysis.patterns["dominant_wavelengths"]])]
+    instrument = analysis.source.get("instrument")
+    if instrument and instrument.get("parameters"):
+        blocks += [Heading("The instrument's own parameters beside ours"),
+                   Table(["parameter", "instrument (nm)", "ours (nm)", "relative difference",
+                          f"agree (within {instrument['agreement_tolerance']:.0%})"],
+                         [[r["parameter"], r["instrument_nm"], r["ours_nm"], r.get("relative_difference"),
+                           {True: "yes", False: "no"}.get(r.get("agree"), "not computed")]
+                          for r in instrument["parameters"]])]
     vibrations = analysis.patterns.get("vibrations", {})
     if "radial_patterns" in vibrations:
         r = vibrations["radial_patterns"]

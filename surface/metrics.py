@@ -37,6 +37,7 @@ REFINE_ITERATIONS = 20  # ±1 spacing shrinks to 2·0.618^20 ≈ 1.3e-4 spacing
 # both axes: one round finds the crest; the height varies along a ridge on the scale of the
 # vibration's wavelength, far beyond a grid step.
 AREAL_CANDIDATES = 64
+POLAR_ROUNDS = 2
 
 
 def parabola_vertex(a, b, c):
@@ -163,38 +164,84 @@ def _candidates(surface: Heightmap, z: np.ndarray, maximize: bool) -> tuple[np.n
     return values, order, index[order]
 
 
-def _areal_extremes(surface: Heightmap, z: np.ndarray, offset: float) -> tuple[np.ndarray, np.ndarray]:
+def _areal_extremes(surface: Heightmap, z: np.ndarray, offset: float) -> tuple[np.ndarray, np.ndarray, bool]:
     """Peak and pit heights (less offset): the 3×3 local extremes of z, the most extreme
-    of them refined where the surface has its height function."""
+    of them refined where the surface has its height function; and whether the refined
+    highest peak and deepest pit are the surface's own local extremes (no point a quarter
+    step away in any of 8 directions beyond them: true where the ridges run along x or y,
+    as off-centre turning and raster cusps do; false on the curved ridges about a turned
+    face's centre, where a search along x then y stops short of the crest)."""
     peaks, peak_order, peak_at = _candidates(surface, z, True)
     pits, pit_order, pit_at = _candidates(surface, z, False)
     if surface.sampler is None:
-        return peaks, pits
+        return peaks, pits, False
     rows, cols = np.unravel_index(np.concatenate([peak_at, pit_at]), z.shape)
     upward = np.arange(len(rows)) < len(peak_at)
     dx, dy = surface.spacing
     px, py = surface.x_m[cols], surface.y_m[rows]
     px, _ = golden_extreme(lambda u: surface.sampler(u, py), px - dx, px + dx, upward)
-    _, refined = golden_extreme(lambda v: surface.sampler(px, v), py - dy, py + dy, upward)
+    py, refined = golden_extreme(lambda v: surface.sampler(px, v), py - dy, py + dy, upward)
+    tolerance = _steepest(z, min(dx, dy)) * 2 * min(dx, dy) * GOLDEN**REFINE_ITERATIONS
+    verified = _own_extremes(surface, px, py, refined, upward, tolerance)
+    if not verified and surface.meta.get("process") == "turning":
+        qx, qy, polar = _polar_refined(surface, px, py, upward, min(dx, dy))
+        verified = _own_extremes(surface, qx, qy, polar, upward, tolerance)
+        refined = np.where(upward, np.maximum(refined, polar), np.minimum(refined, polar))
     refined = refined - offset
     peaks, pits = peaks.copy(), pits.copy()
     peaks[peak_order] = np.maximum(peaks[peak_order], refined[upward])
     pits[pit_order] = np.minimum(pits[pit_order], refined[~upward])
-    return peaks, pits
+    return peaks, pits, verified
+
+
+def _own_extremes(surface: Heightmap, px, py, refined, upward, tolerance: float) -> bool:
+    """Whether the highest refined peak and the deepest refined pit are local extremes of
+    the height function: nothing a quarter step away in 8 directions goes beyond them."""
+    dx, dy = surface.spacing
+    angles = np.arange(8) * (math.pi / 4)
+    for side, sign in ((upward, 1.0), (~upward, -1.0)):
+        best = int(np.argmax(sign * refined[side]))
+        around = surface.sampler(px[side][best] + 0.25 * dx * np.cos(angles), py[side][best] + 0.25 * dy * np.sin(angles))
+        if np.any(sign * (around - refined[side][best]) > tolerance):
+            return False
+    return True
+
+
+def _polar_refined(surface: Heightmap, px, py, upward, step: float):
+    """A turned face's extremes refined along its own lay: about the face centre (0, 0) the
+    ridges are circles, so a search along the radius finds a crest and one along the arc
+    follows it; two rounds, the spiral's drift between them being a feed per turn."""
+    radius, theta = np.hypot(px, py), np.arctan2(py, px)
+    for _ in range(POLAR_ROUNDS):
+        radius, _ = golden_extreme(lambda r: surface.sampler(r * np.cos(theta), r * np.sin(theta)),
+                                   np.maximum(radius - step, 0.0), radius + step, upward)
+        arc = step / np.maximum(radius, step)
+        theta, refined = golden_extreme(lambda a: surface.sampler(radius * np.cos(a), radius * np.sin(a)),
+                                        theta - arc, theta + arc, upward)
+    return radius * np.cos(theta), radius * np.sin(theta), refined
 
 
 def areal_roughness(surface: Heightmap, level: bool = True) -> dict[str, float | None]:
     """Areal parameters in metres. level=False keeps the heights as generated: a simulated
     patch is already measured from the nominal plane, which a least-squares plane over a
-    patch holding a fraction of a vibration cycle would tilt."""
+    patch holding a fraction of a vibration cycle would tilt.
+
+    S_peak_sampling_bound, per extreme: the refinement's tolerance where its extremes are
+    verified as the surface's own (_areal_extremes); else what a grid can miss of a
+    surface whose slope is at most √2 times the steepest neighbour step over the spacing:
+    that slope over half a cell's diagonal (a measured surface: half a step, as before)."""
     source = surface.levelled() if level else surface
     offset = 0.0 if level else float(np.nanmean(surface.z_m))
     z = source.z_m - offset
-    peaks, pits = _areal_extremes(source, z, offset)
+    peaks, pits, verified = _areal_extremes(source, z, offset)
     spacing = min(surface.spacing)
     steepest = _steepest(z, spacing)
-    bound = (steepest * 2 * spacing * GOLDEN**REFINE_ITERATIONS if source.sampler is not None
-             else 0.5 * steepest * spacing)
+    if source.sampler is None:
+        bound = 0.5 * steepest * spacing
+    elif verified:
+        bound = steepest * 2 * spacing * GOLDEN**REFINE_ITERATIONS
+    else:
+        bound = math.sqrt(2) * steepest * 0.5 * math.hypot(*surface.spacing)
     sp, sv = max(float(np.nanmax(z)), float(peaks.max())), -min(float(np.nanmin(z)), float(pits.min()))
     return {
         "Sa": float(np.nanmean(np.abs(z))),

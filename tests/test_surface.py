@@ -241,3 +241,23 @@ def test_x3p_opens_in_three_readers_with_heights_sizes_and_offsets(tmp_path):
     np.testing.assert_array_equal(third.data, z)
     assert (third.increment_x, third.increment_y) == pytest.approx((0.5e-6, 1e-6), rel=1e-12)
     assert third.creator == f"spindle-twin {__version__}"
+
+
+def test_st_at_the_turned_centre_does_not_depend_on_the_grid_beyond_its_stated_bound():
+    """No vibration, the tool over the face centre: the highest point is on a curved ridge
+    (9.227 nm, the issue's outside reading), which a search along x then y stops short of;
+    the polar search finds it on every grid, within the stated sampling bound."""
+    import twin
+    from surface.metrics import areal_roughness
+
+    readings = []
+    for spacing in (0.5, 0.25):
+        case = twin.Case.preset("updt").with_(surface__spacing_um=spacing, spindle__unbalance_um=0.0,
+                                              forces__model="none")
+        patch = twin.cut(case, twin.Patch(name="c", radius_mm=0.0, feed_mm=0.1, cross_mm=0.1), "exact")
+        found = areal_roughness(patch, level=False)
+        readings.append((found["St"], found["S_peak_sampling_bound"]))
+    (st_coarse, bound_coarse), (st_fine, bound_fine) = readings
+    assert abs(st_coarse - st_fine) <= 2 * (bound_coarse + bound_fine)
+    assert st_fine == pytest.approx(9.227e-9, abs=2e-12)
+    assert bound_fine < 0.01e-9
