@@ -2,6 +2,7 @@
 consistent or absent, and a killed sweep resumes to byte-identical files."""
 
 import json
+import os
 import random
 import signal
 import subprocess
@@ -139,3 +140,14 @@ def test_killing_a_sweeps_parent_ends_its_workers(tmp_path):
     process.wait()
     _, alive = psutil.wait_procs(descendants, timeout=20)
     assert not alive, [" ".join(p.cmdline()) for p in alive]
+
+
+def test_a_file_size_limit_below_the_outputs_exits_4_leaving_nothing(tmp_path):
+    """The recording is built in memory, so a file-size limit meets only the output
+    folder's writes: exit 4, no folder, no hidden staging copy, no temporary file."""
+    command = (f"ulimit -f 400; {SPINDLE_TWIN} run updt --duration 0.01 --quiet --set '{PATCH}' "
+               f"--out {tmp_path / 'run'}")
+    done = subprocess.run(["bash", "-c", command], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "TMPDIR": str(tmp_path)})
+    assert done.returncode == 4 and "File too large" in done.stderr, done.stderr
+    assert [p.name for p in tmp_path.iterdir() if p.name != "spindle-twin"] == []
