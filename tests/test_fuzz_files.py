@@ -65,7 +65,7 @@ def test_damaged_signal_records_are_identified_or_refused(tmp_path, toml_edits, 
     folder.mkdir()
     (folder / "tap.toml").write_bytes(_mutated(TAP, toml_edits))
     (folder / "tap.csv").write_bytes(_mutated(TAP_CSV, csv_edits))
-    _outcome(["identify", folder / "tap.toml", "--out", folder / "out", "--quiet"])
+    assert _outcome(["identify", folder / "tap.toml", "--out", folder / "out", "--quiet"]) in (0, 2)
 
 
 # The text exports our own reader parses (a damaged binary file is SurfaceTopography's to
@@ -80,7 +80,7 @@ def test_damaged_instrument_files_are_analysed_or_refused(tmp_path, name, edits)
     folder.mkdir()
     path = folder / name
     path.write_bytes(_mutated((MEASURED / name).read_bytes(), edits))
-    _outcome(["analyze", path, "--height-unit", "um", "--out", folder / "out", "--quiet"])
+    assert _outcome(["analyze", path, "--height-unit", "um", "--out", folder / "out", "--quiet"]) in (0, 2)
 
 
 @pytest.fixture(scope="module")
@@ -133,6 +133,6 @@ def test_damaged_run_folders_are_read_or_refused(tmp_path, run_folder, name, edi
     folder = tmp_path / f"f{abs(hash((name, str(edits)))) % 10**9}"
     shutil.copytree(run_folder, folder)
     (folder / name).write_bytes(_mutated((run_folder / name).read_bytes(), edits))
-    _outcome(["error-motion", folder, "--out", tmp_path / "em", "--quiet"])
+    assert _outcome(["error-motion", folder, "--out", tmp_path / "em", "--quiet"]) in (0, 2)
     if name == "summary.json":
-        _outcome(["compare", folder, MEASURED / "top-1.top", "--out", tmp_path / "cmp", "--quiet"])
+        assert _outcome(["compare", folder, MEASURED / "top-1.top", "--out", tmp_path / "cmp", "--quiet"]) in (0, 2)
