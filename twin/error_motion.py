@@ -127,20 +127,17 @@ class ErrorMotionResult(Result):
     source: str
     speed_rpm: float
     motions: list[Motion]
-    # where the spindle angle came from (encoder, trigger, the record's fundamental, a run)
+    # where the spindle angle came from (encoder, trigger, the record's fundamental, a run),
+    # as error_motion.json reports it
     spindle_angle: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
-        scale = {"m": ("nm", 1e9), "rad": ("urad", 1e6)}
-        angle = dict(self.spindle_angle)
-        if "asynchronous_with_declared_speed" in angle:
-            units = {m.name: scale[m.unit] for m in self.motions}
-            angle["asynchronous_with_declared_speed"] = {
-                f"{name}_{units[name][0]}": v * units[name][1] for name, v in angle["asynchronous_with_declared_speed"].items()}
-        return {"source": self.source, "speed_rpm": self.speed_rpm, "standard": "ISO 230-7", "spindle_angle": angle,
+        return {"source": self.source, "speed_rpm": self.speed_rpm, "standard": "ISO 230-7",
+                "spindle_angle": self.spindle_angle,
                 "revolutions": int(self.motions[0].table.shape[0]),
                 "motions": {m.name: {"fundamental_removed": m.fundamental_removed,
-                                     **{f"{k}_{scale[m.unit][0]}": v * scale[m.unit][1] for k, v in m.values.items()}}
+                                     **{f"{k}_{REPORT_UNITS[m.unit][0]}": v * REPORT_UNITS[m.unit][1]
+                                        for k, v in m.values.items()}}
                             for m in self.motions}}
 
     def plot_polar(self):
@@ -159,12 +156,7 @@ class ErrorMotionResult(Result):
         with np.load(directory / cls.TABLES, allow_pickle=False) as tables:
             motions = [Motion(name, "rad" if any(k.endswith("_urad") for k in entry) else "m", tables[name],
                               entry["fundamental_removed"]) for name, entry in data["motions"].items()]
-        angle = dict(data.get("spindle_angle", {}))
-        if "asynchronous_with_declared_speed" in angle:  # stored in nm/µrad: back to SI
-            angle["asynchronous_with_declared_speed"] = {
-                k.rsplit("_", 1)[0]: v * (1e-9 if k.endswith("_nm") else 1e-6)
-                for k, v in angle["asynchronous_with_declared_speed"].items()}
-        return cls(data["source"], data["speed_rpm"], motions, angle)
+        return cls(data["source"], data["speed_rpm"], motions, data.get("spindle_angle", {}))
 
     def files(self) -> dict[str, bytes]:
         return {**super().files(), self.TABLES: npz_bytes({m.name: m.table for m in self.motions}),
@@ -215,13 +207,16 @@ def from_signals(signals, source: str) -> ErrorMotionResult:
         raise CaseError(f"{source}: no x/y probe pair at one axial position and no z probe")
     angle, found = spindle_angle(signals)
     motions = axis_motions(angle, radial, axial, face)
-    if found["source"] == "estimated from the record's fundamental":
+    if found["source"] == ESTIMATED:
         declared = 2 * math.pi * record.speed_rpm / 60 * (signals.t - signals.t[0])
         found["asynchronous_with_declared_speed"] = {
-            m.name: m.values["asynchronous"] for m in axis_motions(declared, radial, axial, face)}
+            f"{m.name}_{REPORT_UNITS[m.unit][0]}": m.values["asynchronous"] * REPORT_UNITS[m.unit][1]
+            for m in axis_motions(declared, radial, axial, face)}
     return ErrorMotionResult(source, found["speed_rpm"], motions, found)
 
 
+REPORT_UNITS = {"m": ("nm", 1e9), "rad": ("urad", 1e6)}  # error_motion.json's units
+ESTIMATED = "estimated from the record's fundamental"
 # The fundamental is sought within this share of the declared speed: a spindle's speed
 # servo holds it far closer (the Optoform's to 1e-5), a record's 1× resolution is 1/T.
 SPEED_SEARCH = 0.02
@@ -234,13 +229,11 @@ HARMONICS = 15  # the synchronous content a speed estimate fits, as the error-mo
 
 def spindle_angle(signals) -> tuple[np.ndarray, dict]:
     """The spindle angle at each sample and where it came from. An encoder channel: its
-    unwrapped angle. A once-per-revolution channel: 2π per interval between its rising
-    edges (threshold half-way between its extremes, crossings interpolated), linear in
-    between. Neither: the declared speed corrected to the one the record shows, the
-    frequency of the strongest 1× sinusoid in the displacement probes (a centring offset's,
-    fitted by least squares, with its standard uncertainty), where it differs from the
-    declared speed by more than CONSISTENT_SIGMAS of that uncertainty. A 0.01 % speed error
-    turns a 400 nm centring offset into ~16 nm of false asynchronous motion."""
+    unwrapped angle. A once-per-revolution channel: the line through its edges
+    (_from_trigger). Neither: the declared speed, replaced by the one the record's
+    synchronous content shows (fundamental_speed) where the two differ by more than
+    CONSISTENT_SIGMAS of the estimate's standard uncertainty. A 0.01 % speed error turns a
+    400 nm centring offset into ~16 nm of false asynchronous motion."""
     record, t = signals.record, signals.t - signals.t[0]
     declared = record.speed_rpm
     by_kind = {c.quantity: name for name, c in record.channels.items()}
@@ -260,7 +253,7 @@ def spindle_angle(signals) -> tuple[np.ndarray, dict]:
         # the record agrees with its declared speed: nothing to correct
         return 2 * math.pi * declared / 60 * t, {**found, "source": "declared (the record's fundamental agrees)",
                                                   "speed_rpm": declared, "estimated_speed_rpm": speed}
-    return 2 * math.pi * speed / 60 * t, {**found, "source": "estimated from the record's fundamental"}
+    return 2 * math.pi * speed / 60 * t, {**found, "source": ESTIMATED}
 
 
 def _from_trigger(t: np.ndarray, pulse: np.ndarray, name: str, declared: float) -> tuple[np.ndarray, dict]:
@@ -290,9 +283,8 @@ def fundamental_speed(t: np.ndarray, signals: list[np.ndarray], declared_rpm: fl
     synchronous motion is made of them, and each informs ω): separable least squares, the
     harmonics' amplitudes solved for each ω, ω found on a grid at a quarter of the record's
     resolution 1/T within SPEED_SEARCH of the declared speed (the misfit's valley is 1/T
-    wide) and refined between its
-    neighbours; σ from the full Jacobian and the residual (the asynchronous motion and the
-    noise)."""
+    wide) and refined between its neighbours; σ from the full Jacobian and the residual
+    (the asynchronous motion and the noise)."""
     from scipy.optimize import minimize_scalar
 
     omega0 = 2 * math.pi * declared_rpm / 60
@@ -322,13 +314,14 @@ def fundamental_speed(t: np.ndarray, signals: list[np.ndarray], declared_rpm: fl
     lo, hi = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
     w = minimize_scalar(misfit, bounds=(lo, hi), method="bounded",
                         options={"xatol": 1e-12 * omega0, "maxiter": 200}).x
-    coef = solved(y, w)
-    phase = np.outer(t, w * harmonics)
+    columns = design(w)
+    coef, *_ = np.linalg.lstsq(columns, y, rcond=None)
+    cos, sin = columns[:, :HARMONICS], columns[:, HARMONICS:2 * HARMONICS]
     a, b = coef[:HARMONICS], coef[HARMONICS:2 * HARMONICS]
-    d_omega = (t[:, None] * harmonics) * (-a * np.sin(phase) + b * np.cos(phase))
-    jac = np.column_stack([d_omega.sum(axis=1), design(w)])
+    d_omega = (t[:, None] * harmonics) * (b * cos - a * sin)
+    jac = np.column_stack([d_omega.sum(axis=1), columns])
     scale = np.linalg.norm(jac, axis=0)  # columns of one size: pinv's cut-off then drops no parameter
-    residual = design(w) @ coef - y
+    residual = columns @ coef - y
     cov = (residual @ residual / max(len(t) - jac.shape[1], 1)
            * np.linalg.pinv((jac / scale).T @ (jac / scale)) / np.outer(scale, scale))
     to_rpm = 60 / (2 * math.pi)
