@@ -205,10 +205,13 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
     x = np.arange(len(profile)) * spacing
     chosen = iso.profile_defaults(iso.remove_form(profile, x, form="line"), spacing)
     instrument = surface.meta.get("instrument", {})
-    from_file = lc_mm is None and ls_um is None and instrument.get("lc_mm")
-    lc = (instrument["lc_mm"] if from_file else chosen.lc_mm) if lc_mm is None else (lc_mm or None)
-    ls = ((iso.LAMBDA_S_UM.get(lc, chosen.ls_um) if from_file else chosen.ls_um) if ls_um is None
-          else (ls_um or None))
+    if lc_mm is None and ls_um is None and instrument.get("lc_mm"):
+        # compare like with like: the instrument's own λc, and λs from it as ISO 3274 does
+        lc_file = instrument["lc_mm"]
+        chosen = iso.FilterChoice(lc_file, iso.LAMBDA_S_UM.get(lc_file, chosen.ls_um), chosen.form,
+                                  "the instrument's λc (in the file); λs by ISO 3274")
+    lc = chosen.lc_mm if lc_mm is None else (lc_mm or None)
+    ls = chosen.ls_um if ls_um is None else (ls_um or None)
     warnings = []
     waves = dominant_wavelengths(run, spacing)
     if ls and waves:
@@ -229,8 +232,7 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         warnings.append(f"the profile ({length * 1e3:.3g} mm) is shorter than the 2 λc = {2 * lc:g} mm "
                         "the filter needs: R-parameters are not given (the P-parameters are)")
         lc = None
-    standard = ("the instrument's λc (in the file); λs by ISO 3274" if from_file else
-                chosen.standard if (lc_mm is None and ls_um is None) else "as asked (--lc-mm/--ls-um)")
+    standard = chosen.standard if (lc_mm is None and ls_um is None) else "as asked (--lc-mm/--ls-um)"
     r = iso.profile_parameters(profile, spacing, None if lc is None else lc * 1e-3,
                                None if ls is None else ls * 1e-6, form="line")
     if lc and r.get("evaluation_length", 0) < 5 * lc * 1e-3 * (1 - 1e-9):
@@ -248,8 +250,9 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
     spikes = spike_points(surface.z_m if areal else profile)
     kurtosis = roughness.get("Sku") if areal else roughness.get("Rku", roughness.get("Pku"))
     if spikes or (kurtosis is not None and kurtosis > OUTLIER_KURTOSIS):
+        shown = "not computed" if kurtosis is None else f"{kurtosis:.3g}"
         warnings.append(f"{spikes} spike point(s) stand out of their neighbours (more than {SPIKE_SIGMAS} robust σ); "
-                        f"kurtosis {kurtosis if kurtosis is None else f'{kurtosis:.3g}'}: instrument outliers dominate Sp/Sv/Sz/Rt and the kurtosis; "
+                        f"kurtosis {shown}: instrument outliers dominate Sp/Sv/Sz/Rt and the kurtosis; "
                         "remove them before trusting those")
     unfiltered = {f"{k}_nm": (None if v is None else v * 1e9)
                   for k, v in profile_roughness(profile, x).items()

@@ -6,8 +6,8 @@ own .npz, as a Heightmap in metres with its physical sizes.
 
 Missing points stay NaN, through filtering and parameters (surface.iso). A profile is a
 one-row Heightmap, also where the instrument stored it as a one-row (or one-column) map.
-A profile sampled at uneven positions is resampled linearly onto an even grid at its
-median spacing (ISO 16610 filters are defined on one), and says so in its meta. Where the
+A profile sampled at uneven positions is resampled linearly onto an even grid
+(profile_text.even_profile; ISO 16610 filters are defined on one), and says so in its meta. Where the
 file carries the instrument's own roughness parameters and cut-off, they are kept in
 meta["instrument"] for the analysis to report beside ours.
 """
@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from surface.heightmap import Heightmap
-from surface.profile_text import UNITS_M, even_profile, read_text_profile, text_table
+from surface.profile_text import UNITS_M, even_profile, read_text_profile, text_table, unit_m
 from twin.errors import SurfaceError
 
 
@@ -74,12 +74,10 @@ def _read_topography(path: Path, spacing_m: float | None, height_unit: str | Non
         channel = reader.default_channel
         given = {}
         if channel.physical_sizes is None or channel.unit is None:
-            if height_unit is not None and height_unit not in UNITS_M:
-                raise SurfaceError(f"--height-unit {height_unit!r}: one of m, mm, um, nm")
             if spacing_m is None or height_unit is None:
                 raise SurfaceError(f"{path}: the file carries no {'lateral size' if channel.physical_sizes is None else 'unit'}: "
                                    "give --spacing-um and --height-unit (m, mm, um, nm)")
-            given = {"physical_sizes": tuple(n * spacing_m / UNITS_M[height_unit] for n in channel.nb_grid_pts),
+            given = {"physical_sizes": tuple(n * spacing_m / unit_m("--height-unit", height_unit) for n in channel.nb_grid_pts),
                      "unit": height_unit}
         topography = channel.topography(**given)
         factor = get_unit_conversion_factor(topography.unit, "m")

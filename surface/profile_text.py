@@ -249,17 +249,20 @@ def even_profile(x: np.ndarray, z: np.ndarray, meta: dict, where: str) -> Height
                                          "method": f"linear, at 1/{RESAMPLE_REFINEMENT} of the median spacing"}})
 
 
+def unit_m(option: str, unit: str) -> float:
+    """A unit the user names, in metres; SurfaceError naming the option otherwise."""
+    if unit.strip().lower() not in UNITS_M:
+        raise SurfaceError(f"{option} {unit!r}: one of m, mm, um, nm (or µm, Å, in)")
+    return UNITS_M[unit.strip().lower()]
+
+
 def read_text_profile(path: Path, table: TextTable, height_unit: str | None = None,
                       lateral_unit: str | None = None) -> Heightmap:
     """The profile of a text table in metres. Units from the file where it gives them;
     where it does not, height_unit (and lateral_unit, default the height unit) must."""
     lateral, height = _columns(table)
-    given = {}
-    for option, unit in (("--height-unit", height_unit), ("--lateral-unit", lateral_unit)):
-        if unit is not None:
-            if unit.strip().lower() not in UNITS_M:
-                raise SurfaceError(f"{option} {unit!r}: one of m, mm, um, nm (or µm, Å, in)")
-            given[option] = UNITS_M[unit.strip().lower()]
+    given = {option: unit_m(option, unit) for option, unit in (("--height-unit", height_unit),
+                                                               ("--lateral-unit", lateral_unit)) if unit is not None}
     z_unit = table.units[height] or given.get("--height-unit")
     # a file without any unit: the positions in the height's unit unless told otherwise
     x_unit = table.units[lateral] or given.get("--lateral-unit") or (

@@ -537,7 +537,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
               help="Form removal: none, plane, sphere, cylinder, poly1..poly10.")
 @click.option("--spacing-um", type=click.FloatRange(min=1e-6, max=1e6), default=None,
               help="Grid spacing, µm, for a file that carries none (a plain matrix).")
-@click.option("--height-unit", type=click.Choice(["m", "mm", "um", "nm", "A"]), default=None,
+@click.option("--height-unit", type=click.Choice(["m", "mm", "um", "nm"]), default=None,
               help="Height unit, for a file that carries none.")
 @click.option("--lateral-unit", type=click.Choice(["m", "mm", "um", "nm"]), default=None,
               help="Unit of a profile table's positions, where the file names none [default: the height unit].")
