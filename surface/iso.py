@@ -34,10 +34,6 @@ RSM_UPPER_MM = (0.04, 0.13, 0.4, 1.3, 4.0)
 RA_UPPER_UM = (0.02, 0.1, 2.0, 10.0, 80.0)
 LAMBDA_S_UM = {0.08: 2.5, 0.25: 2.5, 0.8: 2.5, 2.5: 8.0, 8.0: 25.0}
 SAMPLING_LENGTHS = 5
-# Where less than this share of the Gaussian's weight falls on measured points, the mean
-# line there is not estimated (missing): a quarter keeps a point beside a long gap, whose
-# kernel is half on data, and drops one inside it.
-MIN_MEASURED_WEIGHT = 0.25
 # ISO 3274: the sampling spacing of a profile is at most λs/5 (λs's ratio to the spacing
 # in its Table 1 is 5 for every λc).
 LAMBDA_S_PER_SPACING = 5
@@ -56,15 +52,16 @@ def masked_smooth(z: np.ndarray, smooth) -> np.ndarray:
     """A linear smoothing `smooth` of z that leaves missing points (NaN) out: the
     normalised convolution smooth(z·m) / smooth(m) with m the measured-point mask, the
     kernel's weight renormalised over the measured points as ISO 16610-28 does at a
-    profile's ends. Missing points stay missing, and so does a point whose kernel holds
-    less than MIN_MEASURED_WEIGHT of measured weight. Without missing points: smooth(z)."""
+    profile's ends: every measured point keeps its mean line (its own weight is in its
+    kernel), so no threshold decides which points count. Missing points stay missing.
+    Without missing points: smooth(z)."""
     z = np.asarray(z, dtype=float)
     measured = np.isfinite(z)
     if measured.all():
         return smooth(z)
     weight = smooth(measured.astype(float))
-    out = smooth(np.where(measured, z, 0.0)) / np.where(weight > MIN_MEASURED_WEIGHT, weight, np.nan)
-    out[~measured] = np.nan
+    out = np.full_like(z, np.nan)
+    out[measured] = smooth(np.where(measured, z, 0.0))[measured] / weight[measured]
     return out
 
 
