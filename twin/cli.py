@@ -64,6 +64,12 @@ def _reporting(command):
     return click.option("--quiet", is_flag=True, help="No progress bar and no closing message.")(command)
 
 
+def _warn(warnings) -> None:
+    """Warnings on stderr, one a line, whatever --quiet says."""
+    for warning in warnings:
+        click.echo(f"spindle-twin: warning: {warning}", err=True)
+
+
 def _done(message: str, out_dir: Path, main_file: str, as_json: bool) -> None:
     if as_json:
         click.echo((Path(out_dir) / main_file).read_text(), nl=False)
@@ -139,8 +145,7 @@ def _load(case: str, assignments: tuple[str, ...], **simulation) -> Case:
             raise CaseError("--set simulation=...: simulation is a table")
         overrides["simulation"] = {**overrides.get("simulation", {}), **extra}
     loaded = load_case(case, overrides)
-    for warning in loaded.plausibility_warnings():
-        click.echo(f"spindle-twin: warning: {warning}", err=True)
+    _warn(loaded.plausibility_warnings())
     return loaded
 
 
@@ -518,8 +523,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     finally:
         if client is not None:
             client.close()
-    for warning in result.result["warnings"]:
-        click.echo(f"spindle-twin: warning: {warning}", err=True)
+    _warn(result.result["warnings"])
     best = result.result["recommended_rpm"][0]
     robust = result.result.get("uncertainty", {}).get("robust_recommended_rpm", [{}])[0]
     shown = f"; robust {robust['speed_rpm']:g} rpm (expected St {robust['St_expected_nm']:.3f} nm)" if robust else ""
@@ -601,8 +605,7 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
         result = run_analysis(surface, lc_mm, ls_um, form, machining=machining,
                               source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
         folder.commit(analysis_files(surface, result, Path(file).name, feed_marks(machining, modes) or None))
-    for warning in result.filter["warnings"]:
-        click.echo(f"spindle-twin: warning: {warning}", err=True)
+    _warn(result.filter["warnings"])
     _done(f"{headline(result.roughness)}; wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "analysis.json", as_json)
 
 
