@@ -7,13 +7,15 @@ by its standard uncertainty (twin.identification), matched to the exact model's 
 the nearest frequency; and from operating records the 1× amplitude of a probe in the CoM
 plane, against the unbalance response e·Ω²/√((ωn² − Ω²)² + (2μΩωn)²) (Eq. 4-6 corrected).
 From raster-milled surfaces at two or more speeds, the vibrations resolved from their
-aliases (twin.identification.unalias), paired with the prior's nearest modes. Parameters
+aliases (twin.identification.unalias: the speeds' agreement, not the prior, fixes each
+alias order), paired with the prior's nearest modes. Parameters
 (fitted as log-ratios to the prior, so they stay positive), each only where a feature
 informs it: radial, axial and tilt stiffness and the linear and angular damping ratios by
 the modes seen, where a tilt mode is seen spinning (the whirl split is J_pΩ/J_t) the polar
 inertia, and with an operating record the unbalance. J_t stays at the prior: the tilt
 frequencies fix only kθ/J_t. Standard uncertainties and correlations come from the
-linearised fit, cov = (JᵀJ)⁻¹ of the weighted residuals; a parameter whose uncertainty
+linearised fit, cov = (JᵀJ)⁻¹ of the weighted residuals, widened by the Birge ratio
+√(χ²/dof) where that exceeds 1 (`uncertainty_scale`); a parameter whose uncertainty
 exceeds half its value, or that lies in the fit's null space, is reported as not
 determined by the data.
 """
@@ -30,7 +32,7 @@ from twin.analytic.exact import classify_modes, exact_rotor
 from twin.analytic.thesis import unbalance_amplitude
 from twin.case import Case, parse_case
 from twin.errors import CaseError
-from twin.identification import identify, identify_surfaces
+from twin.identification import PLAUSIBLE, identify, identify_surfaces
 from twin.io import json_bytes
 from twin.results import Result
 
@@ -40,12 +42,14 @@ PARAMETERS = {  # spindle field -> unit
     "polar_inertia_g_m2": "g*m^2", "unbalance_um": "um",
 }
 UNDETERMINED_REL = 0.5
-NEAR = 0.05  # an identified mode is the model's mode within 5 % of it
+TILT_PAIR = ("tilt_forward", "tilt_backward")
+TILT_EITHER = "tilt_either"  # a surface's one vibration of the tilt pair
+NEAR = 0.05  # a record's identified mode is the model's mode within 5 % of it
 
 
 def features(identified: list[dict], prior: Case) -> list[dict]:
     """(speed, mode, frequency ± σ, damping ± σ) of every identified mode the prior's model
-    has a mode near (within 5 %)."""
+    has a mode near (a record's within 5 %; the surfaces' by _surface_features)."""
     found = []
     for result in identified:
         if result["kind"] == "surfaces":
@@ -79,25 +83,51 @@ def features(identified: list[dict], prior: Case) -> list[dict]:
             if near:
                 found.append(_mode_feature(speed, mode, min(near, key=lambda c: abs(c["frequency_Hz"] - f_model))))
     if not found:
-        raise CaseError("calibrate: no identified mode lies within 5 % of the case's modes")
+        surfaces = [r for r in identified if r["kind"] == "surfaces"]
+        ambiguous = [v["note"] for r in surfaces for v in r["vibrations"] if not v["resolved"]]
+        ambiguous += [f"at {s['speed_rpm']:g} rpm no alias is resolved ({'; '.join(a['note'] for a in s['aliases'])})"
+                      for r in surfaces for s in r["aliases"] if not any(a["resolved"] for a in s["aliases"])]
+        raise CaseError("calibrate: no identified mode pairs with the case's modes (a record's within 5 %, a "
+                        f"surface's at an alias order the speeds agree on, within {PLAUSIBLE:.0%})"
+                        + "".join(f"; {note}" for note in ambiguous))
     return found
 
 
 def _surface_features(vibrations: list[dict], prior: Case) -> list[dict]:
-    """Each vibration resolved from surfaces at each speed, paired one-to-one with the
-    prior's modes there by the least total squared gap (each within 5 %)."""
+    """Each vibration the surfaces resolve (twin.identification.unalias: the speeds'
+    agreement fixed its alias order) at each speed, paired one-to-one with the prior's
+    modes there by the least total squared gap. A vibration may stay unpaired, at the cost
+    of a gap of PLAUSIBLE of its mode: one the prior has no mode for (a combination tone, a
+    fixture) must not take a mode's place, and a pairing beyond the range the candidates
+    came from is none."""
     found = []
-    for speed in sorted({at["speed_rpm"] for v in vibrations for at in v["at_speeds"]}):
-        seen = [at for v in vibrations for at in v["at_speeds"] if at["speed_rpm"] == speed]
+    resolved = [v for v in vibrations if v["resolved"]]
+    for speed in sorted({at["speed_rpm"] for v in resolved for at in v["at_speeds"]}):
+        seen = [at for v in resolved for at in v["at_speeds"] if at["speed_rpm"] == speed]
         model = {m: f for m, (f, _) in classify_modes(exact_rotor(prior, speed)).items()}
         names = list(model)
+        gap = np.array([[(at["frequency_Hz"] - model[m]) ** 2 for m in names] for at in seen])
+        unpaired = np.diag([(PLAUSIBLE * at["frequency_Hz"]) ** 2 for at in seen])
+        unpaired[unpaired == 0] = np.inf
         # least total squared gap: keeps the seen and the model frequencies in the same order
-        cost = np.array([[(at["frequency_Hz"] - model[m]) ** 2 for m in names] for at in seen])
-        for i, j in zip(*linear_sum_assignment(cost)):
-            at, mode = seen[i], names[j]
-            if abs(at["frequency_Hz"] - model[mode]) < NEAR * model[mode]:
-                found.append(_mode_feature(speed, mode, at, source="surface"))
+        paired = {names[j]: seen[i] for i, j in zip(*linear_sum_assignment(np.hstack([gap, unpaired])))
+                  if j < len(names) and gap[i, j] <= unpaired[i, i]}
+        tilt = [m for m in TILT_PAIR if m in paired]
+        if len(tilt) == 1:
+            # A surface shows no whirl direction: one vibration of the pair is either. It is
+            # read as the pair's mean, within half the prior's split.
+            at = paired.pop(tilt[0])
+            half = abs(model[TILT_PAIR[0]] - model[TILT_PAIR[1]]) / 2
+            paired[TILT_EITHER] = {**at, "frequency_std_Hz": math.hypot(at["frequency_std_Hz"], half)}
+        found += [_mode_feature(speed, mode, at, source="surface") for mode, at in paired.items()]
     return found
+
+
+def _model_mode(modes: dict, name: str) -> tuple[float, float]:
+    """(frequency, damping ratio) of a feature's mode; the tilt pair's mean for TILT_EITHER."""
+    if name == TILT_EITHER:
+        return tuple(float(np.mean([modes[m][k] for m in TILT_PAIR])) for k in (0, 1))
+    return modes[name]
 
 
 def _mode_feature(speed: float, mode: str, seen: dict, **tags) -> dict:
@@ -126,7 +156,7 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
     the fit's condition; the parameters the data cannot determine."""
     found = features(identified, prior)
     informed = {n for f in found for n in INFORMS[f["mode"].split("_")[0]]}
-    if any(f["speed_rpm"] > 0 and f["mode"].startswith("tilt") for f in found):
+    if any(f["speed_rpm"] > 0 and f["mode"] in TILT_PAIR for f in found):
         informed.add("polar_inertia_g_m2")  # the whirl split J_pΩ/J_t
     names = [n for n in PARAMETERS if n in informed]
     s = prior.spindle
@@ -148,7 +178,7 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
                 model = unbalance_amplitude(case.spindle, f["speed_rpm"])
                 out += [(model - f["amplitude_m"]) / f["amplitude_std_m"], 0.0]
                 continue
-            f_model, zeta_model = classify_modes(exact_rotor(case, f["speed_rpm"]))[f["mode"]]
+            f_model, zeta_model = _model_mode(classify_modes(exact_rotor(case, f["speed_rpm"])), f["mode"])
             out += [(f_model - f["frequency_Hz"]) / f["frequency_std_Hz"],
                     (zeta_model - f["damping_ratio"]) / f["damping_ratio_std"]]
         return np.array(out)
@@ -156,7 +186,13 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
     fit = least_squares(residuals, np.zeros(len(names)), method="lm", x_scale=1.0)
     jac = fit.jac
     singular = np.linalg.svd(jac, compute_uv=False)
-    cov = np.linalg.pinv(jac.T @ jac)
+    final = residuals(fit.x)
+    dof = len(final) - len(names)
+    chi2_per_dof = float(final @ final / max(dof, 1))
+    # Residuals wider than the features' uncertainties say those are too small (a model the
+    # record does not quite follow): the parameters' are widened by the Birge ratio.
+    scale = math.sqrt(chi2_per_dof) if dof > 0 and chi2_per_dof > 1 else 1.0
+    cov = np.linalg.pinv(jac.T @ jac) * scale**2
     sigma_log = np.sqrt(np.clip(np.diag(cov), 0, None))
     fitted = {n: float(start[n] * math.exp(v)) for n, v in zip(names, fit.x)}
     null = singular.min() < 1e-8 * singular.max()
@@ -168,14 +204,15 @@ def calibrate(prior: Case, identified: list[dict]) -> dict:
         undetermined = sorted(set(undetermined) | {names[int(np.argmax(np.abs(np.linalg.svd(jac)[2][-1])))]})
     undetermined += [n for n in PARAMETERS if n not in names]
     undetermined.append("transverse_inertia_g_m2 (the tilt frequencies fix only kθ/J_t)")
-    final = residuals(fit.x)
     return {"parameters": parameters, "correlations": {a: {b: float(correlations[i, j]) for j, b in enumerate(names)}
                                                         for i, a in enumerate(names)},
             # (frequency, damping) residuals of a mode; (amplitude, 0) of the 1× response
             "features": [{**f, "weighted_residuals": [float(final[2 * k]), float(final[2 * k + 1])]}
                          for k, f in enumerate(found)],
             "condition_number": float(singular.max() / singular.min()) if singular.min() > 0 else math.inf,
-            "chi2_per_dof": float(final @ final / max(len(final) - len(names), 1)),
+            "chi2_per_dof": chi2_per_dof, "uncertainty_scale": scale,
+            "ambiguous_vibrations": [v for r in identified if r["kind"] == "surfaces" for v in r["vibrations"]
+                                     if not v["resolved"]],
             "not_determined": undetermined, "calibrated_case": fitted}
 
 
@@ -253,8 +290,12 @@ class CalibrationResult(Result):
         blocks = [Paragraph(f"{self.prior.name}: {len(result['parameters'])} parameters fitted to "
                             f"{len(result['features'])} features from {_count(len(self.records), 'signal record')} and "
                             f"{_count(self.surfaces, 'surface')}; χ²/dof = {result['chi2_per_dof']:.3g}, condition number "
-                            f"{result['condition_number']:.3g}. Not determined by the data: "
-                            f"{', '.join(result['not_determined'])}."),
+                            f"{result['condition_number']:.3g}"
+                            + (f"; the uncertainties are widened ×{result['uncertainty_scale']:.3g} (the Birge ratio "
+                               "√(χ²/dof))" if result.get("uncertainty_scale", 1) > 1 else "")
+                            + f". Not determined by the data: {', '.join(result['not_determined'])}."),
+                  *(Paragraph(f"Not used: {v['note']} ({', '.join(f'{c:.6g}' for c in v['candidates_Hz'])} Hz).")
+                    for v in result.get("ambiguous_vibrations", [])),
                   Heading("Parameters"),
                   Table(["parameter", "prior", "fitted", "standard uncertainty", "unit"],
                         [[n, p["prior"], p["fitted"], p["standard_uncertainty"], p["unit"]]

@@ -50,6 +50,13 @@ LIGHTEST = 0.01  # a singular value this far above the noise floor's median is s
 # channel: the pencil's and the fit's resolution is about 1/T.
 CLOSE_PAIR_CYCLES = 2.0
 DEGENERATE = 1e-6  # the case's modes closer than this share of their frequency are one
+WINDOW_DROP = 3  # the surface route's window spread: records shortened by up to 3 contacts at each end
+PLAUSIBLE = 0.15  # the surface route looks for a prior's mode within ±15 % of its frequency
+AGREE = 3.0  # a vibration's candidate agrees across speeds within 3σ
+# On noise-free cuts the contact-bottom record's departures from damped exponentials (the
+# forced response, the arc's minimum) fit as components at 1-5 % of the strongest alias,
+# which agree across speeds at false frequencies as often as not.
+WEAKEST = 0.1
 
 
 def _stride(dt: float, highest_Hz: float) -> int:
@@ -89,7 +96,8 @@ def modes_with_uncertainty(signal: np.ndarray, dt: float, order: int | None = No
     spread, so intervals around it would not cover the truth."""
     y = np.asarray(signal)
     real = not np.iscomplexobj(y)
-    order = order or model_order(y)
+    # at most one mode per 8 samples: 4 parameters each, and twice as many samples as parameters
+    order = order or min(model_order(y), max(1, len(y) // 8))
     modes = [m for m in matrix_pencil(y, dt, order, truncated=True)
              if (not real or m.frequency_Hz > 0) and -LIGHTEST < m.damping_ratio < 1]
     if not modes:
@@ -205,65 +213,173 @@ def mark_close_pairs(mode: dict, whirl: dict, reference: dict[str, float], durat
                     "separate them; its frequency and damping are their blend: read the whirl pair"}
 
 
+def _surface_aliases(heights: np.ndarray, srf: float, backwards: bool | None = None):
+    """The record's modes below the Nyquist frequency, read in contact order or reversed.
+    The feed may run against the contact order (up-cutting): unless told, the record is
+    read the way its strongest mode decays. Returns (modes, backwards)."""
+    def read(reverse):
+        y = heights[::-1] if reverse else heights
+        return modes_with_uncertainty(y - y.mean(), 1 / srf)
+    if backwards is None:
+        found, reverse = read(False), read(True)
+        backwards = bool(reverse and (not found or reverse[0]["amplitude"] > found[0]["amplitude"]))
+        modes = reverse if backwards else found
+    else:
+        modes = read(backwards)
+    return [m for m in modes if 0 < m["frequency_Hz"] < srf / 2], backwards
+
+
 def identify_surface(surface, feed_per_rev: float, speed_rpm: float) -> dict:
     """The aliased vibrations of a raster-milled surface: its contact-bottom record's modes
-    at the SRF, and the candidate vibrations n·SRF ± f_a of each."""
+    at the SRF, and the candidate vibrations n·SRF ± f_a of each.
+
+    A record of N contacts is short (40-50 on a 0.6 mm patch), and the bottoms are not
+    exactly a sum of damped exponentials (the forced response, the arc's minimum), so the
+    fit's white-noise covariance alone understates the error. Each alias's uncertainty adds
+    in quadrature the spread of its estimates from the shorter records that drop up to
+    WINDOW_DROP contacts at either end (the fit's sensitivity to the window): over 160 seeded
+    cuts 92.8 % of the true tilt aliases lie within ±1.96σ, 90.0 % within the fit's alone.
+    An alias within 2/T of 0 or of the Nyquist frequency SRF/2 cannot be told from its
+    mirror image (the same band as a channel's close pairs), and one weaker than WEAKEST of
+    the strongest is the record's model error: both are marked unresolved and not unaliased."""
     from surface.spectra import contact_bottoms
 
     heights = contact_bottoms(surface, feed_per_rev)
     srf = speed_rpm / 60
     if len(heights) < 12:
         raise CaseError(f"surface: {len(heights)} contacts along the feed; the surface route needs >= 12")
-    # The feed may run against the contact order (up-cutting): read the record the way
-    # its strongest mode decays.
-    found = modes_with_uncertainty(heights - heights.mean(), 1 / srf)
-    backwards = modes_with_uncertainty(heights[::-1] - heights.mean(), 1 / srf)
-    if backwards and (not found or backwards[0]["amplitude"] > found[0]["amplitude"]):
-        found = backwards
+    found, backwards = _surface_aliases(heights, srf)
+    windows = [_surface_aliases(heights[a:len(heights) - b], srf, backwards)[0]
+               for a in range(WINDOW_DROP + 1) for b in range(WINDOW_DROP + 1) if a + b]
+    band = CLOSE_PAIR_CYCLES * srf / len(heights)
+    aliases = []
+    for mode in found:
+        f = mode["frequency_Hz"]
+        nearest = [min(w, key=lambda m: abs(m["frequency_Hz"] - f)) for w in windows if w]
+        spread_f = float(np.std([m["frequency_Hz"] for m in nearest])) if nearest else math.inf
+        spread_d = float(np.std([m["decay_rate_per_s"] for m in nearest])) if nearest else math.inf
+        alias = {**mode, "frequency_fit_std_Hz": mode["frequency_std_Hz"], "frequency_window_spread_Hz": spread_f,
+                 "frequency_std_Hz": math.hypot(mode["frequency_std_Hz"], spread_f),
+                 "decay_rate_std_per_s": math.hypot(mode["decay_rate_std_per_s"], spread_d), "resolved": True}
+        if mode["amplitude"] < WEAKEST * max(m["amplitude"] for m in found):
+            alias.update(resolved=False, note=f"below {WEAKEST:.0%} of the strongest alias: within the record's "
+                                              "model error")
+        elif min(f, srf / 2 - f) < band:
+            alias.update(resolved=False, note=f"within {band:.3g} Hz (2/T of this {len(heights)}-contact record) "
+                                              "of 0 or SRF/2: not told from its mirror image")
+        aliases.append(alias)
     return {"kind": "surface", "speed_rpm": speed_rpm, "contacts": int(len(heights)),
-            "aliases": [m for m in found if 0 < m["frequency_Hz"] < srf / 2]}
+            "read_backwards": backwards, "aliases": aliases}
 
 
-def unalias(surfaces: list[dict], near_Hz: list[float], window: float = 0.15) -> list[dict]:
-    """The vibrations behind aliases seen at two or more speeds: for each alias at the first
-    speed, the candidate n·SRF ± f_a (within `window` of a mode in near_Hz) whose nearest
-    candidates at every other speed agree best. Returns, per resolved vibration, its
-    frequency at each speed with the alias's standard uncertainty and the agreement."""
+def unalias(surfaces: list[dict], model_Hz, window: float = PLAUSIBLE) -> list[dict]:
+    """The vibrations behind aliases seen at two or more speeds.
+
+    Each resolved alias at each speed has candidates f = n·SRF ± f_a near each of the
+    prior's modes (within `window`: the plausible range of a prior, ±15 % in frequency is
+    about −28..+32 % in stiffness). A candidate's agreement is the χ over the other speeds of
+    its nearest candidate's offset, after the model's own change of that mode between the
+    speeds (the gyroscopic split moves a tilt mode by ~0.1 Hz per 400 rpm, several σ), in
+    the aliases' standard uncertainties. The agreement decides, not the prior's distance:
+    a vibration is resolved where exactly one candidate frequency agrees within AGREE σ;
+    where two or more do, the speeds cannot fix its alias order, and it is reported as
+    ambiguous with its candidates (a third speed decides). A speed whose aliases are all
+    unresolved drops out. `model_Hz(speed)` gives the
+    prior's mode frequencies {name: Hz} at a speed."""
     if len({s["speed_rpm"] for s in surfaces}) < 2:
         raise CaseError("calibrate --surface: aliases resolve only with surfaces cut at two or more speeds")
+    model = {s["speed_rpm"]: model_Hz(s["speed_rpm"]) for s in surfaces}
 
     def candidates(alias: dict, speed: float):
         srf = speed / 60
-        for mode in near_Hz:
+        for name, mode in model[speed].items():
             for n in range(math.floor(mode * (1 - window) / srf), math.ceil(mode * (1 + window) / srf) + 1):
                 for f in (n * srf + alias["frequency_Hz"], n * srf - alias["frequency_Hz"]):
                     if abs(f - mode) <= window * mode:
-                        yield f
+                        yield name, f
 
-    first, others = surfaces[0], surfaces[1:]
-    resolved = []
-    for alias in first["aliases"]:
-        best = None
-        for f in set(candidates(alias, first["speed_rpm"])):
-            partners = []
-            for other in others:
-                pool = [(abs(g - f), g, a) for a in other["aliases"] for g in candidates(a, other["speed_rpm"])]
-                if not pool:
-                    break
-                partners.append(min(pool, key=lambda p: p[0]))
-            if len(partners) == len(others):
-                spread = max(p[0] for p in partners)
-                if best is None or spread < best[0]:
-                    best = (spread, f, partners)
-        if best is None:
-            continue
-        spread, f, partners = best
-        at = [(first, f, alias)] + [(o, g, a) for o, (_, g, a) in zip(others, partners)]
-        resolved.append({"agreement_Hz": spread, "at_speeds": [
-            {"speed_rpm": s["speed_rpm"], "frequency_Hz": g, "frequency_std_Hz": a["frequency_std_Hz"],
-             "damping_ratio": a["decay_rate_per_s"] / (2 * math.pi * g),
-             "damping_ratio_std": a["decay_rate_std_per_s"] / (2 * math.pi * g)} for s, g, a in at]})
-    return resolved
+    def usable(surface):
+        return [a for a in surface["aliases"] if a.get("resolved", True)]
+
+    seen = [s for s in surfaces if usable(s)]
+    if len(seen) < 2:
+        return []
+    vibrations, used = [], set()
+    # every speed anchors in turn, so that a speed whose aliases all sit at 0 or SRF/2
+    # (unresolved) drops out instead of stopping the others
+    for k, anchor in enumerate(seen):
+        for alias in usable(anchor):
+            if id(alias) not in used:
+                vibration = _agreement(alias, anchor, seen[:k] + seen[k + 1:], candidates, model, usable)
+                if vibration:
+                    vibrations.append(vibration)
+                    used.update(id(a) for a in vibration.pop("aliases"))
+    ambiguous = [v for v in vibrations if not v["resolved"]]
+    if ambiguous:
+        rpm = third_speed_rpm([v["candidates_Hz"] for v in ambiguous], [s["speed_rpm"] for s in surfaces],
+                              min(s["contacts"] for s in surfaces))
+        for v in ambiguous:
+            v["third_speed_rpm"] = rpm
+            v["note"] += f" (at {rpm:g} rpm its candidates' aliases stand furthest apart)"
+    return sorted(vibrations, key=lambda v: v["at_speeds"][0]["frequency_Hz"])
+
+
+def third_speed_rpm(candidates_Hz: list[list[float]], speeds_rpm: list[float], contacts: int) -> float:
+    """The speed (whole rpm, within ±10 % of the speeds cut) at which every ambiguous
+    vibration's candidate frequencies alias furthest apart: the least separation between
+    two candidates' aliases, or twice an alias's distance from 0 and SRF/2 (its mirror
+    image), beyond the 2/T a record of `contacts` resolves, is largest."""
+    rpm = np.arange(math.floor(0.9 * min(speeds_rpm)), math.ceil(1.1 * max(speeds_rpm)) + 1, dtype=float)
+    rpm = rpm[~np.isin(rpm, speeds_rpm)]
+    srf = rpm[:, None] / 60
+    worst = np.full(len(rpm), np.inf)
+    for candidates in candidates_Hz:
+        c = np.asarray(candidates)[None, :]
+        alias = np.abs(c - np.round(c / srf) * srf)
+        edge = 2 * np.minimum(alias, srf / 2 - alias).min(axis=1)
+        apart = np.abs(alias[:, :, None] - alias[:, None, :])
+        apart[:, np.arange(c.size), np.arange(c.size)] = np.inf
+        worst = np.minimum(worst, np.minimum(edge, apart.min(axis=(1, 2))) - CLOSE_PAIR_CYCLES * srf[:, 0] / contacts)
+    return float(rpm[np.argmax(worst)])
+
+
+def _agreement(alias: dict, anchor: dict, others: list[dict], candidates, model: dict, usable) -> dict | None:
+    """The vibration behind one alias: its candidate frequencies' χ of agreement with the
+    other speeds' (see unalias); None when no candidate agrees within AGREE σ."""
+    agreeing = []
+    for name, f in set(candidates(alias, anchor["speed_rpm"])):
+        chi2, at = 0.0, [(anchor["speed_rpm"], f, alias)]
+        for other in others:
+            shift = model[other["speed_rpm"]][name] - model[anchor["speed_rpm"]][name]
+            pool = [(((g - f - shift) / math.hypot(alias["frequency_std_Hz"], a["frequency_std_Hz"])) ** 2, g, a)
+                    for a in usable(other) for n, g in candidates(a, other["speed_rpm"]) if n == name]
+            if not pool:
+                break
+            z2, g, a = min(pool, key=lambda p: p[0])
+            chi2 += z2
+            at.append((other["speed_rpm"], g, a))
+        else:
+            agreeing.append((math.sqrt(chi2 / len(others)), f, at))
+    agreeing = [c for c in agreeing if c[0] <= AGREE]
+    if not agreeing:
+        return None
+    z, f, at = min(agreeing, key=lambda c: c[0])
+    at.sort(key=lambda p: p[0])
+    vibration = {"agreement_sigma": z, "agreement_Hz": max(abs(g - f) for _, g, _ in at), "aliases": [a for *_, a in at],
+                 "at_speeds": [{"speed_rpm": speed, "frequency_Hz": g, "frequency_std_Hz": a["frequency_std_Hz"],
+                                "damping_ratio": a["decay_rate_per_s"] / (2 * math.pi * g),
+                                "damping_ratio_std": a["decay_rate_std_per_s"] / (2 * math.pi * g)}
+                               for speed, g, a in at]}
+    # one vibration near two prior modes (the tilt pair) is one candidate frequency
+    rivals = sorted({round(g, 6) for _, g, _ in agreeing if abs(g - f) > AGREE * alias["frequency_std_Hz"]})
+    if rivals:
+        vibration.update(resolved=False, candidates_Hz=sorted([round(f, 6), *rivals]),
+                         note=f"the alias {alias['frequency_Hz']:.4g} Hz at {anchor['speed_rpm']:g} rpm agrees across the "
+                              f"speeds within {AGREE:g}σ at {len(rivals) + 1} frequencies: its alias order is ambiguous; "
+                              "a surface cut at a third speed decides")
+    else:
+        vibration["resolved"] = True
+    return vibration
 
 
 def identify_surfaces(surfaces: list, speeds_rpm: list[float], case: Case) -> dict:
@@ -274,5 +390,7 @@ def identify_surfaces(surfaces: list, speeds_rpm: list[float], case: Case) -> di
                         f"milling); the case's process is {case.process.kind!r}")
     aliases = [identify_surface(s, case.with_(process__speed_rpm=rpm).process.feed_per_rev, rpm)
                for s, rpm in zip(surfaces, speeds_rpm)]
-    modes = [f for f, _ in classify_modes(exact_rotor(case)).values()]
-    return {"kind": "surfaces", "aliases": aliases, "vibrations": unalias(aliases, modes)}
+
+    def model_Hz(rpm):
+        return {m: f for m, (f, _) in classify_modes(exact_rotor(case, rpm)).items()}
+    return {"kind": "surfaces", "aliases": aliases, "vibrations": unalias(aliases, model_Hz)}
