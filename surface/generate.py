@@ -13,6 +13,7 @@ from surface.raster import raster_heightmap, raster_run_overrides
 from surface.turning import turning_heightmap, turning_run_overrides
 from twin.case import CASE_CHECKS, Case, Patch, load_case_like
 from twin.errors import CaseError
+from twin.line_cycle import line_plan
 from twin.process import owner
 from twin.trajectory import Trajectory
 
@@ -40,7 +41,12 @@ def patch_case(case: Case, patch: Patch) -> Case:
 
 
 def plan_patches(case: Case) -> None:
-    """CaseError naming the patch if the run that cuts any [surface] patch is invalid."""
+    """CaseError naming the patch if the run that cuts any [surface] patch is invalid.
+    A line cycle's patch runs through whole line cycles (minutes of cut): predict, sweep and
+    optimize evaluate it by the pulse map without that run, so only `run` (its preflight)
+    and `cut` refuse one too long to simulate."""
+    if line_plan(case) is not None:
+        return
     for patch in case.surface.patches:
         patch_case(case, patch)
 

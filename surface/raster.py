@@ -8,8 +8,9 @@ its ideal path, so the ~100 µm the tip travels per time step does not blur the 
 
 Horizontal: feed along y (pitch f, arc cusps), raster lines stepped along z (pitch s_r,
 nose cusps). Vertical: feed along z (nose cusps), lines stepped along y (arc cusps).
-Consecutive raster lines take consecutive blocks of contacts of the one trajectory; the
-shift length offsets each line's contacts along the feed (see _directions for up/down).
+Consecutive raster lines take consecutive blocks of contacts of the one trajectory (with a
+line cycle, the revolutions twin.line_cycle gives them); the shift length offsets each
+line's contacts along the feed (see _directions for up/down).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ import numpy as np
 from surface.heightmap import Heightmap, SurfaceError, both_ways, grid, lower_outward, parabolic_floor
 from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, half_chord, nearby_passes
 from twin.case import Case, Patch, RasterMilling
+from twin.errors import CaseError
+from twin.line_cycle import line_plan
 from twin.trajectory import Trajectory, dof_trajectory
 
 
@@ -39,6 +42,18 @@ class RasterLayout:
     centre_line: int
     feed_reach: int  # contacts each side whose cut can reach a point
     line_reach: int  # lines each side whose cut can reach a point
+    # With a line cycle the contacts sit where the line's geometry puts them (twin.line_cycle),
+    # and the patch centre lies this far (along the feed axis) from contact centre_k's bottom.
+    feed_offset: float = 0.0
+
+    def revolutions(self, case: Case, count: int) -> np.ndarray:
+        """The revolution of each of the first `count` contacts in cutting order (line by
+        line): back to back the contact index itself, else the line cycle's."""
+        contacts = np.arange(count)
+        plan = line_plan(case)
+        if plan is None:
+            return contacts
+        return plan.revolution(*np.divmod(contacts, self.contacts_per_line))
 
 
 def _pitches(p: RasterMilling) -> tuple[float, float, float, float]:
@@ -61,18 +76,45 @@ def layout(case: Case, patch: Patch) -> RasterLayout:
     feed_reach = half_chord(feed_radius, p.depth)
     line_reach = half_chord(line_radius, p.depth)
     half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
-    centre_k = math.ceil((half_feed + patch.lead_in_mm * 1e-3 + feed_reach) / feed_pitch)
-    per_line = centre_k + math.ceil((half_feed + feed_reach) / feed_pitch) + 1
     centre_line = math.ceil((half_cross + patch.cross_lead_in_mm * 1e-3 + line_reach) / line_pitch)
     lines = centre_line + math.ceil((half_cross + line_reach) / line_pitch) + 1
-    return RasterLayout(per_line, lines, centre_k, centre_line,
-                        math.ceil(feed_reach / feed_pitch) + 1, math.ceil(line_reach / line_pitch) + 1)
+    reaches = (math.ceil(feed_reach / feed_pitch) + 1, math.ceil(line_reach / line_pitch) + 1)
+    plan = line_plan(case)
+    if plan is None:
+        centre_k = math.ceil((half_feed + patch.lead_in_mm * 1e-3 + feed_reach) / feed_pitch)
+        per_line = centre_k + math.ceil((half_feed + feed_reach) / feed_pitch) + 1
+        return RasterLayout(per_line, lines, centre_k, centre_line, *reaches)
+    centre = patch.lead_in_mm * 1e-3 + half_feed  # from the workpiece edge along the line
+    if centre + half_feed > p.line_cycle.line_length:
+        raise CaseError(f"surface.patches[{patch.name}]: lead_in_mm + feed_mm = {(centre + half_feed) * 1e3:.6g} "
+                        f"reaches past process.line_cycle.line_length_mm = {p.line_cycle.line_length_mm:g}")
+    centre_k = round((centre - plan.first_bottom) / feed_pitch)
+    offset = centre - plan.first_bottom - centre_k * feed_pitch
+    per_line = min(plan.contacts, centre_k + math.ceil((half_feed + feed_reach + abs(offset)) / feed_pitch) + 1)
+    return RasterLayout(per_line, lines, centre_k, centre_line, *reaches,
+                        feed_offset=-_directions(p)[0] * offset)
+
+
+def patch_contacts(case: Case, patch: Patch) -> tuple[np.ndarray, float]:
+    """Which of the layout's contacts (cutting order) bottom out inside the patch, and when
+    the contact at the patch centre is cut, s after the first contact of the cut."""
+    p: RasterMilling = case.process
+    plan = layout(case, patch)
+    feed_pitch, _, line_pitch, _ = _pitches(p)
+    feed_sign, _ = _directions(p)
+    j, k = np.divmod(np.arange(plan.contacts_per_line * plan.lines), plan.contacts_per_line)
+    shift = np.mod((j - plan.centre_line) * p.shift_um * 1e-6, feed_pitch) + plan.feed_offset
+    along = (k - plan.centre_k) * feed_sign * feed_pitch + shift
+    across = (j - plan.centre_line) * line_pitch
+    inside = (np.abs(along) <= patch.feed_mm * 5e-4) & (np.abs(across) <= patch.cross_mm * 5e-4)
+    centre = plan.centre_line * plan.contacts_per_line + plan.centre_k
+    return inside, float(plan.revolutions(case, centre + 1)[-1] * 2 * math.pi / case.omega)
 
 
 def raster_run_overrides(case: Case, patch: Patch) -> dict:
     """Duration that gives every raster line of the patch its contacts."""
     plan = layout(case, patch)
-    revolutions = plan.contacts_per_line * plan.lines + 1
+    revolutions = int(plan.revolutions(case, plan.contacts_per_line * plan.lines)[-1]) + 2
     return {"simulation": {"duration_s": revolutions * 60 / case.process.speed_rpm}}
 
 
@@ -89,17 +131,18 @@ def _directions(p: RasterMilling) -> tuple[float, float]:
     return -1.0, (1.0 if up else -1.0)
 
 
-def contact_times(case: Case, count: int) -> np.ndarray:
-    """When the tip bottoms out (θ = π), contact by contact."""
-    return (math.pi + 2 * math.pi * np.arange(count)) / case.omega
+def contact_times(case: Case, plan: RasterLayout) -> np.ndarray:
+    """When the tip bottoms out (θ = π), contact by contact, for every contact of the plan."""
+    return (math.pi + 2 * math.pi * plan.revolutions(case, plan.contacts_per_line * plan.lines)) / case.omega
 
 
-def contact_vibration(case: Case, traj: Trajectory, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Tip vibration δ (tip minus its undisturbed path) and its rate at the first `count`
-    arc bottoms, (count, 3) each, from the four samples around each bottom.
+def contact_vibration(case: Case, traj: Trajectory, plan: RasterLayout) -> tuple[np.ndarray, np.ndarray]:
+    """Tip vibration δ (tip minus its undisturbed path) and its rate at the plan's arc
+    bottoms, (count, 3) each, from the four samples around each bottom.
 
     Over one contact (~τ) the vibration is a straight line in time to ~1e-3 of itself."""
-    bottoms = contact_times(case, count)
+    bottoms = contact_times(case, plan)
+    count = len(bottoms)
     t = traj.t_s
     if bottoms[-1] + case.process.contact_time > t[-1]:
         raise SurfaceError(
@@ -119,8 +162,7 @@ def contact_vibration(case: Case, traj: Trajectory, count: int) -> tuple[np.ndar
 
 
 def raster_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
-    plan = layout(case, patch)
-    surface = raster_surface(case, patch, *contact_vibration(case, traj, plan.contacts_per_line * plan.lines))
+    surface = raster_surface(case, patch, *contact_vibration(case, traj, layout(case, patch)))
     return Heightmap(surface.x_m, surface.y_m, surface.z_m, {**surface.meta, "engine": traj.meta.get("engine")},
                      surface.sampler)
 
@@ -160,7 +202,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         line_centre = np.round(cross / (line_sign * line_pitch)) + first
         j = np.clip(line_centre + line_step, 0, plan.lines - 1)
         line_offset = (j - first) * line_sign * line_pitch
-        shift = np.mod((j - first) * p.shift_um * 1e-6, feed_pitch)
+        shift = np.mod((j - first) * p.shift_um * 1e-6, feed_pitch) + plan.feed_offset
         k_centre = np.round((feed - shift) / (feed_sign * feed_pitch)) + centre_k
         return j, shift, k_centre, cross - line_offset
 

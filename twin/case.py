@@ -23,7 +23,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from twin.errors import CaseError
 from twin.units import rpm_to_rad_per_s
 
-PRESETS = ("updt", "uprm")
+PRESETS = ("updt", "uprm", "uprm-t63")
 
 # The stiffness of an aerostatic film is speed-independent only below ~10 000 rpm
 # (thesis assumption 1); beyond that the linear model this twin is validated against
@@ -399,8 +399,35 @@ class Turning(_Section):
         return self.feed_per_rev
 
 
+class LineCycle(_Section):
+    """The raster line cycle as the machine cuts it (SPEC §13): each line runs the length of
+    the workpiece along the feed, entering and leaving it with partial chips; the tool then
+    steps over and the slides return to the line start out of the cut, and the next line
+    enters. Unidirectional: every line is cut the same way. The defaults are assumptions
+    for a 10 mm copper test piece on a Freeform 705G-class machine (the thesis gives no
+    line length or return speed): a return at 1000 mm/min and 0.2 s for the step-over and
+    the slides' reversals, so a line cycle leaves the rotor ~0.8 s without a pulse."""
+
+    line_length_mm: Span(1e-3, 1e4) = 10.0
+    return_speed_mm_per_min: Span(1e-3, 1e6) = 1000.0
+    step_over_s: Span(0, 1e4) = 0.2
+    strategy: Literal["unidirectional"] = "unidirectional"
+
+    @property
+    def line_length(self) -> float:
+        return self.line_length_mm * 1e-3
+
+    @property
+    def out_of_cut_s(self) -> float:
+        """The return stroke and the step-over: the time between leaving one line and
+        entering the next."""
+        return self.line_length_mm / self.return_speed_mm_per_min * 60 + self.step_over_s
+
+
 class RasterMilling(_Section):
-    """UPRM raster fly-cutting: tool on the rotor at swing radius d1, workpiece on slides."""
+    """UPRM raster fly-cutting: tool on the rotor at swing radius d1, workpiece on slides.
+    Without `line_cycle` the raster lines follow each other back to back (one full contact
+    every revolution, no line ends, the thesis's idealisation)."""
 
     kind: Literal["raster_milling"]
     speed_rpm: Span(1, MAX_SPEED_RPM)
@@ -414,9 +441,13 @@ class RasterMilling(_Section):
     strategy: Literal["horizontal", "vertical"] = "horizontal"
     direction: Literal["up", "down"] = "up"
     shift_um: Span(0, 1e4) = 0.0
+    line_cycle: LineCycle | None = None
 
     @model_validator(mode="after")
     def _geometry(self) -> "RasterMilling":
+        if self.line_cycle is not None and self.strategy != "horizontal":
+            raise ValueError("process.line_cycle: modelled for strategy = 'horizontal' (the arc enters and leaves "
+                             f"the part along the feed); got strategy = {self.strategy!r}")
         if (self.feed_um_per_rev is None) == (self.feed_mm_per_min is None):
             raise ValueError(
                 "process: give exactly one of feed_um_per_rev or feed_mm_per_min "
@@ -550,12 +581,20 @@ class SurfaceSettings(_Section):
     # the STL's height exaggeration (mm laterally); default a 1-2-5 factor for ~5 % relief
     stl_vertical_exaggeration: Span(1.0, 1e9) | None = None
     patches: list[Patch] = []
+    # The patch predict, sweep and optimize evaluate (a name from `patches`, or `--patch`);
+    # unset: their built-in window at the start of the cut (twin.prediction.PREDICTION_PATCH).
+    evaluate_patch: str | None = None
 
     @model_validator(mode="after")
     def _unique(self) -> "SurfaceSettings":
         names = [p.name for p in self.patches]
         if len(set(names)) != len(names):
             raise ValueError(f"surface.patches: names must be unique (got {names})")
+        if self.evaluate_patch is not None and self.evaluate_patch not in names:
+            hint = difflib.get_close_matches(self.evaluate_patch, names, n=1)
+            raise ValueError(f"surface.evaluate_patch = {self.evaluate_patch!r}: must name one of surface.patches "
+                             f"({', '.join(names) or 'none defined'})"
+                             + (f"; did you mean {hint[0]!r}?" if hint else ""))
         return self
 
 
@@ -663,7 +702,8 @@ class Case(_Section):
     # --- the Python API ---------------------------------------------------------------
     @classmethod
     def preset(cls, name: str) -> "Case":
-        """A built-in case: 'updt' (Optoform 30, face turning) or 'uprm' (705G, raster milling)."""
+        """A built-in case: 'updt' (Optoform 30, face turning), 'uprm' (705G, raster milling, the Table
+        4.6 cut back to back) or 'uprm-t63' (the Table 6.3 cut with its line cycle)."""
         if name not in PRESETS:
             raise CaseError(f"preset {name!r}: must be one of {', '.join(PRESETS)}")
         return load_case(name)

@@ -137,8 +137,12 @@ def _parse_set(assignments: tuple[str, ...]) -> dict:
     return overrides
 
 
-def _load(case: str, assignments: tuple[str, ...], **simulation) -> Case:
+def _load(case: str, assignments: tuple[str, ...], patch_name: str | None = None, **simulation) -> Case:
     overrides = _parse_set(assignments)
+    if patch_name is not None:
+        if not isinstance(overrides.get("surface", {}), dict):
+            raise CaseError("--set surface=...: surface is a table")
+        overrides["surface"] = {**overrides.get("surface", {}), "evaluate_patch": patch_name}
     extra = {k: v for k, v in simulation.items() if v is not None}
     if extra:
         if not isinstance(overrides.get("simulation", {}), dict):
@@ -393,6 +397,9 @@ WORKERS_OPTION = click.option("--workers", type=click.IntRange(1, 256), default=
                               help="Local worker processes [default: every core for --engine twin, 1 otherwise].")
 SCHEDULER_OPTION = click.option("--scheduler", default=None,
                                 help="Dask distributed scheduler address (tcp://host:8786) to run on.")
+PATCH_OPTION = click.option("--patch", "patch_name", default=None, metavar="NAME",
+                            help="Evaluate the case's [[surface.patches]] NAME (its size, lead-ins and place in the "
+                                 "cut) instead of the built-in window at the start of the cut.")
 FRESH_OPTION = click.option("--fresh", is_flag=True,
                             help="Discard rows already in --out (another case or options) and start over.")
 
@@ -420,10 +427,11 @@ def _client(scheduler: str | None):
 @click.option("--pile-up-raster-nm", type=click.FloatRange(0, 1000), default=0.0,
               help="Thesis 'modified' prediction: 12–15 nm.")
 @click.option("--swelling-nm", type=click.FloatRange(0, 1000), default=0.0, help="Thesis 'modified' prediction: ~20 nm.")
+@PATCH_OPTION
 @FRESH_OPTION
 @_reporting
 def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
-          pile_up_raster_nm, swelling_nm, fresh, quiet, as_json) -> None:
+          pile_up_raster_nm, swelling_nm, patch_name, fresh, quiet, as_json) -> None:
     """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
 
     A point the models cannot compute gets a row whose `error` says why; the sweep goes on.
@@ -436,7 +444,7 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
     from twin.prediction import MaterialOffsets
     from twin.sweeps import SweepResult, run_sweep
 
-    case = _load(case_name, assignments)
+    case = _load(case_name, assignments, patch_name)
     speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [case.process.speed_rpm]
     depth_list = _number_list(depths_um, "--depths-um", 0, 1e4) if depths_um else [case.process.depth_um]
     offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
@@ -473,10 +481,11 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 @click.option("--calibration", "calibration_file", type=click.Path(path_type=Path), default=None,
               help="A calibration.json: optimise across its parameters' uncertainties (CASE: its calibrated.toml).")
+@PATCH_OPTION
 @FRESH_OPTION
 @_reporting
 def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments,
-             calibration_file, fresh, quiet, as_json) -> None:
+             calibration_file, patch_name, fresh, quiet, as_json) -> None:
     """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.
 
     With --calibration or an [uncertainty] section in CASE, also the robust recommendation:
@@ -491,7 +500,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     from twin.case import MAX_SPEED_RPM
     from twin.optimization import optimize as run_optimize, sweep_points
 
-    case = _load(case_name, assignments)
+    case = _load(case_name, assignments, patch_name)
     calibration = None
     if calibration_file is not None:
         try:

@@ -23,6 +23,7 @@ import numpy as np
 from twin.case import Case, RasterMilling
 from twin.errors import CaseError
 from twin.kinematics import nominal_com, nominal_spin_angle
+from twin.line_cycle import line_plan
 from twin.process import owner
 
 # The chip-area model's default specific forces are the thesis's forces over the chip of
@@ -96,13 +97,20 @@ def contact_windows(case: Case, t_end: float) -> np.ndarray:
     """(k, 2) start/end times of the fly-cutter's contacts up to t_end.
 
     Contact while the tip angle is within the half angle w of π (the tip nearest the
-    workpiece plane x = −(d1 − d0))."""
+    workpiece plane x = −(d1 − d0)); with a line cycle (twin.line_cycle) only in the
+    revolutions that cut a line, and only while the tip is over the workpiece."""
     process: RasterMilling = case.process
     w = process.contact_half_angle
     phi_end = float(nominal_spin_angle(case, np.array([t_end]))[0])
     revolutions = np.arange(0, math.floor((phi_end - math.pi + w) / (2 * math.pi)) + 1)
-    angles = np.column_stack([math.pi - w + 2 * math.pi * revolutions,
-                              math.pi + w + 2 * math.pi * revolutions])
+    plan = line_plan(case)
+    if plan is None:
+        angles = np.column_stack([math.pi - w + 2 * math.pi * revolutions,
+                                  math.pi + w + 2 * math.pi * revolutions])
+    else:  # the line cycle's contacts only, partial chips at the line ends
+        mask, windows = plan.in_cut(revolutions)
+        angles = math.pi + 2 * math.pi * revolutions[mask][:, None] + case.omega * windows
+        angles = angles[angles[:, 1] > angles[:, 0]]
     return _invert_spin_angle(case, angles, t_end)
 
 

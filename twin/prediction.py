@@ -22,13 +22,14 @@ from scipy.linalg import expm
 
 from surface.generate import heightmap, patch_case
 from surface.metrics import roughness_nm
-from surface.raster import contact_times, contact_vibration, layout, raster_surface
+from surface.raster import contact_times, contact_vibration, layout, patch_contacts, raster_surface
 from twin.analytic import thesis
 from twin.analytic.exact import exact_rotor
 from twin.analytic.linear import LinearRotor
 from twin.case import Case, Patch, load_case_like
 from twin.engines import ENGINES, engine as run_engine
 from twin.forces import mean_magnitudes_N
+from twin.line_cycle import line_plan
 from twin.process import owner
 from twin.results import Result
 from twin.units import DOF, DOF_TABLE
@@ -68,7 +69,11 @@ class Prediction(Result):
     start: str
     roughness: dict
     vibration_at_contact: dict  # per DOF, nm or µrad: peak |q| at the contacts
-    normal_at_contact_nm: float  # peak surface-normal tool-tip displacement at contact
+    normal_at_contact_nm: float  # peak |surface-normal tool-tip displacement| over the whole cut
+    patch: str = PREDICTION_PATCH["raster_milling"].name
+    patch_time_s: float | None = None  # when the patch centre is cut, from the cut's start
+    # the normal displacement at the patch's own contacts: mean, min, max
+    normal_at_patch_nm: dict | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -79,16 +84,23 @@ class Prediction(Result):
 
     def headline(self):
         r = self.roughness
+        at_patch = self.normal_at_patch_nm or {}
         return [("engine", self.engine), ("speed (rpm)", self.speed_rpm), ("depth of cut (µm)", self.depth_um),
-                ("St (nm)", r["St_nm"]), ("Sa (nm)", r["Sa_nm"]), ("normal vibration at contact (nm)",
-                                                                self.normal_at_contact_nm)]
+                ("patch", f"{self.patch}, cut {self.patch_time_s:.4g} s into the cut"),
+                ("St (nm)", r["St_nm"]), ("Sa (nm)", r["Sa_nm"]),
+                ("normal offset at the patch's contacts (nm)",
+                 f"{at_patch.get('mean', math.nan):.4g} (range {at_patch.get('min', math.nan):.4g} to "
+                 f"{at_patch.get('max', math.nan):.4g})"),
+                ("peak normal vibration over the whole cut (nm)", self.normal_at_contact_nm)]
 
     def row(self) -> dict:
         modified = {k: v for k, v in self.roughness.items() if k.endswith("_modified_nm")}
         return {"speed_rpm": self.speed_rpm, "depth_um": self.depth_um, "engine": self.engine,
                 "start": self.start, **{k: self.roughness[k] for k in ROW_ROUGHNESS}, **modified,
                 "normal_at_contact_nm": self.normal_at_contact_nm,
-                **{f"peak_{dof}_{DOF[dof].unit}": v for dof, v in self.vibration_at_contact.items()}}
+                **{f"peak_{dof}_{DOF[dof].unit}": v for dof, v in self.vibration_at_contact.items()},
+                "patch": self.patch, "patch_time_s": self.patch_time_s,
+                **{f"normal_at_patch_{k}_nm": v for k, v in (self.normal_at_patch_nm or {}).items()}}
 
 
 def tip_jacobian(case: Case) -> np.ndarray:
@@ -133,6 +145,77 @@ def contact_states(case: Case, engine: Engine, count: int) -> np.ndarray:
     return states
 
 
+def line_cycle_states(case: Case, engine: Engine, revolutions: np.ndarray) -> np.ndarray:
+    """(len(revolutions), 10) states at the arc bottoms of the given revolutions under the
+    line cycle's pulse train (twin.line_cycle), exactly: each bottom-to-bottom revolution
+    is free flight and held-force stretches where its contacts' windows lie, composed from
+    matrix exponentials (one set per distinct window pattern). From rest, or from the
+    periodic line-cycle steady state x* = (I − Φ)⁻¹g of the map over one cycle (SPEC §13)."""
+    rotor, f = _pulse(case, engine)
+    a, b = rotor.state_matrix, rotor.input_matrix
+    size, period = len(a), 2 * math.pi / case.omega
+    plan = line_plan(case)
+    cycle = plan.cycle
+
+    def window(k):
+        """Line position k's contact window, bottom-relative times (None out of the cut)."""
+        return tuple(plan.windows_s[k]) if k < plan.contacts else None
+
+    def stretch(duration, forced):
+        phi = expm(a * duration)
+        return phi, (np.linalg.solve(a, (phi - np.eye(size)) @ b @ f) if forced else np.zeros(size))
+
+    def compose(pieces):
+        """x ↦ Mx + d over consecutive (duration, forced) pieces."""
+        m, d = np.eye(size), np.zeros(size)
+        for duration, forced in pieces:
+            if duration > 0:
+                phi, g = stretch(duration, forced)
+                m, d = phi @ m, phi @ d + g
+        return m, d
+
+    maps: dict = {}
+
+    def revolution_map(k):
+        """Bottom of line position k (0 … cycle − 1) to the next bottom: the rest of this
+        contact's window, free flight, the next contact's window up to its bottom."""
+        now, ahead = window(k), window((k + 1) % cycle)
+        if (now, ahead) not in maps:
+            pieces, done = [], 0.0
+            if now is not None and now[1] > 0:
+                lo = max(now[0], 0.0)
+                pieces += [(lo, False), (now[1] - lo, True)]
+                done = now[1]
+            if ahead is not None and ahead[0] < 0:
+                hi = min(ahead[1], 0.0)
+                pieces += [(period + ahead[0] - done, False), (hi - ahead[0], True), (-hi, False)]
+            else:
+                pieces.append((period - done, False))
+            maps[now, ahead] = compose(pieces)
+        return maps[now, ahead]
+
+    first = window(0)
+    start = compose([(min(first[1], 0.0) - first[0], True)])[1] if first[0] < 0 else np.zeros(size)
+    if case.simulation.start == "steady":
+        m, d = np.eye(size), np.zeros(size)
+        for k in range(cycle):
+            mk, dk = revolution_map(k)
+            m, d = mk @ m, mk @ d + dk
+        start = np.linalg.solve(np.eye(size) - m, d)
+    wanted = np.asarray(revolutions)
+    states = np.empty((len(wanted), size))
+    x = start
+    order = np.argsort(wanted)
+    r = 0
+    for i in order:
+        while r < wanted[i]:
+            mk, dk = revolution_map(r % cycle)
+            x = mk @ x + dk
+            r += 1
+        states[i] = x
+    return states
+
+
 def pulse_map_applies(case: Case) -> bool:
     """The contact-to-contact map holds for identical rectangular pulses on a rotor with no
     other input: constant or chip-area forces without fluctuation, and no static or couple unbalance."""
@@ -149,24 +232,29 @@ def _raster_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, 
         # Recorded or fluctuating forces and unbalance: integrate the whole cut instead.
         cut = patch_case(case, patch)
         traj = run_engine(engine)(cut)
-        at_bottom, rate = contact_vibration(cut, traj, count)
-        q = np.column_stack([np.interp(contact_times(case, count), traj.t_s, traj.dofs[:, i])
+        at_bottom, rate = contact_vibration(cut, traj, plan)
+        q = np.column_stack([np.interp(contact_times(case, plan), traj.t_s, traj.dofs[:, i])
                              for i in range(5)])
     else:
-        states = contact_states(case, engine, count)
+        states = (contact_states(case, engine, count) if line_plan(case) is None
+                  else line_cycle_states(case, engine, plan.revolutions(case, count)))
         jac = tip_jacobian(case)
         q = states[:, :5]
         at_bottom, rate = q @ jac.T, states[:, 5:] @ jac.T
     surface = raster_surface(case, patch, at_bottom, rate)
-    return roughness_nm(surface), q, at_bottom
+    inside, when = patch_contacts(case, patch)
+    return roughness_nm(surface), q, at_bottom, at_bottom[inside, 0], when
 
 
-def _turning_prediction(case: Case, engine: Engine, patch: Patch) -> tuple[dict, np.ndarray, np.ndarray]:
+def _turning_prediction(case: Case, engine: Engine, patch: Patch):
     cut = patch_case(case, patch)
     traj = run_engine(engine)(cut)
     surface = heightmap(cut, traj, patch)
     normal = traj.tool_tip_wp_m[:, 2:3] - np.median(traj.tool_tip_wp_m[:, 2])
-    return roughness_nm(surface), traj.dofs - np.median(traj.dofs, axis=0), normal
+    radius = owner(cut).contact_point(traj.t_s)[:, 1]  # the tool's, feeding inward
+    inside = np.abs(radius - patch.radius_mm * 1e-3) <= patch.feed_mm * 5e-4
+    when = float(np.interp(-patch.radius_mm * 1e-3, -radius, traj.t_s))
+    return roughness_nm(surface), traj.dofs - np.median(traj.dofs, axis=0), normal, normal[inside, 0], when
 
 
 # UPDT sweeps the engine's trajectory into the turning heightmap; UPRM needs only the
@@ -180,11 +268,16 @@ def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None
     overrides = {k: v for k, v in (("speed_rpm", speed_rpm), ("depth_um", depth_um)) if v is not None}
     point = load_case_like(case, {"process": overrides}, plan_patches=False) if overrides else case
     kind = owner(point).kind
-    roughness, q, normal = RUNNERS[kind](point, engine, PREDICTION_PATCH[kind])
+    chosen = point.surface.evaluate_patch
+    patch = next(p for p in point.surface.patches if p.name == chosen) if chosen else PREDICTION_PATCH[kind]
+    roughness, q, normal, at_patch, when = RUNNERS[kind](point, engine, patch)
     if offsets.total_nm:
         roughness = {**roughness, **{f"{k}_modified_nm": roughness[f"{k}_nm"] + offsets.total_nm
                                      for k in ("Rt", "Rz", "St")}}
     peaks = {dof.name: float(np.abs(q[:, i]).max() * dof.scale) for i, dof in enumerate(DOF_TABLE)}
     return Prediction(speed_rpm=point.process.speed_rpm, depth_um=point.process.depth_um, engine=engine,
                       start=point.simulation.start, roughness=roughness, vibration_at_contact=peaks,
-                      normal_at_contact_nm=float(np.abs(normal[:, 0]).max() * 1e9))
+                      normal_at_contact_nm=float(np.abs(normal[:, 0]).max() * 1e9), patch=patch.name,
+                      patch_time_s=when, normal_at_patch_nm={"mean": float(at_patch.mean() * 1e9),
+                                                             "min": float(at_patch.min() * 1e9),
+                                                             "max": float(at_patch.max() * 1e9)})

@@ -22,6 +22,7 @@ from twin.analytic.linear import Harmonic, LinearRotor, split_gain, zoh_gain
 from twin.case import Case
 from twin.errors import CaseError
 from twin.forces import StepForces, step_forces
+from twin.line_cycle import line_plan
 from twin.mjcf import bearing_tendons
 from twin.units import rpm_to_rad_per_s
 from twin.trajectory import Trajectory, dof_trajectory, trajectory_meta
@@ -155,6 +156,16 @@ def revolution_steps(case: Case, available: int) -> int:
     return steps
 
 
+def period_steps(case: Case, available: int) -> int:
+    """Time steps in the period a steady start repeats: one revolution back to back, one
+    line cycle (twin.line_cycle) with a line cycle, whose forces the caller then builds
+    for that period where the run is shorter."""
+    plan = line_plan(case)
+    if plan is None:
+        return revolution_steps(case, available)
+    return max(1, round(plan.cycle * 2 * math.pi / case.omega / case.dt))
+
+
 def require_constant_speed(case: Case) -> None:
     """The linear models hold Ω constant: they cannot spin the rotor up."""
     if case.simulation.start == "standstill":
@@ -163,11 +174,13 @@ def require_constant_speed(case: Case) -> None:
 
 
 def steady_state(case: Case, forces: StepForces, rotor: LinearRotor | None = None) -> np.ndarray:
-    """(q, q̇) at t = 0 of the periodic response to the first revolution's forces,
+    """(q, q̇) at t = 0 of the periodic response to the first period's forces (period_steps),
     with the CoM-offset coupling to first order; rotor: the case's exact_rotor, where the
     caller has it (its modes are then found once)."""
     rotor = rotor or exact_rotor(case)
-    steps = revolution_steps(case, len(forces.force))
+    steps = period_steps(case, len(forces.force))
+    if steps > len(forces.force):
+        forces = step_forces(case, case.dt * np.arange(steps + 1))
     force, moment = forces.force[:steps], forces.moment[:steps]
     drive = wrench_to_dof(force, moment)
     x0 = rotor.periodic_state(case.dt, drive, unbalance(case))

@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from twin.analytic.exact import require_constant_speed, revolution_steps
+from twin.analytic.exact import period_steps, require_constant_speed
 from twin.analytic.linear import Harmonic, LinearRotor
 from twin.case import Case, Spindle
 from twin.errors import CaseError
@@ -207,8 +207,9 @@ def simulate_thesis(case: Case):
     rotor = thesis_rotor(case.spindle, case.process.speed_rpm)
     x0 = np.zeros(10)
     if case.simulation.start == "steady":
-        steps = revolution_steps(case, n)
-        x0 = rotor.periodic_state(case.dt, held[:steps], harmonics)
+        steps = period_steps(case, n)
+        period = held if steps <= n else thesis_loads(case, case.dt * np.arange(steps + 1))[0]
+        x0 = rotor.periodic_state(case.dt, period[:steps], harmonics)
     state = rotor.response(t, x0, held[:n], harmonics)
     every = case.simulation.output_every
     force = held[: n + 1: every, :3]

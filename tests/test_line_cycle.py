@@ -1,0 +1,108 @@
+"""The raster line cycle (issue 26, SPEC §13): lines entered and left with partial chips,
+the rotor decaying freely through the return stroke, and the periodic line-cycle steady
+state every long job settles into."""
+
+import math
+
+import numpy as np
+import pytest
+
+from surface.raster import raster_cusp_height
+from twin.analytic.exact import simulate_exact
+from twin.analytic.thesis import simulate_thesis
+from twin.case import load_case
+from twin.errors import CaseError
+from twin.forces import contact_windows
+from twin.line_cycle import line_plan
+from twin.prediction import line_cycle_states, predict
+
+# A short line and ten times the preset's tilt damping keep the long runs short: the
+# claims are about the cycle's map, which neither changes in kind.
+SHORT = {"spindle": {"angular_damping_ratio": 5e-4},
+         "process": {"speed_rpm": 4000.0, "depth_um": 5.0,
+                     "line_cycle": {"line_length_mm": 1.0, "step_over_s": 0.05}},
+         "simulation": {"dt_s": 2.5e-5}}
+
+
+def test_the_fixed_point_of_one_line_cycle_is_the_long_run_state_of_every_engine():
+    """x* = (I − Φ)⁻¹g of the map over one line cycle (cut, partial chips, return) against
+    the state after many cycles from rest, within 1e-9 relative: the pulse map's x* against
+    40 of its cycles (83 s), and the exact and thesis engines' periodic state over the
+    cycle's time steps against 4 cycles of their own runs (ξω = 3.9 /s: e^(−32))."""
+    case = load_case("uprm", SHORT)
+    plan = line_plan(case)
+    line = np.arange(plan.cycle)
+    steady = line_cycle_states(case.with_(simulation__start="steady"), "exact", line)
+    rest = line_cycle_states(case, "exact", 40 * plan.cycle + line)
+    assert np.abs(rest - steady).max() <= 1e-9 * np.abs(steady).max()
+    cycle_s = plan.cycle * 60 / case.process.speed_rpm
+    for simulate in (simulate_exact, simulate_thesis):
+        long_run = simulate(case.with_(simulation__duration_s=5 * cycle_s))
+        settled = simulate(case.with_(simulation__duration_s=cycle_s, simulation__start="steady"))
+        last = long_run.dofs[round(4 * cycle_s / case.dt):][:len(settled.t_s)]
+        assert np.abs(last - settled.dofs[:len(last)]).max() <= 1e-9 * np.abs(settled.dofs).max()
+
+
+def test_a_return_stroke_much_longer_than_the_tilt_decay_starts_every_line_from_rest():
+    """100 s out of the cut between lines, 39 tilt time constants 1/(ξω) = 2.6 s: the
+    steady line cycle's first line equals a first line cut from rest, within 1e-12 of its
+    peak; with the 0.85 s default return it does not (the tilt ring-down carries over)."""
+    long_return = {"process": {"line_cycle": {"step_over_s": 100.0}}}
+    case = load_case("uprm-t63", long_return)
+    first_line = np.arange(line_plan(case).contacts)
+    rest = line_cycle_states(case, "exact", first_line)
+    steady = line_cycle_states(case.with_(simulation__start="steady"), "exact", first_line)
+    assert np.abs(steady - rest).max() <= 1e-12 * np.abs(rest).max()
+    default = load_case("uprm-t63")
+    carried = line_cycle_states(default.with_(simulation__start="steady"), "exact", first_line)
+    assert np.abs(carried - line_cycle_states(default, "exact", first_line)).max() > 1e-3 * np.abs(rest).max()
+
+
+def test_partial_chips_are_the_time_the_tip_spends_over_the_workpiece():
+    """Every contact window of a line against the tip's position sampled along its arc
+    (s_k + d1·sin(θ − π), 20 001 angles per contact): the windows are the stretches over
+    0 ≤ s ≤ L within a sample, full chips last τ, and the line has exactly the contacts
+    whose chords reach the workpiece; no pulse during the return."""
+    for direction in ("up", "down"):
+        case = load_case("uprm", {**SHORT, "process": {**SHORT["process"], "direction": direction}})
+        p, plan = case.process, line_plan(case)
+        windows = contact_windows(case, plan.cycle * 60 / p.speed_rpm)
+        assert len(windows) == plan.contacts  # the return stroke carries none
+        w, omega, half = p.contact_half_angle, case.omega, p.swing_radius * math.sin(p.contact_half_angle)
+        theta = np.linspace(-w, w, 20001)
+        sign = 1.0 if direction == "up" else -1.0
+        reach = 0
+        for k in range(plan.contacts + 3):
+            s = plan.first_bottom + k * p.feed_per_rev
+            tip = s + sign * p.swing_radius * np.sin(theta)
+            over = theta[(tip >= 0) & (tip <= p.line_cycle.line_length)]
+            if len(over) == 0:
+                continue
+            reach += 1
+            start, end = windows[k] - (math.pi + 2 * math.pi * k) / omega
+            step = 2 * w / 20000 / omega
+            assert start == pytest.approx(over[0] / omega, abs=step)
+            assert end == pytest.approx(over[-1] / omega, abs=step)
+            if half <= s <= p.line_cycle.line_length - half:
+                assert end - start == pytest.approx(p.contact_time, rel=1e-9)
+        assert reach == plan.contacts
+
+
+def test_the_table_6_3_preset_cuts_the_geometric_cusp_off_resonance_and_more_at_a_whirl_crossing():
+    """uprm-t63 (d1 28.48 mm, 20 µm/rev, R 0.619 mm, 10 µm step): at 4000 rpm, away from
+    every whirl crossing, St is Eq. 5-17's cusp (21.95 nm) within 0.1 nm; at 4101 rpm, beside
+    the backward tilt whirl's crossing (18·SRF = 1230.6 Hz at 4101.8 rpm), each line's
+    restarted transient adds over 1 nm."""
+    case = load_case("uprm-t63")
+    p = case.process
+    cusp = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, False) * 1e9
+    assert cusp == pytest.approx(21.95, abs=0.01)
+    assert predict(case, "exact", speed_rpm=4000.0).roughness["St_nm"] == pytest.approx(cusp, abs=0.1)
+    assert predict(case, "exact", speed_rpm=4101.0).roughness["St_nm"] > cusp + 1.0
+
+
+def test_a_line_cycle_is_refused_where_it_is_not_modelled():
+    with pytest.raises(CaseError, match="line_cycle"):
+        load_case("uprm-t63", {"process": {"strategy": "vertical"}})
+    with pytest.raises(CaseError, match="line_length_mm"):
+        predict(load_case("uprm-t63", {"process": {"line_cycle": {"line_length_mm": 0.05}}}), "exact")
