@@ -179,8 +179,11 @@ def _areal_extremes(surface: Heightmap, z: np.ndarray, offset: float) -> tuple[n
     upward = np.arange(len(rows)) < len(peak_at)
     dx, dy = surface.spacing
     px, py = surface.x_m[cols], surface.y_m[rows]
-    px, _ = golden_extreme(lambda u: surface.sampler(u, py), px - dx, px + dx, upward)
-    py, refined = golden_extreme(lambda v: surface.sampler(px, v), py - dy, py + dy, upward)
+    # strictly inside the patch: a step beyond its edge would count a neighbour's ridge
+    x0, x1, y0, y1 = surface.x_m[0], surface.x_m[-1], surface.y_m[0], surface.y_m[-1]
+    px, _ = golden_extreme(lambda u: surface.sampler(u, py), np.maximum(px - dx, x0), np.minimum(px + dx, x1), upward)
+    py, refined = golden_extreme(lambda v: surface.sampler(px, v), np.maximum(py - dy, y0), np.minimum(py + dy, y1),
+                               upward)
     tolerance = _steepest(z, min(dx, dy)) * 2 * min(dx, dy) * GOLDEN**REFINE_ITERATIONS
     verified = _own_extremes(surface, px, py, refined, upward, tolerance)
     if not verified and surface.meta.get("process") == "turning":

@@ -171,3 +171,36 @@ def test_full_table_6_3_sweep_completes_with_st_maxima_at_the_tilt_orders(table_
             if depth == 5.0:
                 peaks = [SPEEDS[i] for i in local_maxima(st) if 0 < i < len(SPEEDS) - 1 and st[i] > np.median(st) + 0.1]
                 assert len(peaks) == 3 and all(min(abs(s - t) for t in tilt) <= 20 for s in peaks), peaks
+
+
+def test_st_counts_only_heights_inside_the_patch():
+    """uprm at 4620 rpm, 5 µm: the highest point of the prediction window lies on its edge.
+    Its peak refinement must not step past the edge onto the next line's ridge (it did:
+    17.900 nm). Against the sampler's heights on 0.025 µm rows around the sampled highest
+    and lowest points, all inside the patch, St agrees within its own sampling bound plus
+    0.005 nm, and is at least the grid's range."""
+    from surface.metrics import roughness_nm
+    from surface.raster import layout, raster_surface
+    from twin.prediction import PREDICTION_PATCH, contact_states, tip_jacobian
+
+    case = load_case("uprm", {"process": {"speed_rpm": 4620.0, "depth_um": 5.0}})
+    patch = PREDICTION_PATCH["raster_milling"]
+    plan = layout(case, patch)
+    states = contact_states(case, "exact", plan.contacts_per_line * plan.lines)
+    jac = tip_jacobian(case)
+    surface = raster_surface(case, patch, states[:, :5] @ jac.T, states[:, 5:] @ jac.T)
+    found = roughness_nm(surface)
+    fine = 20  # 0.5 µm grid, 0.025 µm rows
+    x = np.linspace(surface.x_m[0], surface.x_m[-1], fine * (len(surface.x_m) - 1) + 1)
+    y = np.linspace(surface.y_m[0], surface.y_m[-1], fine * (len(surface.y_m) - 1) + 1)
+
+    def dense_near(row: int, pick):
+        band = y[max(0, fine * (row - 1)): fine * (row + 1) + 1]
+        xx, yy = np.meshgrid(x, band)
+        return pick(surface.sampler(xx.ravel(), yy.ravel()))
+
+    high = dense_near(np.unravel_index(np.argmax(surface.z_m), surface.z_m.shape)[0], np.max)
+    low = dense_near(np.unravel_index(np.argmin(surface.z_m), surface.z_m.shape)[0], np.min)
+    dense_st = (high - low) * 1e9
+    assert found["St_nm"] >= np.ptp(surface.z_m) * 1e9
+    assert abs(found["St_nm"] - dense_st) <= 2 * found["S_peak_sampling_bound_nm"] + 0.005
