@@ -397,6 +397,9 @@ WORKERS_OPTION = click.option("--workers", type=click.IntRange(1, 256), default=
                               help="Local worker processes [default: every core for --engine twin, 1 otherwise].")
 SCHEDULER_OPTION = click.option("--scheduler", default=None,
                                 help="Dask distributed scheduler address (tcp://host:8786) to run on.")
+REFINE_OPTION = click.option("--refine", is_flag=True,
+                             help="Also sweep every tilt whirl crossing in range (the Campbell critical speeds), "
+                                  "resolved to its half-power width ξ·n each side out to 8 widths.")
 PATCH_OPTION = click.option("--patch", "patch_name", default=None, metavar="NAME",
                             help="Evaluate the case's [[surface.patches]] NAME (its size, lead-ins and place in the "
                                  "cut) instead of the built-in window at the start of the cut.")
@@ -428,10 +431,11 @@ def _client(scheduler: str | None):
               help="Thesis 'modified' prediction: 12–15 nm.")
 @click.option("--swelling-nm", type=click.FloatRange(0, 1000), default=0.0, help="Thesis 'modified' prediction: ~20 nm.")
 @PATCH_OPTION
+@REFINE_OPTION
 @FRESH_OPTION
 @_reporting
 def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
-          pile_up_raster_nm, swelling_nm, patch_name, fresh, quiet, as_json) -> None:
+          pile_up_raster_nm, swelling_nm, patch_name, refine, fresh, quiet, as_json) -> None:
     """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
 
     A point the models cannot compute gets a row whose `error` says why; the sweep goes on.
@@ -446,6 +450,10 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
 
     case = _load(case_name, assignments, patch_name)
     speed_list = parse_speeds(speeds, lowest_rpm=1.0) if speeds else [case.process.speed_rpm]
+    if refine:
+        from twin.optimization import crossing_points
+
+        speed_list = sorted(set(speed_list) | set(crossing_points(case, min(speed_list), max(speed_list))))
     depth_list = _number_list(depths_um, "--depths-um", 0, 1e4) if depths_um else [case.process.depth_um]
     offsets = MaterialOffsets(pile_up_feed_nm, pile_up_raster_nm, swelling_nm)
     require_supported(case, engine)
@@ -482,10 +490,11 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
 @click.option("--calibration", "calibration_file", type=click.Path(path_type=Path), default=None,
               help="A calibration.json: optimise across its parameters' uncertainties (CASE: its calibrated.toml).")
 @PATCH_OPTION
+@REFINE_OPTION
 @FRESH_OPTION
 @_reporting
 def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments,
-             calibration_file, patch_name, fresh, quiet, as_json) -> None:
+             calibration_file, patch_name, refine, fresh, quiet, as_json) -> None:
     """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.
 
     With --calibration or an [uncertainty] section in CASE, also the robust recommendation:
@@ -498,7 +507,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     """
     from twin.campbell_diagram import MAX_SPEEDS
     from twin.case import MAX_SPEED_RPM
-    from twin.optimization import optimize as run_optimize, sweep_points
+    from twin.optimization import optimize as run_optimize, optimize_speeds, sweep_points
 
     case = _load(case_name, assignments, patch_name)
     calibration = None
@@ -523,11 +532,11 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
     out_dir = _out_path(out_dir, f"{case.name}-optimize")
     client = _client(scheduler)
     try:
-        points = sweep_points(case, int((hi - lo) / step_rpm) + 1, calibration)
+        points = sweep_points(case, len(optimize_speeds(case, lo, hi, step_rpm, refine)), calibration)
         with OutputFolder(out_dir) as folder, _progress(points, quiet, unit="point") as bar:
             result = run_optimize(case, lo, hi, step_rpm, engine, out_dir, workers, client,
                                   confirm_with_twin=not no_twin, on_row=lambda _: bar.update(), fresh=fresh,
-                                  calibration=calibration)
+                                  calibration=calibration, refine=refine)
             folder.update(result.files())
     finally:
         if client is not None:

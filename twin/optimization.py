@@ -53,6 +53,59 @@ def resonance_speeds(case: Case, lo: float, hi: float, modes: tuple[str, ...] = 
     return sorted(found, key=lambda r: r["speed_rpm"])
 
 
+# A whirl crossing's band is resolved from its half-power half-width h = ξ·n_c (in rpm: with
+# the whirl's phase slip δ = ω_w·T − 2πn per revolution, the contacts' response
+# 1/|1 − e^{(−σ+iω_w)T}| falls to 1/√2 of its peak at δ = σT, which is Δn/n_c = σ/ω_w = ξ)
+# out to 8 h each side, where the response is down to ~1/8.
+BAND_STEPS = (-8.0, -4.0, -2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0, 4.0, 8.0)
+FINEST_RPM = 0.01
+
+
+def whirl_crossings(case: Case, lo: float, hi: float) -> list[dict]:
+    """The tilt whirls' critical speeds in [lo, hi] (twin.campbell_diagram: the whirl's own
+    speed-dependent frequency equal to an order of the pulse train, refined by Brent's
+    method), each with the whirl's damping ratio there."""
+    from twin.campbell_diagram import critical_speeds
+
+    found = [c for c in critical_speeds(case, list(np.linspace(lo, hi, 11))) if c["mode"] in TILT_MODES]
+    for c in found:
+        c["damping_ratio"] = classify_modes(exact_rotor(case, c["speed_rpm"]))[c["mode"]][1]
+    return found
+
+
+def crossing_points(case: Case, lo: float, hi: float) -> list[float]:
+    """Speeds in [lo, hi] that resolve every tilt whirl crossing to its width: the
+    crossing and BAND_STEPS half-widths ξ·n_c about it, rounded to FINEST_RPM."""
+    points = set()
+    for crossing in whirl_crossings(case, lo, hi):
+        half = max(crossing["damping_ratio"] * crossing["speed_rpm"], FINEST_RPM)
+        points.update(round(crossing["speed_rpm"] + k * half, 2) for k in BAND_STEPS)
+    return sorted(p for p in points if lo <= p <= hi)
+
+
+def optimize_speeds(case: Case, lo: float, hi: float, step: float, refine: bool = False) -> list[float]:
+    """The speeds optimize sweeps: [lo, hi] by step, and with refine the crossings' bands."""
+    speeds = [float(v) for v in np.arange(lo, hi + step / 2, step)]
+    return sorted(set(speeds) | set(crossing_points(case, lo, hi))) if refine else speeds
+
+
+def nearest_crossing(case: Case, speed_rpm: float, spread: "Spread | None" = None) -> dict | None:
+    """The tilt whirl crossing nearest a speed: its distance in rpm, and the relative change
+    of kθ that would move it onto the speed (a crossing n_c ∝ f_tilt ∝ √kθ, so Δkθ/kθ =
+    2·Δn/n_c), in kθ's standard uncertainties where the spread has one."""
+    crossings = whirl_crossings(case, 0.9 * speed_rpm, 1.1 * speed_rpm)
+    if not crossings:
+        return None
+    near = min(crossings, key=lambda c: abs(c["speed_rpm"] - speed_rpm))
+    shift = 2 * (speed_rpm - near["speed_rpm"]) / near["speed_rpm"]
+    found = {"mode": near["mode"], "order": near["order"], "speed_rpm": near["speed_rpm"],
+             "distance_rpm": speed_rpm - near["speed_rpm"], "k_tilt_change_to_reach_rel": shift}
+    sigma = (spread.sigma_log.get("tilt_stiffness_N_m_per_rad") if spread is not None else None)
+    if sigma:
+        found["k_tilt_change_to_reach_sigma"] = shift / sigma
+    return found
+
+
 def half_period_speeds(case: Case, lo: float, hi: float, mode: str = "tilt_forward") -> list[float]:
     """Eq. 5-24: T = (n + ½)·T_mode, the speeds where each pulse meets the mode in anti-phase."""
     f = exact_mode_frequencies_Hz(case)[mode]
@@ -376,16 +429,17 @@ def recommendation_warnings(speeds: list[float], st: np.ndarray, best: int, unce
 
 def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact", out_dir: Path | None = None,
              workers: int | None = None, client=None, confirm_with_twin: bool = True,
-             on_row=None, fresh: bool = False, calibration: dict | None = None) -> OptimizeResult:
+             on_row=None, fresh: bool = False, calibration: dict | None = None, refine: bool = False) -> OptimizeResult:
     """The optimize study: a sweep of [lo, hi] by step at the case depth (rows kept in
-    out_dir, a scratch folder if None), its best speeds outside the resonance bands."""
+    out_dir, a scratch folder if None), its best speeds outside the resonance bands;
+    refine: also every whirl crossing's band, resolved to its width (crossing_points)."""
     if out_dir is None:
         import tempfile
 
         with tempfile.TemporaryDirectory() as scratch:
             return optimize(case, lo, hi, step, engine, Path(scratch), workers, client, confirm_with_twin, on_row, fresh,
-                            calibration)
-    speeds = [float(v) for v in np.arange(lo, hi + step / 2, step)]
+                            calibration, refine)
+    speeds = optimize_speeds(case, lo, hi, step, refine)
     swept, _ = run_sweep(case, speeds, [case.process.depth_um], engine, out_dir, workers, client, on_row,
                          fresh=fresh)
     failed = [r for r in swept if r.get("error")]
@@ -405,17 +459,20 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
         raise CaseError(f"optimize: every speed in {lo:g}..{hi:g} rpm lies in a resonance band; "
                         "widen --speed-range")
 
+    spread = Spread.of(case, calibration)
+
     def described(i):
         srf = rpm_to_Hz(rows[i]["speed_rpm"])
         return {"speed_rpm": rows[i]["speed_rpm"], "St_nm": rows[i]["St_nm"], "Rt_nm": rows[i]["Rt_nm"],
                 "Rz_nm": rows[i]["Rz_nm"], "mode_ratios": {m: f / srf for m, f in modes.items()},
+                "nearest_crossing": nearest_crossing(case, rows[i]["speed_rpm"], spread),
                 **transient(case, engine, rows[i]["speed_rpm"], rows[i]["St_nm"])}
 
     best, worst = order[0], int(np.argmax(st))
     result = {
         "engine": engine, "start": case.simulation.start, "depth_um": case.process.depth_um,
         "objective": OBJECTIVE,
-        "speed_range_rpm": [lo, hi], "step_rpm": step,
+        "speed_range_rpm": [lo, hi], "step_rpm": step, "refined_at_crossings": refine,
         "recommended_rpm": [described(i) for i in order],
         "avoid_rpm": avoid,
         "half_period_rule_rpm": half_period_speeds(case, lo, hi),
@@ -423,7 +480,6 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
         "worst": described(worst),
         "failed_rpm": [{"speed_rpm": r["speed_rpm"], "error": r["error"]} for r in failed],
     }
-    spread = Spread.of(case, calibration)
     if spread is not None:
         result["uncertainty"] = under_uncertainty(case, spread, [r["speed_rpm"] for r in rows], avoid, engine, out_dir,
                                                   workers, client, fresh, on_row)
