@@ -106,3 +106,25 @@ def test_a_line_cycle_is_refused_where_it_is_not_modelled():
         load_case("uprm-t63", {"process": {"strategy": "vertical"}})
     with pytest.raises(CaseError, match="line_length_mm"):
         predict(load_case("uprm-t63", {"process": {"line_cycle": {"line_length_mm": 0.05}}}), "exact")
+
+
+def test_the_spread_of_st_over_speed_comes_from_each_lines_entry():
+    """uprm-t63 at 4080, 4100 and 4120 rpm (4100 is 2 rpm from the 18× backward crossing):
+    in the periodic line cycle a patch at a line's start carries the entry's restarted
+    tilt transient, 1.1 nm above the cusp at 4100 rpm; half a line later (3.6 s, the
+    envelope e^(−ξωt) down to 0.25) the same patch is within 0.3 nm of it, and St spreads
+    over the speeds less there. The built-in window (lead-in 0, ten line cycles into the
+    cut) is the line start."""
+    from twin.optimization import line_sources
+
+    case = load_case("uprm-t63")
+    p = case.process
+    cusp = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, False) * 1e9
+    swept = [{"speed_rpm": rpm, "St_nm": predict(case, "exact", speed_rpm=rpm).roughness["St_nm"]}
+             for rpm in (4080.0, 4100.0, 4120.0)]
+    found = line_sources(case, "exact", swept)
+    at = found["rows"][1]
+    assert at["start_of_line_St_nm"] - cusp > 1.0
+    assert 0 < at["mid_line_St_nm"] - cusp < 0.3
+    assert at["as_cut_St_nm"] == pytest.approx(at["start_of_line_St_nm"], abs=1e-6)
+    assert found["spread_nm"]["mid_line"] < found["spread_nm"]["start_of_line"]

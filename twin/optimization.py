@@ -27,6 +27,7 @@ from twin.case import Case, load_case_like
 from twin.errors import CaseError
 from twin.figures import figure_png, plt
 from twin.io import json_bytes
+from twin.line_cycle import line_plan
 from twin.prediction import predict
 from twin.process import owner
 from twin.results import Result, rows_dataframe
@@ -207,6 +208,10 @@ class OptimizeResult(Result):
         rows = [("case", self.case_name), ("recommended (rpm)", best["speed_rpm"]), ("St there (nm)", best["St_nm"]),
                 ("St comes from", f"{best['source']} (transient to 1 %: {best['transient_s']:.3g} s)"),
                 ("bands to avoid", len(self.result["avoid_rpm"]))]
+        sources = self.result.get("line_cycle_sources")
+        if sources:
+            rows.append(("St spread over speed (nm)", ", ".join(f"{k.replace('_', ' ')} {v:.3g}"
+                                                                  for k, v in sources["spread_nm"].items())))
         spread = self.result.get("uncertainty")
         if spread:
             robust = spread["robust_recommended_rpm"][0]
@@ -327,6 +332,29 @@ def transient(case: Case, engine: str, speed_rpm: float, st_nm: float) -> dict:
         source = "start-of-cut transient" if abs(st_nm - steady) > TRANSIENT_DIFFERS * steady else "steady state"
     return {"source": source, "St_steady_nm": steady, "transient_s": duration,
             "transient_revolutions": duration * rpm_to_Hz(speed_rpm)}
+
+
+def line_sources(case: Case, engine: str, swept: list[dict]) -> dict:
+    """With a line cycle, where St's spread over speed comes from: the evaluated patch as
+    the case cuts it, and the same patch in the periodic line-cycle state at the start of a
+    line (lead-in 0: each line's entry restarts the tilt transient) and in the middle of the
+    line (where the entry transient has decayed for half a line); per speed, and the spread
+    (max − min over the speeds) of each."""
+    from twin.prediction import PREDICTION_PATCH
+
+    chosen = case.surface.evaluate_patch
+    patch = next(p for p in case.surface.patches if p.name == chosen) if chosen else PREDICTION_PATCH[owner(case).kind]
+    middle = max(case.process.line_cycle.line_length_mm / 2 - patch.feed_mm / 2, 0.0)
+    placed = {"start_of_line": 0.0, "mid_line": middle}
+    variants = {name: load_case_like(case, {"simulation": {"start": "steady"}, "surface": {
+        "patches": [{**patch.model_dump(), "name": name, "lead_in_mm": lead}], "evaluate_patch": name}},
+        plan_patches=False) for name, lead in placed.items()}
+    rows = [{"speed_rpm": r["speed_rpm"], "as_cut_St_nm": r[OBJECTIVE],
+             **{f"{name}_St_nm": predict(v, engine, r["speed_rpm"]).roughness[OBJECTIVE] for name, v in variants.items()}}
+            for r in swept]
+    return {"patch": patch.name, "mid_line_lead_in_mm": middle, "rows": rows,
+            "spread_nm": {key.removesuffix("_St_nm"): float(np.ptp([r[key] for r in rows]))
+                          for key in rows[0] if key.endswith("_St_nm")}}
 
 
 def _best_outside(st: np.ndarray, speeds: list[float], avoid: list[dict], count: int) -> list[int]:
@@ -483,6 +511,8 @@ def optimize(case: Case, lo: float, hi: float, step: float, engine: str = "exact
     if spread is not None:
         result["uncertainty"] = under_uncertainty(case, spread, [r["speed_rpm"] for r in rows], avoid, engine, out_dir,
                                                   workers, client, fresh, on_row)
+    if line_plan(case) is not None:
+        result["line_cycle_sources"] = line_sources(case, engine, rows)
     result["warnings"] = recommendation_warnings([r["speed_rpm"] for r in rows], st, best, result.get("uncertainty"))
     if confirm_with_twin:
         result["twin_confirmation"] = [
