@@ -89,7 +89,7 @@ def test_results_round_trip_through_their_folders(tmp_path):
 LAYERS = [  # lower layers first; a module may import only its own layer or lower ones
     {"twin.errors", "twin.units", "twin.io", "twin.figures", "twin.report", "twin.kernels"},
     {"twin.case", "twin.signals"},
-    {"twin.kinematics", "twin.process"},
+    {"twin.kinematics", "twin.process", "twin.line_cycle"},
     {"twin.forces", "twin.mjcf", "twin.analytic.linear", "twin.analytic.references"},
     {"twin.trajectory"},
     {"twin.analytic.exact", "twin.analytic.thesis", "twin.simulation", "twin.pencil", "twin.engines"},

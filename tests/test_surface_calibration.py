@@ -16,7 +16,7 @@ from twin.identification import identify_surface, unalias
 from twin.optimization import exact_mode_frequencies_Hz
 
 PRIOR = load_case("uprm")
-SEEDS = 40
+SEEDS = 80
 PATCH = Patch(name="feed", feed_mm=0.6, cross_mm=0.02)
 
 
@@ -40,11 +40,12 @@ def tilt(result: dict, name: str) -> dict:
 
 
 def test_alias_uncertainties_cover_the_true_tilt_aliases_over_seeded_cuts():
-    """40 seeded cuts (kθ 0.85–1.15 of the preset's, 3900–4700 rpm): each true tilt alias
-    that stands clear of 0 and SRF/2 by 2/T is found, and within ±1.96σ of the identified
-    one in 90–99 % of cases (94.5 % here; 92.8 % of 209 over 160 seeds, where the fit's
-    white-noise σ alone covers 90.0 %)."""
-    inside, missing = [], 0
+    """80 seeded cuts (kθ 0.85–1.15 of the preset's, 3900–4700 rpm): each true tilt alias
+    that stands clear of 0 and SRF/2 by 2/T is found, and its frequency and its decay rate
+    (ζω, which aliasing keeps) lie within ±1.96σ of the identified ones in 90–99 % of cases
+    (frequency 92.8 %, decay 93.3 % of 209 over 160 seeds; the fit's white-noise σ alone
+    covers 90.0 % of the frequencies)."""
+    frequency, decay, missing = [], [], 0
     for seed in range(SEEDS):
         rng = np.random.default_rng(seed)
         scale, speed = rng.uniform(0.85, 1.15), rng.uniform(3900, 4700)
@@ -52,8 +53,9 @@ def test_alias_uncertainties_cover_the_true_tilt_aliases_over_seeded_cuts():
         found = identify_surface(cut(case, speed), case.process.feed_per_rev, speed)
         srf, band = speed / 60, 2 * (speed / 60) / found["contacts"]
         aliases = [a for a in found["aliases"] if a["resolved"]]
+        modes = classify_modes(exact_rotor(case))
         for mode in ("tilt_forward", "tilt_backward"):
-            f = exact_mode_frequencies_Hz(case)[mode]
+            f, zeta = modes[mode]
             true = abs(f - round(f / srf) * srf)
             if min(true, srf / 2 - true) < 2 * band:
                 continue  # a design the user can see coming: the alias sits at its mirror image
@@ -62,9 +64,11 @@ def test_alias_uncertainties_cover_the_true_tilt_aliases_over_seeded_cuts():
                 missing += 1
                 continue
             a = min(near, key=lambda a: abs(a["frequency_Hz"] - true))
-            inside.append(abs(a["frequency_Hz"] - true) <= 1.96 * a["frequency_std_Hz"])
-    assert len(inside) >= 50 and missing <= 0.05 * (len(inside) + missing)
-    assert 0.90 <= np.mean(inside) <= 0.99, np.mean(inside)
+            frequency.append(abs(a["frequency_Hz"] - true) <= 1.96 * a["frequency_std_Hz"])
+            decay.append(abs(a["decay_rate_per_s"] - zeta * 2 * np.pi * f) <= 1.96 * a["decay_rate_std_per_s"])
+    assert len(frequency) >= 100 and missing <= 0.05 * (len(frequency) + missing)
+    assert 0.90 <= np.mean(frequency) <= 0.99, np.mean(frequency)
+    assert 0.90 <= np.mean(decay) <= 0.99, np.mean(decay)
 
 
 def test_a_prior_11_percent_stiff_in_tilt_is_calibrated_from_two_speeds():

@@ -237,8 +237,9 @@ def identify_surface(surface, feed_per_rev: float, speed_rpm: float) -> dict:
     exactly a sum of damped exponentials (the forced response, the arc's minimum), so the
     fit's white-noise covariance alone understates the error. Each alias's uncertainty adds
     in quadrature the spread of its estimates from the shorter records that drop up to
-    WINDOW_DROP contacts at either end (the fit's sensitivity to the window): over 160 seeded
-    cuts 92.8 % of the true tilt aliases lie within ±1.96σ, 90.0 % within the fit's alone.
+    WINDOW_DROP contacts at either end (the fit's sensitivity to the window), its decay rate's
+    likewise: over 160 seeded cuts 92.8 % of the true tilt aliases' frequencies (90.0 % within
+    the fit's σ alone) and 93.3 % of their decay rates lie within ±1.96σ.
     An alias within 2/T of 0 or of the Nyquist frequency SRF/2 cannot be told from its
     mirror image (the same band as a channel's close pairs), and one weaker than WEAKEST of
     the strongest is the record's model error: both are marked unresolved and not unaliased."""
