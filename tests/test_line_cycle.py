@@ -128,3 +128,27 @@ def test_the_spread_of_st_over_speed_comes_from_each_lines_entry():
     assert 0 < at["mid_line_St_nm"] - cusp < 0.3
     assert at["as_cut_St_nm"] == pytest.approx(at["start_of_line_St_nm"], abs=1e-6)
     assert found["spread_nm"]["mid_line"] < found["spread_nm"]["start_of_line"]
+
+
+def test_a_patch_moved_along_the_cut_sees_the_start_of_cut_transient_decay_at_xi_omega():
+    """uprm back to back from rest, the patch moved 0–1 mm along the lines (its centre cut
+    12–24 s into the job): the range of the normal offset at its contacts, which is what St
+    adds to the cusp, decays at the tilt whirls' ξω = 0.387 /s. Fitted over the eleven
+    patches it is within 15 % (3.5 % at 4300 rpm, 2.4 % at 4620 rpm; each patch's range
+    also carries the beat of the two tilt whirls, 1.15 Hz apart, at its own phase)."""
+    from twin.analytic.exact import classify_modes, exact_rotor
+    from twin.case import load_case_like
+
+    leads = [round(0.1 * i, 1) for i in range(11)]
+    for rpm in (4300.0, 4620.0):
+        case = load_case_like(load_case("uprm"), {"process": {"speed_rpm": rpm, "depth_um": 5.0}, "surface": {
+            "patches": [{"name": f"p{i}", "feed_mm": 0.1, "cross_mm": 0.03, "lead_in_mm": lead}
+                        for i, lead in enumerate(leads)]}}, plan_patches=False)
+        f, zeta = classify_modes(exact_rotor(case))["tilt_forward"]
+        times, ranges = [], []
+        for i in range(len(leads)):
+            found = predict(load_case_like(case, {"surface": {"evaluate_patch": f"p{i}"}}, plan_patches=False), "exact")
+            times.append(found.patch_time_s)
+            ranges.append(found.normal_at_patch_nm["max"] - found.normal_at_patch_nm["min"])
+        rate = -np.polyfit(times, np.log(ranges), 1)[0]
+        assert rate == pytest.approx(zeta * 2 * math.pi * f, rel=0.15)
