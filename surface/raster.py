@@ -45,6 +45,19 @@ class RasterLayout:
     # With a line cycle the contacts sit where the line's geometry puts them (twin.line_cycle),
     # and the patch centre lies this far (along the feed axis) from contact centre_k's bottom.
     feed_offset: float = 0.0
+    # zig-zag: the odd lines enter from the far edge, feeding the other way
+    reversed_centre_k: int | None = None
+    reversed_feed_offset: float = 0.0
+
+    def line_geometry(self, p: RasterMilling) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per line: the sign of its feed on the patch's feed axis, the index of its contact
+        nearest the patch centre, and that contact's offset from it (feed axis)."""
+        sign = np.full(self.lines, _directions(p)[0])
+        centre = np.full(self.lines, float(self.centre_k))
+        offset = np.full(self.lines, self.feed_offset)
+        if self.reversed_centre_k is not None:
+            sign[1::2], centre[1::2], offset[1::2] = -sign[1::2], self.reversed_centre_k, self.reversed_feed_offset
+        return sign, centre, offset
 
     def revolutions(self, case: Case, count: int) -> np.ndarray:
         """The revolution of each of the first `count` contacts in cutting order (line by
@@ -88,11 +101,23 @@ def layout(case: Case, patch: Patch) -> RasterLayout:
     if centre + half_feed > p.line_cycle.line_length:
         raise CaseError(f"surface.patches[{patch.name}]: lead_in_mm + feed_mm = {(centre + half_feed) * 1e3:.6g} "
                         f"reaches past process.line_cycle.line_length_mm = {p.line_cycle.line_length_mm:g}")
-    centre_k = round((centre - plan.first_bottom) / feed_pitch)
-    offset = centre - plan.first_bottom - centre_k * feed_pitch
-    per_line = min(plan.contacts, centre_k + math.ceil((half_feed + feed_reach + abs(offset)) / feed_pitch) + 1)
-    return RasterLayout(per_line, lines, centre_k, centre_line, *reaches,
-                        feed_offset=-_directions(p)[0] * offset)
+    sign = _directions(p)[0]
+
+    def nearest(centre):
+        """The contact nearest a point `centre` from the line's entry edge, its offset, and
+        how many contacts the line makes up to the last that reaches the patch."""
+        k = round((centre - plan.first_bottom) / feed_pitch)
+        offset = centre - plan.first_bottom - k * feed_pitch
+        return k, offset, k + math.ceil((half_feed + feed_reach + abs(offset)) / feed_pitch) + 1
+
+    centre_k, offset, per_line = nearest(centre)
+    back = {}
+    if plan.zigzag:  # the odd lines see the patch centre L − P from their entry edge
+        k, back_offset, back_per_line = nearest(p.line_cycle.line_length - centre)
+        back = {"reversed_centre_k": k, "reversed_feed_offset": sign * back_offset}
+        per_line = max(per_line, back_per_line)
+    return RasterLayout(min(plan.contacts, per_line), lines, centre_k, centre_line, *reaches,
+                        feed_offset=-sign * offset, **back)
 
 
 def patch_contacts(case: Case, patch: Patch) -> tuple[np.ndarray, float]:
@@ -101,10 +126,10 @@ def patch_contacts(case: Case, patch: Patch) -> tuple[np.ndarray, float]:
     p: RasterMilling = case.process
     plan = layout(case, patch)
     feed_pitch, _, line_pitch, _ = _pitches(p)
-    feed_sign, _ = _directions(p)
+    sign, centre_k, offset = plan.line_geometry(p)
     j, k = np.divmod(np.arange(plan.contacts_per_line * plan.lines), plan.contacts_per_line)
-    shift = np.mod((j - plan.centre_line) * p.shift_um * 1e-6, feed_pitch) + plan.feed_offset
-    along = (k - plan.centre_k) * feed_sign * feed_pitch + shift
+    shift = np.mod((j - plan.centre_line) * p.shift_um * 1e-6, feed_pitch) + offset[j]
+    along = (k - centre_k[j]) * sign[j] * feed_pitch + shift
     across = (j - plan.centre_line) * line_pitch
     inside = (np.abs(along) <= patch.feed_mm * 5e-4) & (np.abs(across) <= patch.cross_mm * 5e-4)
     centre = plan.centre_line * plan.contacts_per_line + plan.centre_k
@@ -184,7 +209,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
                            f"contacts, the vibration was given for {len(at_bottom)}")
     omega = case.omega
     horizontal = p.strategy == "horizontal"
-    feed_sign, line_sign = _directions(p)
+    _, line_sign = _directions(p)
     half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
     feed_axis = grid(-half_feed, half_feed, spacing)
     cross_axis = grid(-half_cross, half_cross, spacing)
@@ -192,7 +217,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     # line (j − centre_line)·s_r from the patch origin; shift_j = j·shift taken modulo the
     # feed pitch, since each line starts anew at the workpiece edge.
     first = plan.centre_line
-    centre_k = plan.centre_k
+    sign_of, centre_of, offset_of = plan.line_geometry(p)
 
     r_swing, r_nose, depth = p.swing_radius, p.nose_radius, p.depth
 
@@ -202,8 +227,9 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         line_centre = np.round(cross / (line_sign * line_pitch)) + first
         j = np.clip(line_centre + line_step, 0, plan.lines - 1)
         line_offset = (j - first) * line_sign * line_pitch
-        shift = np.mod((j - first) * p.shift_um * 1e-6, feed_pitch) + plan.feed_offset
-        k_centre = np.round((feed - shift) / (feed_sign * feed_pitch)) + centre_k
+        at = j.astype(int)
+        shift = np.mod((j - first) * p.shift_um * 1e-6, feed_pitch) + offset_of[at]
+        k_centre = np.round((feed - shift) / (sign_of[at] * feed_pitch)) + centre_of[at]
         return j, shift, k_centre, cross - line_offset
 
     def along_line(j, k_centre, feed_step):
@@ -221,7 +247,8 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         contact feed_step contacts along the line from the nearest."""
         j, shift, k_centre, across = line
         k, c = along_line(j, k_centre, feed_step)
-        feed_c = (k - centre_k) * feed_sign * feed_pitch + shift
+        at = j.astype(int)
+        feed_c = (k - centre_of[at]) * sign_of[at] * feed_pitch + shift
         return (c, *as_dy_dz(feed - feed_c, np.broadcast_to(across, k.shape)))
 
     # one contiguous column per axis: a gather from it is several times faster

@@ -30,11 +30,14 @@ def test_the_fixed_point_of_one_line_cycle_is_the_long_run_state_of_every_engine
     40 of its cycles (83 s), and the exact and thesis engines' periodic state over the
     cycle's time steps against 4 cycles of their own runs (ξω = 3.9 /s: e^(−32))."""
     case = load_case("uprm", SHORT)
+    for strategy in ("unidirectional", "zigzag"):  # zig-zag repeats every two lines
+        lines = case.with_(process__line_cycle={**SHORT["process"]["line_cycle"], "strategy": strategy})
+        plan = line_plan(lines)
+        period = np.arange(plan.period)
+        steady = line_cycle_states(lines.with_(simulation__start="steady"), "exact", period)
+        rest = line_cycle_states(lines, "exact", 40 * plan.period + period)
+        assert np.abs(rest - steady).max() <= 1e-9 * np.abs(steady).max()
     plan = line_plan(case)
-    line = np.arange(plan.cycle)
-    steady = line_cycle_states(case.with_(simulation__start="steady"), "exact", line)
-    rest = line_cycle_states(case, "exact", 40 * plan.cycle + line)
-    assert np.abs(rest - steady).max() <= 1e-9 * np.abs(steady).max()
     cycle_s = plan.cycle * 60 / case.process.speed_rpm
     for simulate in (simulate_exact, simulate_thesis):
         long_run = simulate(case.with_(simulation__duration_s=5 * cycle_s))
@@ -62,11 +65,19 @@ def test_partial_chips_are_the_time_the_tip_spends_over_the_workpiece():
     """Every contact window of a line against the tip's position sampled along its arc
     (s_k + d1·sin(θ − π), 20 001 angles per contact): the windows are the stretches over
     0 ≤ s ≤ L within a sample, full chips last τ, and the line has exactly the contacts
-    whose chords reach the workpiece; no pulse during the return."""
-    for direction in ("up", "down"):
+    whose chords reach the workpiece; no pulse during the return. A zig-zag's second line,
+    entering from the far edge, has the windows of a down-cut line."""
+    zigzag = load_case("uprm", {**SHORT, "process": {**SHORT["process"], "line_cycle": {
+        **SHORT["process"]["line_cycle"], "strategy": "zigzag"}}})
+    back = contact_windows(zigzag, 2 * line_plan(zigzag).cycle * 60 / zigzag.process.speed_rpm)
+    for direction, line in (("up", 0), ("down", 0), ("down", 1)):
         case = load_case("uprm", {**SHORT, "process": {**SHORT["process"], "direction": direction}})
         p, plan = case.process, line_plan(case)
-        windows = contact_windows(case, plan.cycle * 60 / p.speed_rpm)
+        if line:  # a zig-zag's return line: up-cut lines come back down-cut
+            plan = line_plan(zigzag)
+            windows = back[plan.contacts:] - plan.cycle * 2 * math.pi / case.omega
+        else:
+            windows = contact_windows(case, plan.cycle * 60 / p.speed_rpm)
         assert len(windows) == plan.contacts  # the return stroke carries none
         w, omega, half = p.contact_half_angle, case.omega, p.swing_radius * math.sin(p.contact_half_angle)
         theta = np.linspace(-w, w, 20001)
@@ -152,3 +163,23 @@ def test_a_patch_moved_along_the_cut_sees_the_start_of_cut_transient_decay_at_xi
             ranges.append(found.normal_at_patch_nm["max"] - found.normal_at_patch_nm["min"])
         rate = -np.polyfit(times, np.log(ranges), 1)[0]
         assert rate == pytest.approx(zeta * 2 * math.pi * f, rel=0.15)
+
+
+def test_a_zigzag_puts_its_return_lines_where_their_own_entry_puts_them():
+    """No vibration (forces off), uprm-t63 geometry. A return line's contact k bottoms out
+    s_0 + k·f from the far edge, so against the first line its contacts sit (L − 2s_0) mod f
+    along the feed. With L chosen to make that f/2, the zig-zag surface is the one a
+    unidirectional cut with a half-feed shift between lines makes (Sa, St equal to 1e-12
+    nm); with it 0, the unshifted one, Eq. 5-17's cusp."""
+    base = load_case("uprm-t63", {"forces": {"model": "none"}})
+    p = base.process
+    s0 = line_plan(base).first_bottom
+    for phase, shift_um in ((0.5, p.feed_per_rev * 5e5), (0.0, 0.0)):
+        length_mm = (2 * s0 + (500 + phase) * p.feed_per_rev) * 1e3
+        zigzag = base.with_(process__line_cycle={"line_length_mm": length_mm, "strategy": "zigzag"})
+        unidirectional = base.with_(process__shift_um=shift_um, process__line_cycle={"line_length_mm": length_mm})
+        found, expected = predict(zigzag, "exact").roughness, predict(unidirectional, "exact").roughness
+        for key in ("Sa_nm", "St_nm"):
+            assert found[key] == pytest.approx(expected[key], abs=1e-12)
+    cusp = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, False) * 1e9
+    assert found["St_nm"] == pytest.approx(cusp, abs=0.01)

@@ -25,19 +25,24 @@ def _optimize(rel_std: float, samples: int):
     return case, optimize(case, *RANGE, confirm_with_twin=False)
 
 
-def test_a_tilt_stiffness_uncertainty_straddling_a_resonance_moves_the_pick_off_it():
-    """kθ ± 1.5 % moves the 17th-order resonance by ±33 rpm (1σ), over the nominal optimum
-    (4400 rpm, 57 rpm from the nominal resonance): sampled spindles resonate there, so the
-    robust pick is another speed, one that fewer than 1 sample in 20 finds resonant."""
+def test_a_tilt_stiffness_uncertainty_straddling_a_resonance_keeps_the_robust_pick_off_it():
+    """kθ ± 1.5 % moves the 17th-order resonance (4343 rpm) by ±33 rpm (1σ): the share of
+    sampled spindles resonant within a step peaks beside it (over 0.5) and falls below 1 in
+    20 only 100 rpm away; the robust pick is the least expected St among the speeds below
+    1 in 20, and never one above. (Back to back in steady state St is the cusp at every
+    speed to 1e-4 nm, so the nominal pick is no more than a tie-break: the robust one must
+    not follow it into a band.)"""
     case, found = _optimize(0.015, 8)
     spread = found.result["uncertainty"]
-    nominal = found.result["recommended_rpm"][0]["speed_rpm"]
     robust = spread["robust_recommended_rpm"][0]
     at = {p["speed_rpm"]: p for p in spread["per_speed"]}
-    assert at[nominal]["P_resonance"] >= 0.05
-    assert robust["speed_rpm"] != nominal and robust["P_resonance"] < 0.05
     resonance = resonance_speeds(case, 4250, 4450, TILT_MODES)[0]["speed_rpm"]
-    assert abs(robust["speed_rpm"] - resonance) > abs(nominal - resonance)
+    near = min(at, key=lambda rpm: abs(rpm - resonance))
+    assert at[near]["P_resonance"] > 0.5
+    safe = [p for p in spread["per_speed"] if p["P_resonance"] < 0.05]
+    assert safe and all(abs(p["speed_rpm"] - resonance) > 90 for p in safe)
+    assert robust["P_resonance"] < 0.05
+    assert robust["St_expected_nm"] == min(p["St_expected_nm"] for p in safe)
     assert all(0.0 <= p["P_within_5pct_of_best"] <= 1.0 and p["St_worst_nm"] >= p["St_expected_nm"]
                for p in spread["per_speed"])
     row = spread["sensitivity"][0]

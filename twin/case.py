@@ -402,8 +402,8 @@ class Turning(_Section):
 class LineCycle(_Section):
     """The raster line cycle as the machine cuts it (SPEC §13): each line runs the length of
     the workpiece along the feed, entering and leaving it with partial chips; the tool then
-    steps over and the slides return to the line start out of the cut, and the next line
-    enters. Unidirectional: every line is cut the same way. The defaults are assumptions
+    steps over and the slides return to the line start out of the cut (unidirectional) or
+    the next line runs back (zig-zag), and the next line enters. The defaults are assumptions
     for a 10 mm copper test piece on a Freeform 705G-class machine (the thesis gives no
     line length or return speed): a return at 1000 mm/min and 0.2 s for the step-over and
     the slides' reversals, so a line cycle leaves the rotor ~0.8 s without a pulse."""
@@ -411,7 +411,9 @@ class LineCycle(_Section):
     line_length_mm: Span(1e-3, 1e4) = 10.0
     return_speed_mm_per_min: Span(1e-3, 1e6) = 1000.0
     step_over_s: Span(0, 1e4) = 0.2
-    strategy: Literal["unidirectional"] = "unidirectional"
+    # unidirectional: every line cut the same way, a return stroke between; zigzag: lines
+    # cut there and back (up-cut and down-cut in turn), only the step-over between
+    strategy: Literal["unidirectional", "zigzag"] = "unidirectional"
 
     @property
     def line_length(self) -> float:
@@ -419,9 +421,10 @@ class LineCycle(_Section):
 
     @property
     def out_of_cut_s(self) -> float:
-        """The return stroke and the step-over: the time between leaving one line and
-        entering the next."""
-        return self.line_length_mm / self.return_speed_mm_per_min * 60 + self.step_over_s
+        """The time between leaving one line and entering the next: the return stroke
+        (unidirectional) and the step-over."""
+        back = self.line_length_mm / self.return_speed_mm_per_min * 60 if self.strategy == "unidirectional" else 0.0
+        return back + self.step_over_s
 
 
 class RasterMilling(_Section):

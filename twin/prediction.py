@@ -150,16 +150,13 @@ def line_cycle_states(case: Case, engine: Engine, revolutions: np.ndarray) -> np
     line cycle's pulse train (twin.line_cycle), exactly: each bottom-to-bottom revolution
     is free flight and held-force stretches where its contacts' windows lie, composed from
     matrix exponentials (one set per distinct window pattern). From rest, or from the
-    periodic line-cycle steady state x* = (I − Φ)⁻¹g of the map over one cycle (SPEC §13)."""
+    periodic line-cycle steady state x* = (I − Φ)⁻¹g of the map over one period of the
+    pulse train (one line cycle, two for zig-zag; SPEC §13)."""
     rotor, f = _pulse(case, engine)
     a, b = rotor.state_matrix, rotor.input_matrix
-    size, period = len(a), 2 * math.pi / case.omega
+    size, revolution = len(a), 2 * math.pi / case.omega
     plan = line_plan(case)
-    cycle = plan.cycle
-
-    def window(k):
-        """Line position k's contact window, bottom-relative times (None out of the cut)."""
-        return tuple(plan.windows_s[k]) if k < plan.contacts else None
+    period = plan.period
 
     def stretch(duration, forced):
         phi = expm(a * duration)
@@ -176,10 +173,10 @@ def line_cycle_states(case: Case, engine: Engine, revolutions: np.ndarray) -> np
 
     maps: dict = {}
 
-    def revolution_map(k):
-        """Bottom of line position k (0 … cycle − 1) to the next bottom: the rest of this
+    def revolution_map(r):
+        """Bottom of revolution r (0 … period − 1) to the next bottom: the rest of this
         contact's window, free flight, the next contact's window up to its bottom."""
-        now, ahead = window(k), window((k + 1) % cycle)
+        now, ahead = plan.window(r), plan.window((r + 1) % period)
         if (now, ahead) not in maps:
             pieces, done = [], 0.0
             if now is not None and now[1] > 0:
@@ -188,19 +185,19 @@ def line_cycle_states(case: Case, engine: Engine, revolutions: np.ndarray) -> np
                 done = now[1]
             if ahead is not None and ahead[0] < 0:
                 hi = min(ahead[1], 0.0)
-                pieces += [(period + ahead[0] - done, False), (hi - ahead[0], True), (-hi, False)]
+                pieces += [(revolution + ahead[0] - done, False), (hi - ahead[0], True), (-hi, False)]
             else:
-                pieces.append((period - done, False))
+                pieces.append((revolution - done, False))
             maps[now, ahead] = compose(pieces)
         return maps[now, ahead]
 
-    first = window(0)
+    first = plan.window(0)
     start = compose([(min(first[1], 0.0) - first[0], True)])[1] if first[0] < 0 else np.zeros(size)
     if case.simulation.start == "steady":
         m, d = np.eye(size), np.zeros(size)
-        for k in range(cycle):
-            mk, dk = revolution_map(k)
-            m, d = mk @ m, mk @ d + dk
+        for r in range(period):
+            mr, dr = revolution_map(r)
+            m, d = mr @ m, mr @ d + dr
         start = np.linalg.solve(np.eye(size) - m, d)
     wanted = np.asarray(revolutions)
     states = np.empty((len(wanted), size))
@@ -209,8 +206,8 @@ def line_cycle_states(case: Case, engine: Engine, revolutions: np.ndarray) -> np
     r = 0
     for i in order:
         while r < wanted[i]:
-            mk, dk = revolution_map(r % cycle)
-            x = mk @ x + dk
+            mr, dr = revolution_map(r % period)
+            x = mr @ x + dr
             r += 1
         states[i] = x
     return states

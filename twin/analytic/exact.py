@@ -158,12 +158,12 @@ def revolution_steps(case: Case, available: int) -> int:
 
 def period_steps(case: Case, available: int) -> int:
     """Time steps in the period a steady start repeats: one revolution back to back, one
-    line cycle (twin.line_cycle) with a line cycle, whose forces the caller then builds
+    period of the line cycle's pulse train (twin.line_cycle), whose forces the caller builds
     for that period where the run is shorter."""
     plan = line_plan(case)
     if plan is None:
         return revolution_steps(case, available)
-    return max(1, round(plan.cycle * 2 * math.pi / case.omega / case.dt))
+    return max(1, round(plan.period * 2 * math.pi / case.omega / case.dt))
 
 
 def require_constant_speed(case: Case) -> None:

@@ -1,0 +1,88 @@
+<mujoco model="spindle_twin_uprm-t63">
+  <compiler angle="radian"/>
+
+  <option timestep="1e-05" gravity="0 0 0" integrator="RK4">
+    <flag constraint="disable" contact="disable" autoreset="disable"/>
+  </option>
+
+  <size nkey="1"/>
+
+  <statistic extent="0.29" center="0 0 0"/>
+
+  <visual>
+    <global azimuth="135" elevation="-20"/>
+    <headlight ambient="0.3 0.3 0.3"/>
+  </visual>
+
+  <default>
+    <geom contype="0" conaffinity="0" group="1"/>
+    <site size="0.001 0.001 0.001"/>
+  </default>
+
+  <worldbody>
+    <geom name="workpiece" size="0.01 0.02 0.02" pos="-0.038475 0 0.18" type="box" rgba="0.83 0.85 0.88 1"/>
+    <site name="radial_x_front_anchor" pos="-1 0 0.20219"/>
+    <site name="radial_x_rear_anchor" pos="-1 0 -0.20219"/>
+    <site name="radial_y_front_anchor" pos="0 -1 0.20219"/>
+    <site name="radial_y_rear_anchor" pos="0 -1 -0.20219"/>
+    <site name="damper_x_anchor" pos="-1 0 0"/>
+    <site name="damper_y_anchor" pos="0 -1 0"/>
+    <site name="axial_anchor" pos="0 0 -1"/>
+    <camera name="spindle" target="rotor" pos="0.2784 -0.2784 0.2088" mode="targetbody"/>
+    <light name="light_0" pos="0.29 -0.29 0.29" dir="-0.57735 0.57735 -0.57735" type="directional"/>
+    <light name="light_1" pos="-0.29 0.29 0.145" dir="0.666667 -0.666667 -0.333333" type="directional"/>
+    <body name="rotor">
+      <inertial pos="0 0 0" mass="2.5" diaginertia="0.01503 0.01503 0.00025"/>
+      <joint name="rotor_free" type="free"/>
+      <geom name="shaft" size="0.025 0.12" type="cylinder" rgba="0.62 0.64 0.68 1"/>
+      <geom name="thrust_disk" size="0.05 0.005" pos="0 0 -0.12" type="cylinder" rgba="0.62 0.64 0.68 1"/>
+      <geom name="flycutter_arm" size="0.01424 0.004 0.004" pos="0.01424 0 0.18" type="box" rgba="0.78 0.62 0.3 1"/>
+      <geom name="flycutter_tool" size="0.0015" pos="0.02848 0 0.18" rgba="0.3 0.75 0.95 1"/>
+      <site name="spin_axis"/>
+      <site name="tool_tip" pos="0.02848 0 0.18"/>
+      <site name="radial_front_rotor" pos="0 0 0.20219"/>
+      <site name="radial_rear_rotor" pos="0 0 -0.20219"/>
+      <site name="damper_rotor"/>
+      <site name="axial_rotor"/>
+    </body>
+  </worldbody>
+
+  <tendon>
+    <spatial name="radial_x_front" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_x_front_anchor"/>
+      <site site="radial_front_rotor"/>
+    </spatial>
+    <spatial name="radial_x_rear" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_x_rear_anchor"/>
+      <site site="radial_rear_rotor"/>
+    </spatial>
+    <spatial name="radial_y_front" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_y_front_anchor"/>
+      <site site="radial_front_rotor"/>
+    </spatial>
+    <spatial name="radial_y_rear" width="0.0005" stiffness="11000000" damping="0.142201" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="radial_y_rear_anchor"/>
+      <site site="radial_rear_rotor"/>
+    </spatial>
+    <spatial name="damper_x" width="0.0005" damping="370.526" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="damper_x_anchor"/>
+      <site site="damper_rotor"/>
+    </spatial>
+    <spatial name="damper_y" width="0.0005" damping="370.526" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="damper_y_anchor"/>
+      <site site="damper_rotor"/>
+    </spatial>
+    <spatial name="axial" width="0.0005" stiffness="31000000" damping="440.17" rgba="0.9 0.3 0.2 0.35" springlength="1">
+      <site site="axial_anchor"/>
+      <site site="axial_rotor"/>
+    </spatial>
+  </tendon>
+
+  <actuator>
+    <general name="spindle_motor" joint="rotor_free" gear="0 0 0 0 0 1" input="vel" biastype="affine" gainprm="1.5708" biasprm="0 0 -1.5708"/>
+  </actuator>
+
+  <keyframe>
+    <key name="at_speed" qvel="0 0 0 0 0 418.879" ctrl="418.879"/>
+  </keyframe>
+</mujoco>
