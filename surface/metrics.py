@@ -192,9 +192,45 @@ def _areal_extremes(surface: Heightmap, z: np.ndarray, offset: float) -> tuple[n
         refined = np.where(upward, np.maximum(refined, polar), np.minimum(refined, polar))
     refined = refined - offset
     peaks, pits = peaks.copy(), pits.copy()
+    if surface.meta.get("lines_offset_along_feed"):
+        crest = _crease_peak(surface, z, rows[upward]) - offset
+        top = peak_order[int(np.argmax(refined[upward]))]
+        peaks[top] = max(peaks[top], crest)
     peaks[peak_order] = np.maximum(peaks[peak_order], refined[upward])
     pits[pit_order] = np.minimum(pits[pit_order], refined[~upward])
     return peaks, pits, verified
+
+
+def _crease_peak(surface: Heightmap, z: np.ndarray, rows: np.ndarray) -> float:
+    """A raster patch's highest point followed along the creases between lines. Where the
+    lines' contacts sit at different places along the feed (a shift between lines, zig-zag
+    return lines: the surface's meta says so), a crease's height varies along it and its top is where one line is
+    at an arc cusp and the next at an arc bottom: off the grid's rows (the crease runs
+    between them, with slopes of s/2R each side, so a row 0.1 µm off reads ~1 nm low), and
+    away from the grid's highest points, so that a search along x then y from those stops
+    on the crease where the lines' heights are equal. Each crease (a row of peak
+    candidates) is searched at every arc cusp of its two lines (their rows' maxima along
+    x), along the feed within a step, and across it, to the crest, for every position."""
+    dx, dy = surface.spacing
+    y0, y1 = surface.y_m[0], surface.y_m[-1]
+    creases = np.unique(rows)
+    u, v = [], []
+    for r in creases:
+        for beside in {max(r - 1, 0), min(r + 1, len(surface.y_m) - 1)}:
+            line = z[beside]
+            cusps = np.flatnonzero((line[1:-1] >= line[:-2]) & (line[1:-1] >= line[2:])) + 1
+            u.append(surface.x_m[cusps])
+            v.append(np.full(len(cusps), surface.y_m[r]))
+    u, v = np.concatenate(u), np.concatenate(v)
+    if len(u) == 0:
+        return -np.inf
+    low, high = np.maximum(v - dy, y0), np.minimum(v + dy, y1)
+
+    def across(x):
+        return golden_extreme(lambda y: surface.sampler(x, y), low, high, True)[1]
+
+    _, crest = golden_extreme(across, np.maximum(u - dx, surface.x_m[0]), np.minimum(u + dx, surface.x_m[-1]), True)
+    return float(crest.max())
 
 
 def _own_extremes(surface: Heightmap, px, py, refined, upward, tolerance: float) -> bool:

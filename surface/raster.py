@@ -330,6 +330,10 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
             "patch": patch.model_dump(),
             "x_axis": "feed", "y_axis": "raster (line steps)",
             "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}
+    if np.mod(p.shift_um * 1e-6, feed_pitch) > 0 or len(set(offset_of.tolist())) > 1:
+        # the lines' contacts at different places along the feed: their creases' tops lie
+        # off the grid (surface.metrics._crease_peak)
+        meta["lines_offset_along_feed"] = True
     return Heightmap(x_m=feed_axis, y_m=cross_axis, z_m=z, meta=meta, sampler=heights_at)
 
 

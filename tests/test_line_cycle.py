@@ -170,7 +170,8 @@ def test_a_zigzag_puts_its_return_lines_where_their_own_entry_puts_them():
     s_0 + k·f from the far edge, so against the first line its contacts sit (L − 2s_0) mod f
     along the feed. With L chosen to make that f/2, the zig-zag surface is the one a
     unidirectional cut with a half-feed shift between lines makes (Sa, St equal to 1e-12
-    nm); with it 0, the unshifted one, Eq. 5-17's cusp."""
+    nm), whose St is the half-shift crest within 1e-3 nm; with it 0, the unshifted one,
+    Eq. 5-17's cusp."""
     base = load_case("uprm-t63", {"forces": {"model": "none"}})
     p = base.process
     s0 = line_plan(base).first_bottom
@@ -181,5 +182,8 @@ def test_a_zigzag_puts_its_return_lines_where_their_own_entry_puts_them():
         found, expected = predict(zigzag, "exact").roughness, predict(unidirectional, "exact").roughness
         for key in ("Sa_nm", "St_nm"):
             assert found[key] == pytest.approx(expected[key], abs=1e-12)
+        if phase:  # the half-shift crest (raster_cusp_height's derivation)
+            assert found["St_nm"] == pytest.approx(raster_cusp_height(
+                p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, True) * 1e9, abs=1e-3)
     cusp = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, False) * 1e9
     assert found["St_nm"] == pytest.approx(cusp, abs=0.01)

@@ -80,7 +80,10 @@ def test_raster_half_shift_cusp_height_rederived():
     p = cut.process
     predicted = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, half_shift=True)
     zero = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, half_shift=False)
-    assert areal_roughness(surface)["St"] == pytest.approx(predicted, rel=0.03)
+    # the crest lies on the crease between lines, off the grid's rows: followed along it
+    # (surface.metrics._crease_peak), St is the closed form to 1e-3 nm (a search along x
+    # then y from the grid's highest points read 1.7 % low)
+    assert areal_roughness(surface, level=False)["St"] == pytest.approx(predicted, abs=1e-12)
     assert 21.0e-9 < predicted < zero < 22.1e-9  # the printed Eq. 5-18 gives ~60 nm here
 
 
