@@ -64,12 +64,12 @@ def test_a_recommendation_says_how_far_k_tilt_must_move_to_put_a_crossing_on_it(
 
 def test_optimize_refine_sweeps_the_bands_and_states_the_nearest_crossing(tmp_path):
     out = tmp_path / "opt"
-    result = CliRunner().invoke(main, ["optimize", "uprm-t63", "--speed-range", "4090:4110", "--step", "10",
+    result = CliRunner().invoke(main, ["optimize", "uprm", "--speed-range", "4100:4104", "--step", "2",
                                        "--refine", "--no-twin", "--quiet", "--out", str(out)])
     assert result.exit_code == 0, result.output
     found = json.loads((out / "optimize.json").read_text())
     speeds = [json.loads(line)["speed_rpm"] for line in (out / "sweep.jsonl").read_text().splitlines()]
-    assert found["refined_at_crossings"] and len(speeds) == 3 + len(crossing_points(load_case("uprm-t63"), 4090, 4110))
+    assert found["refined_at_crossings"] and len(speeds) == 3 + len(crossing_points(load_case("uprm"), 4100, 4104))
     best = found["recommended_rpm"][0]
     assert best["nearest_crossing"]["distance_rpm"] == pytest.approx(
         best["speed_rpm"] - best["nearest_crossing"]["speed_rpm"])
