@@ -15,7 +15,7 @@ from typing import Literal
 import numpy as np
 
 from twin.analytic import thesis
-from twin.analytic.references import TABLE_4_2, TABLE_5_4, ctf_table, is_optoform_30
+from twin.analytic.references import TABLE_4_2, TABLE_5_4, ctf_table
 from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact
 from twin.case import Case, load_case_like
 from twin.pencil import twin_modes_Hz

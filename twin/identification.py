@@ -299,8 +299,10 @@ def unalias(surfaces: list[dict], model_Hz, window: float = PLAUSIBLE) -> list[d
                     if abs(f - mode) <= window * mode:
                         yield name, f
 
+    resolved = {id(s): [a for a in s["aliases"] if a.get("resolved", True)] for s in surfaces}
+
     def usable(surface):
-        return [a for a in surface["aliases"] if a.get("resolved", True)]
+        return resolved[id(surface)]
 
     seen = [s for s in surfaces if usable(s)]
     if len(seen) < 2:

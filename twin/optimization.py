@@ -28,7 +28,7 @@ from twin.errors import CaseError
 from twin.figures import figure_png, plt
 from twin.io import json_bytes
 from twin.line_cycle import line_plan
-from twin.prediction import predict
+from twin.prediction import evaluated_patch, predict
 from twin.process import owner
 from twin.results import Result, rows_dataframe
 from twin.sweeps import run_sweep
@@ -340,10 +340,7 @@ def line_sources(case: Case, engine: str, swept: list[dict]) -> dict:
     line (lead-in 0: each line's entry restarts the tilt transient) and in the middle of the
     line (where the entry transient has decayed for half a line); per speed, and the spread
     (max − min over the speeds) of each."""
-    from twin.prediction import PREDICTION_PATCH
-
-    chosen = case.surface.evaluate_patch
-    patch = next(p for p in case.surface.patches if p.name == chosen) if chosen else PREDICTION_PATCH[owner(case).kind]
+    patch = evaluated_patch(case)
     middle = max(case.process.line_cycle.line_length_mm / 2 - patch.feed_mm / 2, 0.0)
     placed = {"start_of_line": 0.0, "mid_line": middle}
     variants = {name: load_case_like(case, {"simulation": {"start": "steady"}, "surface": {

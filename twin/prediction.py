@@ -27,7 +27,7 @@ from twin.analytic import thesis
 from twin.analytic.exact import exact_rotor
 from twin.analytic.linear import LinearRotor
 from twin.case import Case, Patch, load_case_like
-from twin.engines import ENGINES, engine as run_engine
+from twin.engines import engine as run_engine
 from twin.forces import mean_magnitudes_N
 from twin.line_cycle import line_plan
 from twin.process import owner
@@ -118,19 +118,21 @@ def _pulse(case: Case, engine: Engine) -> tuple[LinearRotor, np.ndarray]:
     return exact_rotor(case), np.concatenate([force, moment[:2]])
 
 
+def _stretch(rotor: LinearRotor, f: np.ndarray, duration: float, forced: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """x ↦ Φx + g over `duration`, the force f held (forced) or none: Φ = e^{A·d},
+    g = A⁻¹(Φ − I)·B·f."""
+    a, b = rotor.state_matrix, rotor.input_matrix
+    phi = expm(a * duration)
+    return phi, (np.linalg.solve(a, (phi - np.eye(len(a))) @ b @ f) if forced else np.zeros(len(a)))
+
+
 def contact_states(case: Case, engine: Engine, count: int) -> np.ndarray:
     """(count, 10) states (q, q̇) at successive arc bottoms, exact pulse-to-pulse map."""
     rotor, f = _pulse(case, engine)
-    a, b = rotor.state_matrix, rotor.input_matrix
     tau, period = case.process.contact_time, 2 * math.pi / case.omega
-    size = len(a)
-
-    def step(duration):
-        phi = expm(a * duration)
-        return phi, np.linalg.solve(a, (phi - np.eye(size)) @ b @ f)
-
-    half, half_drive = step(tau / 2)
-    flight, _ = step(period - tau)
+    size = len(rotor.state_matrix)
+    half, half_drive = _stretch(rotor, f, tau / 2)
+    flight, _ = _stretch(rotor, f, period - tau)
     # bottom -> bottom: second half of the pulse, free flight, first half of the next pulse
     monodromy = half @ flight @ half
     drive = half @ flight @ half_drive + half_drive
@@ -153,21 +155,16 @@ def line_cycle_states(case: Case, engine: Engine, revolutions: np.ndarray) -> np
     periodic line-cycle steady state x* = (I − Φ)⁻¹g of the map over one period of the
     pulse train (one line cycle, two for zig-zag; SPEC §13)."""
     rotor, f = _pulse(case, engine)
-    a, b = rotor.state_matrix, rotor.input_matrix
-    size, revolution = len(a), 2 * math.pi / case.omega
+    size, revolution = len(rotor.state_matrix), 2 * math.pi / case.omega
     plan = line_plan(case)
     period = plan.period
-
-    def stretch(duration, forced):
-        phi = expm(a * duration)
-        return phi, (np.linalg.solve(a, (phi - np.eye(size)) @ b @ f) if forced else np.zeros(size))
 
     def compose(pieces):
         """x ↦ Mx + d over consecutive (duration, forced) pieces."""
         m, d = np.eye(size), np.zeros(size)
         for duration, forced in pieces:
             if duration > 0:
-                phi, g = stretch(duration, forced)
+                phi, g = _stretch(rotor, f, duration, forced)
                 m, d = phi @ m, phi @ d + g
         return m, d
 
@@ -259,15 +256,22 @@ def _turning_prediction(case: Case, engine: Engine, patch: Patch):
 RUNNERS = {"turning": _turning_prediction, "raster_milling": _raster_prediction}
 
 
+def evaluated_patch(case: Case) -> Patch:
+    """The patch predict evaluates: the case's surface.evaluate_patch, else the built-in
+    window of its process."""
+    chosen = case.surface.evaluate_patch
+    if chosen:
+        return next(p for p in case.surface.patches if p.name == chosen)
+    return PREDICTION_PATCH[owner(case).kind]
+
+
 def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None,
             depth_um: float | None = None, offsets: MaterialOffsets = MaterialOffsets()) -> Prediction:
     run_engine(engine)  # an unknown engine is refused before any work
     overrides = {k: v for k, v in (("speed_rpm", speed_rpm), ("depth_um", depth_um)) if v is not None}
     point = load_case_like(case, {"process": overrides}, plan_patches=False) if overrides else case
-    kind = owner(point).kind
-    chosen = point.surface.evaluate_patch
-    patch = next(p for p in point.surface.patches if p.name == chosen) if chosen else PREDICTION_PATCH[kind]
-    roughness, q, normal, at_patch, when = RUNNERS[kind](point, engine, patch)
+    patch = evaluated_patch(point)
+    roughness, q, normal, at_patch, when = RUNNERS[owner(point).kind](point, engine, patch)
     if offsets.total_nm:
         roughness = {**roughness, **{f"{k}_modified_nm": roughness[f"{k}_nm"] + offsets.total_nm
                                      for k in ("Rt", "Rz", "St")}}

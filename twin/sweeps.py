@@ -13,7 +13,6 @@ import hashlib
 import tempfile
 import io
 import json
-import math
 import os
 import signal
 import sys
@@ -23,15 +22,14 @@ from pathlib import Path
 from dataclasses import dataclass
 from typing import Callable
 
-import numpy as np
 
 from twin import plots
 from twin.case import Case, parse_case
 from twin.errors import CaseError, TwinError
 from twin.figures import figure_png
 from twin.io import atomic_write_bytes, json_bytes, strict_json
-from twin.engines import require_supported
-from twin.prediction import ENGINES, MaterialOffsets, predict
+from twin.engines import ENGINES, require_supported
+from twin.prediction import MaterialOffsets, predict
 from twin.results import Result, rows_dataframe
 
 ROW_FILE = "sweep.jsonl"

@@ -16,7 +16,6 @@ Workpiece frame (where the surface generator works):
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
