@@ -10,7 +10,7 @@ import pytest
 from surface.raster import raster_cusp_height
 from twin.analytic.exact import simulate_exact
 from twin.analytic.thesis import simulate_thesis
-from twin.case import load_case
+from twin.case import load_case, load_case_like
 from twin.errors import CaseError
 from twin.forces import contact_windows
 from twin.line_cycle import line_plan
@@ -101,15 +101,20 @@ def test_partial_chips_are_the_time_the_tip_spends_over_the_workpiece():
 
 def test_the_table_6_3_preset_cuts_the_geometric_cusp_off_resonance_and_more_at_a_whirl_crossing():
     """uprm-t63 (d1 28.48 mm, 20 µm/rev, R 0.619 mm, 10 µm step): at 4000 rpm, away from
-    every whirl crossing, St is Eq. 5-17's cusp (21.95 nm) within 0.1 nm; at 4101 rpm, beside
-    the backward tilt whirl's crossing (18·SRF = 1230.6 Hz at 4101.8 rpm), each line's
-    restarted transient adds over 1 nm."""
+    every whirl crossing, St of its centre patch is Eq. 5-17's cusp (21.95 nm) within 0.1 nm;
+    at 4101 rpm, beside the backward tilt whirl's crossing (18·SRF = 1230.6 Hz at 4101.8 rpm),
+    each line's restarted transient, decayed for half a line (3.6 s, e^(−ξωt) = 0.25), still
+    adds over 0.5 nm there. The patch is cut 4.6 min into the job: its St is the periodic
+    line cycle's."""
     case = load_case("uprm-t63")
     p = case.process
     cusp = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, False) * 1e9
     assert cusp == pytest.approx(21.95, abs=0.01)
     assert predict(case, "exact", speed_rpm=4000.0).roughness["St_nm"] == pytest.approx(cusp, abs=0.1)
-    assert predict(case, "exact", speed_rpm=4101.0).roughness["St_nm"] > cusp + 1.0
+    found = predict(case, "exact", speed_rpm=4101.0)
+    assert found.patch == "centre" and found.patch_time_s > 270
+    assert found.roughness["St_nm"] > cusp + 0.5
+    assert found.roughness["St_nm"] == pytest.approx(found.steady_St_nm, abs=1e-9)
 
 
 def test_a_line_cycle_is_refused_where_it_is_not_modelled():
@@ -120,25 +125,32 @@ def test_a_line_cycle_is_refused_where_it_is_not_modelled():
 
 
 def test_the_spread_of_st_over_speed_comes_from_each_lines_entry():
-    """uprm-t63 at 4080, 4100 and 4120 rpm (4100 is 2 rpm from the 18× backward crossing):
-    in the periodic line cycle a patch at a line's start carries the entry's restarted
-    tilt transient, 1.1 nm above the cusp at 4100 rpm; half a line later (3.6 s, the
-    envelope e^(−ξωt) down to 0.25) the same patch is within 0.3 nm of it, and St spreads
-    over the speeds less there. The built-in window (lead-in 0, ten line cycles into the
-    cut) is the line start."""
+    """uprm-t63 at 4080, 4100 and 4120 rpm (4100 is 2 rpm from the 18× backward crossing).
+    Its centre patch, 20 lines into the cut, is the periodic line cycle's (as cut = steady
+    to 1e-9 nm) and lies mid-line (= the mid-line variant). At a line's start the patch
+    carries the entry's restarted tilt transient, 1 nm above the cusp at 4100 rpm; half a
+    line later (3.6 s, the envelope e^(−ξωt) down to 0.25) within 0.3 nm of it, and St
+    spreads over the speeds less there. On a 0.3 mm part a patch at the first line's start
+    is cut 12.6 s into the job and still carries the start-of-cut transient: as cut and
+    steady differ (by 0.05 nm at 4100 rpm), and the sweep's rows hold both."""
     from twin.optimization import line_sources
 
     case = load_case("uprm-t63")
     p = case.process
     cusp = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, False) * 1e9
-    swept = [{"speed_rpm": rpm, "St_nm": predict(case, "exact", speed_rpm=rpm).roughness["St_nm"]}
-             for rpm in (4080.0, 4100.0, 4120.0)]
+    swept = [predict(case, "exact", speed_rpm=rpm).row() for rpm in (4080.0, 4100.0, 4120.0)]
     found = line_sources(case, "exact", swept)
     at = found["rows"][1]
     assert at["start_of_line_St_nm"] - cusp > 1.0
     assert 0 < at["mid_line_St_nm"] - cusp < 0.3
-    assert at["as_cut_St_nm"] == pytest.approx(at["start_of_line_St_nm"], abs=1e-6)
+    assert found["start_of_cut_max_nm"] < 1e-9
+    assert at["as_cut_St_nm"] == pytest.approx(at["mid_line_St_nm"], abs=1e-9)
     assert found["spread_nm"]["mid_line"] < found["spread_nm"]["start_of_line"]
+    short = load_case_like(case, {"process": {"line_cycle": {"line_length_mm": 0.3}},
+                                  "surface": {"patches": [{"name": "edge", "feed_mm": 0.1, "cross_mm": 0.03}]}},
+                           plan_patches=False)
+    row = predict(short, "exact", speed_rpm=4100.0).row()
+    assert 0.02 < row["St_nm"] - row["steady_St_nm"] < 0.2
 
 
 def test_a_patch_moved_along_the_cut_sees_the_start_of_cut_transient_decay_at_xi_omega():
@@ -163,6 +175,41 @@ def test_a_patch_moved_along_the_cut_sees_the_start_of_cut_transient_decay_at_xi
             ranges.append(found.normal_at_patch_nm["max"] - found.normal_at_patch_nm["min"])
         rate = -np.polyfit(times, np.log(ranges), 1)[0]
         assert rate == pytest.approx(zeta * 2 * math.pi * f, rel=0.15)
+
+
+def test_a_patch_moved_whole_lines_later_sees_a_single_whirls_transient_scaled_by_its_decay():
+    """One tilt whirl (J_p 1e-6 g·m²: the gyroscopic split 5e-6 Hz, no beat), uprm back to
+    back from rest, the speed placed so the whirl aliases to SRF/P (P contacts per line):
+    moving the patch one line later shifts every contact by one alias period, so the
+    start-of-cut transient at its contacts is the same pattern scaled by e^(−ξω·Δt). The
+    range of the normal offset at the patch's contacts, patches 0–5 lines later (11.6–16.6
+    s into the cut), decays at ξω = 0.3868 /s within 1e-3 (measured 3e-5); St's excess over
+    the steady St of the same patch is that range plus 0.008–0.012 nm (the crest sits
+    between contacts whose arcs reach in from neighbouring lines)."""
+    from surface.raster import layout
+    from twin.analytic.exact import classify_modes, exact_rotor
+
+    case = load_case("uprm", {"spindle": {"polar_inertia_g_m2": 1e-6}, "process": {
+        "depth_um": 5.0, "feed_mm_per_min": None, "feed_um_per_rev": 15.0}, "surface": {
+        "patches": [{"name": f"p{i}", "feed_mm": 0.1, "cross_mm": 0.03, "cross_lead_in_mm": 0.01 * i}
+                    for i in range(6)]}})
+    per_line = layout(case, case.surface.patches[0]).contacts_per_line
+    f, zeta = classify_modes(exact_rotor(case))["tilt_forward"]
+    for _ in range(3):  # the whirl moves 1e-8 Hz with the speed
+        case = case.with_(process__speed_rpm=f / (17 + 1 / per_line) * 60)
+        f, zeta = classify_modes(exact_rotor(case))["tilt_forward"]
+    times, ranges, excess = [], [], []
+    for patch in case.surface.patches:
+        chosen = load_case_like(case, {"surface": {"evaluate_patch": patch.name}}, plan_patches=False)
+        found = predict(chosen, "exact")
+        steady = predict(load_case_like(chosen, {"simulation": {"start": "steady"}}, plan_patches=False), "exact")
+        times.append(found.patch_time_s)
+        ranges.append(found.normal_at_patch_nm["max"] - found.normal_at_patch_nm["min"])
+        excess.append(found.roughness["St_nm"] - steady.roughness["St_nm"])
+    assert np.ptp(np.diff(times)) < 1e-9  # whole lines apart
+    rate = -np.polyfit(times, np.log(ranges), 1)[0]
+    assert rate == pytest.approx(zeta * 2 * math.pi * f, rel=1e-3)
+    assert np.all((np.array(excess) > ranges) & (np.array(excess) < np.array(ranges) + 0.015))
 
 
 def test_a_zigzag_puts_its_return_lines_where_their_own_entry_puts_them():

@@ -212,6 +212,7 @@ class OptimizeResult(Result):
         if sources:
             rows.append(("St spread over speed (nm)", ", ".join(f"{k.replace('_', ' ')} {v:.3g}"
                                                                   for k, v in sources["spread_nm"].items())))
+            rows.append(("start-of-cut transient left at the patch (nm)", sources["start_of_cut_max_nm"]))
         spread = self.result.get("uncertainty")
         if spread:
             robust = spread["robust_recommended_rpm"][0]
@@ -336,22 +337,24 @@ def transient(case: Case, engine: str, speed_rpm: float, st_nm: float) -> dict:
 
 def line_sources(case: Case, engine: str, swept: list[dict]) -> dict:
     """With a line cycle, where St's spread over speed comes from: the evaluated patch as
-    the case cuts it, and the same patch in the periodic line-cycle state at the start of a
-    line (lead-in 0: each line's entry restarts the tilt transient) and in the middle of the
-    line (where the entry transient has decayed for half a line); per speed, and the spread
-    (max − min over the speeds) of each."""
+    the case cuts it and in the periodic line-cycle state (their difference: what is left
+    of the start-of-cut transient where the patch is cut), and the same patch in the
+    periodic state at the start of a line (lead-in 0: each line's entry restarts the tilt
+    transient) and in the middle of the line (where the entry transient has decayed for
+    half a line); per speed, and the spread (max − min over the speeds) of each."""
     patch = evaluated_patch(case)
     middle = max(case.process.line_cycle.line_length_mm / 2 - patch.feed_mm / 2, 0.0)
     placed = {"start_of_line": 0.0, "mid_line": middle}
     variants = {name: load_case_like(case, {"simulation": {"start": "steady"}, "surface": {
         "patches": [{**patch.model_dump(), "name": name, "lead_in_mm": lead}], "evaluate_patch": name}},
         plan_patches=False) for name, lead in placed.items()}
-    rows = [{"speed_rpm": r["speed_rpm"], "as_cut_St_nm": r[OBJECTIVE],
+    rows = [{"speed_rpm": r["speed_rpm"], "as_cut_St_nm": r[OBJECTIVE], "steady_St_nm": r["steady_St_nm"],
              **{f"{name}_St_nm": predict(v, engine, r["speed_rpm"]).roughness[OBJECTIVE] for name, v in variants.items()}}
             for r in swept]
     return {"patch": patch.name, "mid_line_lead_in_mm": middle, "rows": rows,
             "spread_nm": {key.removesuffix("_St_nm"): float(np.ptp([r[key] for r in rows]))
-                          for key in rows[0] if key.endswith("_St_nm")}}
+                          for key in rows[0] if key.endswith("_St_nm")},
+            "start_of_cut_max_nm": float(max(abs(r["as_cut_St_nm"] - r["steady_St_nm"]) for r in rows))}
 
 
 def _best_outside(st: np.ndarray, speeds: list[float], avoid: list[dict], count: int) -> list[int]:

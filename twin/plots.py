@@ -269,6 +269,16 @@ def sweep(rows: list[dict], metrics: tuple[str, ...], title: str) -> "plt.Figure
             ax.plot([r["speed_rpm"] for r in series], values, marker=marker, ls=line, ms=7 - 1.5 * (k % 3),
                     mfc="none" if k else None, zorder=3 + k, label=f"{depth:g} µm")
             drawn.append(values)
+            steady = f"steady_{metric}"
+            if any(r.get(steady) is not None for r in series):  # a line cycle: its periodic state beside
+                values = np.array([np.nan if r.get(steady) is None else r[steady] for r in series], float)
+                ax.plot([r["speed_rpm"] for r in series], values, color="0.35", ls=":", lw=1.2, zorder=2 + k,
+                        label=f"{depth:g} µm, periodic line cycle")
+                ax.legend(fontsize=7, loc="best")
+                gap = np.nanmax(np.abs(values - drawn[-1]))
+                ax.text(0.02, 0.96 - 0.06 * k, f"{depth:g} µm: as cut − periodic ≤ {gap:.2g} nm",
+                        transform=ax.transAxes, fontsize=7, va="top")
+                drawn.append(values)
         finite = np.concatenate(drawn)[np.isfinite(np.concatenate(drawn))]
         if finite.size and np.ptp(finite) < FLAT_SPAN_NM:
             middle = 0.5 * (finite.max() + finite.min())

@@ -74,6 +74,9 @@ class Prediction(Result):
     patch_time_s: float | None = None  # when the patch centre is cut, from the cut's start
     # the normal displacement at the patch's own contacts: mean, min, max
     normal_at_patch_nm: dict | None = None
+    # with a line cycle: St of the same patch in the periodic line-cycle state, beside the
+    # cut's own (from rest it also carries the start-of-cut transient)
+    steady_St_nm: float | None = None
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -91,7 +94,8 @@ class Prediction(Result):
                 ("normal offset at the patch's contacts (nm)",
                  f"{at_patch.get('mean', math.nan):.4g} (range {at_patch.get('min', math.nan):.4g} to "
                  f"{at_patch.get('max', math.nan):.4g})"),
-                ("peak normal vibration over the whole cut (nm)", self.normal_at_contact_nm)]
+                ("peak normal vibration over the whole cut (nm)", self.normal_at_contact_nm),
+                *([("St in the periodic line cycle (nm)", self.steady_St_nm)] if self.steady_St_nm is not None else [])]
 
     def row(self) -> dict:
         modified = {k: v for k, v in self.roughness.items() if k.endswith("_modified_nm")}
@@ -100,7 +104,8 @@ class Prediction(Result):
                 "normal_at_contact_nm": self.normal_at_contact_nm,
                 **{f"peak_{dof}_{DOF[dof].unit}": v for dof, v in self.vibration_at_contact.items()},
                 "patch": self.patch, "patch_time_s": self.patch_time_s,
-                **{f"normal_at_patch_{k}_nm": v for k, v in (self.normal_at_patch_nm or {}).items()}}
+                **{f"normal_at_patch_{k}_nm": v for k, v in (self.normal_at_patch_nm or {}).items()},
+                **({"steady_St_nm": self.steady_St_nm} if self.steady_St_nm is not None else {})}
 
 
 def tip_jacobian(case: Case) -> np.ndarray:
@@ -257,11 +262,14 @@ RUNNERS = {"turning": _turning_prediction, "raster_milling": _raster_prediction}
 
 
 def evaluated_patch(case: Case) -> Patch:
-    """The patch predict evaluates: the case's surface.evaluate_patch, else the built-in
-    window of its process."""
+    """The patch predict evaluates: the case's surface.evaluate_patch; else, cut with a
+    line cycle, the case's first patch (where it lies on the part); else the built-in
+    window of its process (the back-to-back idealisation's numbers stay those it always had)."""
     chosen = case.surface.evaluate_patch
     if chosen:
         return next(p for p in case.surface.patches if p.name == chosen)
+    if line_plan(case) is not None and case.surface.patches:
+        return case.surface.patches[0]
     return PREDICTION_PATCH[owner(case).kind]
 
 
@@ -276,9 +284,15 @@ def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None
         roughness = {**roughness, **{f"{k}_modified_nm": roughness[f"{k}_nm"] + offsets.total_nm
                                      for k in ("Rt", "Rz", "St")}}
     peaks = {dof.name: float(np.abs(q[:, i]).max() * dof.scale) for i, dof in enumerate(DOF_TABLE)}
+    steady = None
+    if line_plan(point) is not None:
+        steady = (roughness["St_nm"] if point.simulation.start == "steady" else
+                  RUNNERS[owner(point).kind](load_case_like(point, {"simulation": {"start": "steady"}}, plan_patches=False),
+                                             engine, patch)[0]["St_nm"])
     return Prediction(speed_rpm=point.process.speed_rpm, depth_um=point.process.depth_um, engine=engine,
                       start=point.simulation.start, roughness=roughness, vibration_at_contact=peaks,
                       normal_at_contact_nm=float(np.abs(normal[:, 0]).max() * 1e9), patch=patch.name,
                       patch_time_s=when, normal_at_patch_nm={"mean": float(at_patch.mean() * 1e9),
                                                              "min": float(at_patch.min() * 1e9),
-                                                             "max": float(at_patch.max() * 1e9)})
+                                                             "max": float(at_patch.max() * 1e9)},
+                      steady_St_nm=steady)

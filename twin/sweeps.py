@@ -36,6 +36,9 @@ ROW_FILE = "sweep.jsonl"
 CASE_FILE = "sweep_case.json"
 RESULT_FILES = ("sweep.csv", "sweep.json", "sweep.png")
 METRICS = ("Ra_nm", "Rq_nm", "Rz_nm", "Rt_nm")
+# A line-cycle sweep shows the areal St (the thesis's "Rt" of a milled surface) as cut and
+# in the periodic line cycle, in place of the profile Rt.
+LINE_CYCLE_METRICS = ("Ra_nm", "Rq_nm", "Rz_nm", "St_nm")
 KEY_COLUMNS = ("speed_rpm", "depth_um", "engine")
 SCHEDULER_TIMEOUT_S = 5
 
@@ -252,7 +255,8 @@ class SweepResult(Result):
         return [r for r in self.rows if r.get("error")]
 
     def plot(self):
-        return plots.sweep(self.rows, METRICS, f"{self.case_name}: predicted roughness ({self.engine}, {self.start})")
+        metrics = LINE_CYCLE_METRICS if any("steady_St_nm" in r for r in self.rows) else METRICS
+        return plots.sweep(self.rows, metrics, f"{self.case_name}: predicted roughness ({self.engine}, {self.start})")
 
     def files(self) -> dict[str, bytes]:
         # sweep.csv last: written in this order, a folder holding it holds a finished sweep.
