@@ -3,7 +3,7 @@
     python scripts/bench.py [--quick] [--out DIR]     (same as `spindle-twin bench`)
 """
 
-from twin.cli import bench
+from twin.cli.run import bench
 
 if __name__ == "__main__":
     bench()

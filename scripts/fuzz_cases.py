@@ -20,7 +20,7 @@ if __name__ == "__main__":
     with tempfile.TemporaryDirectory() as scratch:
         tally = Path(scratch) / "tally.json"
         env = {**os.environ, "SPINDLE_TWIN_FUZZ_EXAMPLES": examples, "SPINDLE_TWIN_FUZZ_TALLY": str(tally)}
-        code = subprocess.call([sys.executable, "-m", "pytest", "-q", str(root / "tests" / "test_fuzz.py")],
+        code = subprocess.call([sys.executable, "-m", "pytest", "-q", "-n", "0", str(root / "tests" / "test_fuzz.py")],
                                env=env, cwd=root)
         counts = json.loads(tally.read_text()) if tally.exists() else {}
     print(json.dumps({"examples_per_property": int(examples), **counts}))

@@ -1,21 +1,21 @@
 """One entry point per patch: which run covers it, and the heightmap from a trajectory.
 
 Each process kind has its generator here, the surface layer's half of the process owner
-(twin.process): the run that cuts a patch and the lower envelope of that cut.
+(twin.model.process): the run that cuts a patch and the lower envelope of that cut.
 """
 
 from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
-from surface.heightmap import Heightmap
+from surface.metrology.heightmap import Heightmap
 from surface.raster import raster_heightmap, raster_run_overrides
 from surface.turning import turning_heightmap, turning_run_overrides
-from twin.case import CASE_CHECKS, Case, Patch, load_case_like
-from twin.errors import CaseError
-from twin.line_cycle import line_plan
-from twin.process import owner
-from twin.trajectory import Trajectory
+from twin.core.errors import CaseError
+from twin.model.case import Case, Patch, load_case_like
+from twin.model.line_cycle import line_plan
+from twin.model.process import owner
+from twin.model.trajectory import Trajectory
 
 
 class Generator(NamedTuple):
@@ -32,7 +32,7 @@ def patch_case(case: Case, patch: Patch) -> Case:
     duration."""
     overrides = GENERATORS[owner(case).kind].run_overrides(case, patch)
     try:
-        return load_case_like(case, overrides, plan_patches=False)
+        return load_case_like(case, overrides)
     except CaseError as exc:
         duration = overrides["simulation"]["duration_s"]
         raise CaseError(f"surface.patches[{patch.name}]: the run that cuts this patch ({duration:.4g} s at "
@@ -50,8 +50,6 @@ def plan_patches(case: Case) -> None:
     for patch in case.surface.patches:
         patch_case(case, patch)
 
-
-CASE_CHECKS.append(plan_patches)
 
 
 def heightmap(case: Case, trajectory: Trajectory, patch: Patch) -> Heightmap:

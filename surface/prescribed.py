@@ -7,9 +7,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.case import Case
-from twin.process import owner
-from twin.trajectory import Trajectory, dof_trajectory, trajectory_meta
+from twin.model.case import Case
+from twin.model.process import owner
+from twin.model.trajectory import Trajectory, dof_trajectory, trajectory_meta
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,6 @@
 """UPRM raster fly-cutting: scallops left by the tool arc (radius d1) and nose (R_r).
 
-Workpiece frame (twin.trajectory): x = height, y = swing (cutting) direction, z = spindle
+Workpiece frame (twin.model.trajectory): x = height, y = swing (cutting) direction, z = spindle
 axis. Each contact cuts the surface x = (d1 − d0) − √(d1² − (y − y_c)²) + R_r − √(R_r² −
 (z − z_c)²) + δx, where (y_c, z_c) is where the arc bottoms out and δ = the tool tip's
 vibration during that contact, read from the trajectory around each arc bottom (tip minus
@@ -9,7 +9,7 @@ its ideal path, so the ~100 µm the tip travels per time step does not blur the 
 Horizontal: feed along y (pitch f, arc cusps), raster lines stepped along z (pitch s_r,
 nose cusps). Vertical: feed along z (nose cusps), lines stepped along y (arc cusps).
 Consecutive raster lines take consecutive blocks of contacts of the one trajectory (with a
-line cycle, the revolutions twin.line_cycle gives them); the shift length offsets each
+line cycle, the revolutions twin.model.line_cycle gives them); the shift length offsets each
 line's contacts along the feed (see _directions for up/down).
 """
 
@@ -20,13 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surface.heightmap import Heightmap, SurfaceError, both_ways, grid, lower_outward, parabolic_floor
-from surface.turning import CHUNK_POINTS, ENVELOPE_SLACK_M, half_chord, nearby_passes
-from twin.case import Case, Patch, RasterMilling
-from twin.errors import CaseError
-from twin.line_cycle import line_plan
-from twin.trajectory import Trajectory, dof_trajectory
-
+from surface.envelope import (CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward, nearby_passes,
+                              parabolic_floor)
+from surface.metrology.heightmap import Heightmap, SurfaceError, grid
+from twin.core.errors import CaseError
+from twin.model.case import Case, Patch, RasterMilling
+from twin.model.line_cycle import line_plan
+from twin.model.trajectory import Trajectory, dof_trajectory
 
 
 @dataclass(frozen=True)
@@ -42,7 +42,7 @@ class RasterLayout:
     centre_line: int
     feed_reach: int  # contacts each side whose cut can reach a point
     line_reach: int  # lines each side whose cut can reach a point
-    # With a line cycle the contacts sit where the line's geometry puts them (twin.line_cycle),
+    # With a line cycle the contacts sit where the line's geometry puts them (twin.model.line_cycle),
     # and the patch centre lies this far (along the feed axis) from contact centre_k's bottom.
     feed_offset: float = 0.0
     # zig-zag: the odd lines enter from the far edge, feeding the other way
@@ -332,7 +332,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
             "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}
     if np.mod(p.shift_um * 1e-6, feed_pitch) > 0 or len(set(offset_of.tolist())) > 1:
         # the lines' contacts at different places along the feed: their creases' tops lie
-        # off the grid (surface.metrics._crease_peak)
+        # off the grid (surface.metrology.metrics._crease_peak)
         meta["lines_offset_along_feed"] = True
     return Heightmap(x_m=feed_axis, y_m=cross_axis, z_m=z, meta=meta, sampler=heights_at)
 

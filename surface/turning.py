@@ -14,18 +14,11 @@ import math
 
 import numpy as np
 
-from surface.heightmap import Heightmap, SurfaceError, both_ways, grid, lower_outward, parabolic_floor
-from twin.case import Case, Patch, Turning
-from twin.trajectory import Trajectory
-
-ENVELOPE_SLACK_M = 1e-10  # candidates beyond the heights' spread: rounding and the step in between
-CHUNK_POINTS = 131072  # grid points per vectorised block: big enough to amortise Python
-
-
-def nearby_passes(nose_radius: float, pitch: float, height_range: float) -> int:
-    """Passes each side that can still be lowest: those with (K·pitch)²/(2R) < the range
-    of the tool's heights (the case's nose margin, or more if the vibration is larger)."""
-    return max(2, math.ceil(math.sqrt(2 * nose_radius * height_range) / pitch) + 1)
+from surface.envelope import (CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward, nearby_passes,
+                              parabolic_floor)
+from surface.metrology.heightmap import Heightmap, SurfaceError, grid
+from twin.model.case import Case, Patch, Turning
+from twin.model.trajectory import Trajectory
 
 
 def patch_grid(patch: Patch, spacing: float) -> tuple[np.ndarray, np.ndarray]:
@@ -153,9 +146,3 @@ def turning_run_overrides(case: Case, patch: Patch) -> dict:
     revolutions = (start - end) / p.feed_per_rev
     return {"process": {"tool_radius_mm": start * 1e3},
             "simulation": {"duration_s": revolutions * 60 / p.speed_rpm}}
-
-
-def half_chord(radius: float, depth: float) -> float:
-    """How far from its bottom a cut of this profile radius still reaches below the
-    uncut surface at this depth of cut: √(2ρd0 − d0²)."""
-    return math.sqrt(max(2 * radius * depth - depth * depth, 0.0))

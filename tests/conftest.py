@@ -1,8 +1,20 @@
+import os
+
+if os.environ.get("PYTEST_XDIST_WORKER"):
+    # Two workers on two cores: OpenBLAS's own threads would spin against each other (an
+    # error-motion test beside a calibration ran 3.5× slower). One BLAS thread per worker,
+    # and per command it starts (they inherit the environment).
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[name] = "1"
+    from threadpoolctl import threadpool_limits
+
+    ONE_BLAS_THREAD = threadpool_limits(1)  # numpy may be loaded already, by a plugin
+
 import numpy as np
 import pytest
 
-from twin.case import load_case
-from twin.simulation import InitialState
+from twin.engines.mujoco_twin import InitialState
+from twin.model.case import load_case
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0])
 

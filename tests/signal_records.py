@@ -8,38 +8,56 @@ from pathlib import Path
 
 import numpy as np
 
-from twin.case import Case, load_case
-from twin.kinematics import rotation_matrices, tilts_and_spin
-from twin.mjcf import build_twin
-from twin.simulation import InitialState, run_states
+from twin.engines.mujoco_twin import InitialState, run_states
+from twin.model.case import Case, load_case
+from twin.model.kinematics import rotation_matrices, tilts_and_spin
+from twin.model.mjcf import build_twin
 
 PROBE_PLANE_M = 0.05
 KICK = (1e-5, 0.6e-5, 1e-5, 1e-4, 0.5e-4)  # m/s and rad/s: nm-scale ringing
 
-RECORD = """kind = "free_decay"
-speed_rpm = {speed_rpm}
-data_file = "{data}.csv"
 
-[channels.front_x]
-column = "front_x_um"
-quantity = "displacement"
-direction = "x"
-axial_position_mm = {plane_mm}
-unit = "um"
 
-[channels.front_y]
-column = "front_y_um"
-quantity = "displacement"
-direction = "y"
-axial_position_mm = {plane_mm}
-unit = "um"
+def displacement(column: str, direction: str, unit: str = "um", axial_position_mm: float | None = None) -> dict:
+    """A displacement probe's channel table."""
+    return {"column": column, "quantity": "displacement", "direction": direction, "unit": unit,
+            **({"axial_position_mm": axial_position_mm} if axial_position_mm is not None else {})}
 
-[channels.axial]
-column = "axial_um"
-quantity = "displacement"
-direction = "z"
-unit = "um"
-"""
+
+def _toml(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    return f'"{value}"' if isinstance(value, str) else repr(float(value))
+
+
+def write_record(folder, name: str, kind: str, columns: dict | None, channels: dict[str, dict],
+                 speed_rpm: float | None = None, data: str = "csv", data_text: str | None = None,
+                 extra: str = "") -> Path:
+    """The one record writer of the tests: name.toml (kind, speed, data file, channel
+    tables, `extra` lines) and its data file (columns as CSV with a header row, or NPZ;
+    or `data_text` written as it is, for damaged files; neither: none, it lies elsewhere).
+    Returns the TOML's path."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    data_file = data if "." in data else f"{name}.{data}"
+    if data_text is not None:
+        (folder / data_file).write_text(data_text)
+    elif columns is None:
+        pass
+    elif data_file.endswith(".npz"):
+        np.savez(folder / data_file, **columns)
+    else:
+        with open(folder / data_file, "w", newline="") as handle:
+            writer = csv.writer(handle)
+            writer.writerow(list(columns))
+            for row in zip(*columns.values()):
+                writer.writerow([repr(float(v)) for v in row])
+    lines = [f'kind = "{kind}"', *([f"speed_rpm = {speed_rpm!r}"] if speed_rpm is not None else []),
+             f'data_file = "{data_file}"', *([extra] if extra else [])]
+    for channel, table in channels.items():
+        lines += ["", f"[channels.{channel}]", *(f"{key} = {_toml(value)}" for key, value in table.items())]
+    (folder / f"{name}.toml").write_text("\n".join(lines) + "\n")
+    return folder / f"{name}.toml"
 
 
 def tap_record(folder, speed_rpm: float = 0.0, duration: float = 0.4, snr_db: float = 30.0, seed: int = 0,
@@ -59,11 +77,9 @@ def tap_record(folder, speed_rpm: float = 0.0, duration: float = 0.4, snr_db: fl
     rng = np.random.default_rng(seed)
     noisy = {name: (signal + rng.normal(0, np.std(signal) / 10 ** (snr_db / 20), len(signal))) * 1e6
              for name, signal in probes.items()}
-    folder = Path(folder)
-    with open(folder / f"{name}.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(["t_s", *noisy])
-        for i in range(0, len(t), every):
-            writer.writerow([repr(float(t[i])), *(repr(float(noisy[name][i])) for name in noisy)])
-    (folder / f"{name}.toml").write_text(RECORD.format(speed_rpm=speed_rpm, plane_mm=PROBE_PLANE_M * 1e3, data=name))
+    plane_mm = PROBE_PLANE_M * 1e3
+    write_record(folder, name, "free_decay", {"t_s": t[::every], **{k: v[::every] for k, v in noisy.items()}},
+                 {"front_x": displacement("front_x_um", "x", axial_position_mm=plane_mm),
+                  "front_y": displacement("front_y_um", "y", axial_position_mm=plane_mm),
+                  "axial": displacement("axial_um", "z")}, speed_rpm=speed_rpm)
     return case

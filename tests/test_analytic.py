@@ -5,15 +5,15 @@ import math
 
 import numpy as np
 import pytest
+from conftest import free_case
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from conftest import free_case
-from twin.analytic import thesis
-from twin.analytic.exact import classify_modes, exact_rotor, simulate_exact, unbalance, wrench_to_dof
-from twin.analytic.linear import Harmonic
-from twin.case import load_case
-from twin.forces import step_forces
+from twin.engines import thesis
+from twin.engines.exact import classify_modes, exact_rotor, simulate_exact, unbalance, wrench_to_dof
+from twin.engines.linear import Harmonic
+from twin.model.case import load_case
+from twin.model.forces import step_forces
 
 TABLE_5_4 = {2000: (1961, 1993), 3000: (1953, 2001), 4000: (1945, 2009), 5000: (1937, 2017),
              6000: (1929, 2025), 7000: (1921, 2033), 8000: (1913, 2041)}
@@ -27,14 +27,14 @@ def optoform():
 def test_thesis_formulas_reproduce_table_4_2(optoform):
     f = thesis.natural_frequencies_Hz(optoform)
     assert f["axial"] == pytest.approx(1125, abs=2) and f["radial"] == pytest.approx(1006, abs=2)
-    high, low = thesis.coupled_tilting_frequencies_Hz(optoform, 5000)
+    low, high = thesis.coupled_tilting_frequencies_Hz(optoform, 5000)
     assert (high + low) / 2 == pytest.approx(1975, abs=2)
     assert (high - low) / 2 == pytest.approx(41, abs=2)
 
 
 @pytest.mark.parametrize("rpm", sorted(TABLE_5_4))
 def test_thesis_formulas_reproduce_table_5_4(optoform, rpm):
-    high, low = thesis.coupled_tilting_frequencies_Hz(optoform, rpm)
+    low, high = thesis.coupled_tilting_frequencies_Hz(optoform, rpm)
     table_low, table_high = TABLE_5_4[rpm]
     assert low == pytest.approx(table_low, abs=3) and high == pytest.approx(table_high, abs=3)
 
@@ -44,7 +44,7 @@ def test_thesis_formulas_reproduce_table_6_2(optoform):
     f = thesis.natural_frequencies_Hz(optoform)
     assert f["radial"] == pytest.approx(1000, abs=25) and f["axial"] == pytest.approx(1100, abs=25.5)
     assert f["tilt"] == pytest.approx(1975, abs=1)
-    high, low = thesis.coupled_tilting_frequencies_Hz(optoform, 3000)
+    low, high = thesis.coupled_tilting_frequencies_Hz(optoform, 3000)
     assert low == pytest.approx(1950, abs=25) and high == pytest.approx(2000, abs=25)
     dctf = thesis.double_coupled_tilting_frequencies_Hz(optoform, 3000)
     for value, table in zip(dctf, (1950, 2050, 1900, 2000)):
@@ -62,7 +62,7 @@ def test_ctf_formula_equals_eigenvalues_of_the_thesis_equations():
     spindle = free_case(spindle={"angular_damping_ratio": 0.0}).spindle
     rotor = thesis.thesis_rotor(spindle, 5000)
     tilt = sorted(abs(v.imag) / (2 * math.pi) for v in rotor.eigenvalues() if v.imag > 0)[-2:]
-    high, low = thesis.coupled_tilting_frequencies_Hz(spindle, 5000)
+    low, high = thesis.coupled_tilting_frequencies_Hz(spindle, 5000)
     assert tilt == pytest.approx([low, high], rel=1e-12)
     # Printed 4-46/47 drop the 4 under the root: that gives neither eigenvalue.
     w2, b = spindle.k_tilt / spindle.J_t, None

@@ -22,7 +22,7 @@ def readme_python_blocks() -> list[str]:
 def test_readme_python_api_example_runs(index, tmp_path, monkeypatch):
     """Each block runs as written and leaves the result objects it names (no exception,
     and every name it binds to a twin call holds a value)."""
-    from twin.results import Result
+    from twin.core.results import Result
 
     monkeypatch.chdir(tmp_path)
     block = readme_python_blocks()[index]
@@ -61,7 +61,7 @@ def test_a_notebook_session_from_preset_to_figure():
 
 def test_validated_updates_refuse_bad_values():
     import twin
-    from twin.errors import CaseError
+    from twin.core.errors import CaseError
 
     with pytest.raises(CaseError, match="process.speed_rpm"):
         twin.Case.preset("uprm").with_(process__speed_rpm=1e9)
@@ -84,85 +84,142 @@ def test_results_round_trip_through_their_folders(tmp_path):
     np.testing.assert_array_equal(loaded.trajectory.dofs, run.trajectory.dofs)
 
 
+def test_the_api_notebook_runs_and_shows_every_figure_inline(tmp_path, monkeypatch):
+    """docs/examples/api.ipynb executed in a fresh kernel (nbclient) on this tree: no cell
+    fails and every cell tagged "figure" displays a PNG, not `<Figure size …>` text."""
+    import os
+
+    import nbformat
+    from nbclient import NotebookClient
+
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(ROOT), *filter(None, [os.environ.get("PYTHONPATH")])]))
+    monkeypatch.delenv("MPLBACKEND", raising=False)  # the kernel's own inline backend, as in Jupyter
+
+    notebook = nbformat.read(ROOT / "docs/examples/api.ipynb", as_version=4)
+    NotebookClient(notebook, timeout=600, kernel_name="python3",
+                   resources={"metadata": {"path": str(tmp_path)}}).execute()
+    figures = [cell for cell in notebook.cells if "figure" in cell.metadata.get("tags", [])]
+    assert len(figures) == 3
+    for cell in figures:
+        shown = [out for out in cell.outputs if out.output_type in ("execute_result", "display_data")]
+        assert shown and all("image/png" in out.data for out in shown), cell.source
+
+
 # --- the house -----------------------------------------------------------------------
 
-LAYERS = [  # lower layers first; a module may import only its own layer or lower ones
-    {"twin.errors", "twin.units", "twin.io", "twin.figures", "twin.report", "twin.kernels"},
-    {"twin.case", "twin.signals"},
-    {"twin.kinematics", "twin.process", "twin.line_cycle"},
-    {"twin.forces", "twin.mjcf", "twin.analytic.linear", "twin.analytic.references"},
-    {"twin.trajectory"},
-    {"twin.analytic.exact", "twin.analytic.thesis", "twin.simulation", "twin.pencil", "twin.engines"},
-    {"surface.heightmap", "surface.turning", "surface.raster", "surface.generate", "surface.prescribed",
-     "surface.psd", "surface.metrics", "surface.export", "surface.profile_text", "surface.measured", "surface.iso",
-     "surface.spectra",
-     "surface.analysis"},
-    {"twin.plots", "twin.record", "twin.summary", "twin.run_report", "twin.results", "twin.preflight"},
-    {"twin.checks", "twin.prediction", "twin.campbell_diagram", "twin.sweeps", "twin.optimization", "twin.validation",
-     "twin.job", "twin.benchmark", "twin.identification", "twin.frequency_response",
-     "twin.error_motion",
-     "twin.calibration"},
-    {"twin.api"},
-    {"twin.cli"},
-]
+# Lower layers first; a module may import only its own layer's modules or lower ones. The
+# layers are the folders: a module's layer is the folder its file lies in (surface/ means
+# the generators directly in it, twin/ the package root and the API).
+LAYER_FOLDERS = ["twin/core", "surface/metrology", "twin/model", "twin/engines", "surface", "twin/outputs",
+                 "twin/studies", "twin", "twin/cli"]
+DATA_FOLDERS = {"twin/presets"}  # case files read through importlib.resources, no code
+
+
+def _modules() -> dict[str, Path]:
+    paths = [*ROOT.glob("twin/**/*.py"), *ROOT.glob("surface/**/*.py")]
+    return {".".join(p.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__"): p for p in paths
+            if p.parent.relative_to(ROOT).as_posix() not in DATA_FOLDERS}
+
+
+def _layer(module: str, modules: dict[str, Path]) -> str:
+    return modules[module].parent.relative_to(ROOT).as_posix()
 
 
 def _module_imports() -> dict[str, set[str]]:
-    """Every module's imports of the package (module level and inside functions), by AST."""
-    found = {}
-    for path in [*ROOT.glob("twin/**/*.py"), *ROOT.glob("surface/*.py")]:
-        name = ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+    """Every module's imports of the package, by AST: module level and inside functions,
+    and import_module("...") by name (the engine registry, the package root's API)."""
+    found, modules = {}, _modules()
+    for name, path in modules.items():
         imports = set()
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.module.split(".")[0] in ("twin", "surface"):
-                imports.add(node.module)
+                # `from twin.engines import thesis` imports the module twin.engines.thesis
+                imports |= {f"{node.module}.{a.name}" if f"{node.module}.{a.name}" in modules else node.module
+                            for a in node.names}
             elif isinstance(node, ast.Import):
                 imports |= {a.name for a in node.names if a.name.split(".")[0] in ("twin", "surface")}
+            elif (isinstance(node, ast.Call) and getattr(node.func, "id", getattr(node.func, "attr", None)) == "import_module"
+                  and node.args and isinstance(node.args[0], ast.Constant)):
+                imports.add(node.args[0].value)
         found[name] = imports
     return found
 
 
-def test_every_module_is_placed_in_one_layer():
-    placed = set().union(*LAYERS)
-    modules = {m for m in _module_imports() if m not in ("twin", "surface", "twin.analytic", "twin.presets")}
-    assert modules == placed, (modules - placed, placed - modules)
-
-
-def test_no_module_imports_a_higher_layer():
-    """No backward arrow (hence no import cycle across layers), with imports inside
-    functions counted too, and no cycle inside a layer either."""
-    level = {m: i for i, layer in enumerate(LAYERS) for m in layer}
-    graph = _module_imports()
-    backward = [(m, i) for m, imports in graph.items() if m in level
-                for i in imports if i in level and level[i] > level[m]]
-    assert not backward
-    # within a layer: depth-first search for a cycle
-    state = {}
+def layer_report() -> dict:
+    """Modules per layer folder, the imports that point to a higher layer and the import
+    cycles (explicit imports, the package roots included)."""
+    graph, rank, modules = _module_imports(), {folder: i for i, folder in enumerate(LAYER_FOLDERS)}, _modules()
+    layer = {m: _layer(m, modules) for m in graph}
+    layers = {folder: sorted(m for m in graph if layer[m] == folder) for folder in LAYER_FOLDERS}
+    unplaced = sorted(m for m in graph if layer[m] not in rank)
+    upward = sorted((m, i) for m, imports in graph.items() for i in imports
+                    if i in graph and layer[m] in rank and rank[layer[i]] > rank[layer[m]])
+    cycles, state = [], {}
 
     def visit(m, path):
         state[m] = "open"
-        for i in graph.get(m, ()):
-            if i in level and level[i] == level[m]:
-                assert state.get(i) != "open", path + [i]
-                if i not in state:
-                    visit(i, path + [i])
+        for i in sorted(graph[m] & graph.keys()):
+            if state.get(i) == "open":
+                cycles.append(path[path.index(i):] + [i])
+            elif i not in state:
+                visit(i, path + [i])
         state[m] = "done"
 
-    for m in level:
+    for m in sorted(graph):
         if m not in state:
             visit(m, [m])
+    return {"modules_per_layer": {folder: len(found) for folder, found in layers.items()}, "layers": layers,
+            "unplaced": unplaced, "upward_imports": upward, "cycles": cycles}
+
+
+def test_every_module_lies_in_a_layer_folder():
+    report = layer_report()
+    assert not report["unplaced"]
+    assert all(report["modules_per_layer"].values()), report["modules_per_layer"]
+
+
+def test_no_module_imports_a_higher_layer_and_nothing_imports_in_a_circle():
+    """No upward arrow and no cycle anywhere, the package roots (twin/__init__.py,
+    surface/__init__.py) and imports inside functions counted."""
+    report = layer_report()
+    assert not report["upward_imports"]
+    assert not report["cycles"]
+
+
+def test_the_layer_check_sees_an_upward_import_and_a_circle(tmp_path, monkeypatch):
+    """The check itself, on a copy of the tree given the circle the package root once had
+    (surface export → twin root → api → metrology analysis → export): it must report it."""
+    import shutil
+    import sys
+
+    for top in ("twin", "surface"):
+        shutil.copytree(ROOT / top, tmp_path / top, ignore=shutil.ignore_patterns("__pycache__"))
+    export = tmp_path / "surface/metrology/export.py"
+    export.write_text(export.read_text() + "\n\ndef _version():\n    from twin import __version__\n")
+    init = tmp_path / "twin/__init__.py"
+    init.write_text(init.read_text() + "\nimport twin.api\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    report = layer_report()
+    assert ("surface.metrology.export", "twin") in report["upward_imports"]
+    assert any("surface.metrology.export" in cycle and "twin" in cycle for cycle in report["cycles"])
 
 
 def test_surfaces_import_no_engine_no_plots_no_cli():
     for module, imports in _module_imports().items():
         if module.startswith("surface."):
-            assert not imports & {"twin.simulation", "twin.analytic.exact", "twin.analytic.thesis", "twin.plots",
-                                  "twin.cli", "twin.engines"}, module
+            assert not {i for i in imports if i.startswith(("twin.engines", "twin.outputs", "twin.studies", "twin.cli"))}, module
 
 
 def test_process_type_branches_live_in_the_process_owners():
     pattern = re.compile(r"isinstance\([^)]*\b(Turning|RasterMilling)\b|\.kind\s*[!=]=")
-    outside = [f"{path.relative_to(ROOT)}:{n}" for path in [*ROOT.glob("twin/**/*.py"), *ROOT.glob("surface/*.py")]
+    outside = [f"{path.relative_to(ROOT)}:{n}" for path in [*ROOT.glob("twin/**/*.py"), *ROOT.glob("surface/**/*.py")]
                if path.name != "process.py"
                for n, line in enumerate(path.read_text().splitlines(), 1) if pattern.search(line)]
     assert len(outside) <= 2, outside
+
+
+if __name__ == "__main__":  # the import graph, as the layer tests see it
+    import json
+
+    found = layer_report()
+    print(json.dumps({k: found[k] for k in ("modules_per_layer", "upward_imports", "cycles", "unplaced")}, indent=1))

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.analytic.exact import rotor_modes, exact_rotor, simulate_exact
-from twin.case import load_case
-from twin.pencil import twin_modes
-from twin.simulation import simulate
+from twin.engines.exact import exact_rotor, rotor_modes, simulate_exact
+from twin.engines.mujoco_twin import simulate
+from twin.engines.pencil import twin_modes
+from twin.model.case import load_case
 
 ASYMMETRIC = Path(__file__).parent.parent / "docs" / "examples" / "asymmetric.toml"
 M, JT, JP, K1, R = 0.5, 1.4e-3, 0.05e-3, 25e6, 0.025
@@ -110,7 +110,7 @@ def test_couple_unbalance_gives_the_closed_form_conical_1x_response():
 
 
 def test_log_decrement_of_the_radial_mode_is_the_textbook_value():
-    from twin.campbell_diagram import campbell_rows
+    from twin.studies.campbell_diagram import campbell_rows
 
     rows = campbell_rows(load_case("updt"), [0.0, 4000.0])
     mu = 0.025
@@ -131,7 +131,7 @@ def _driven_response(case, speed_rpm, order, mode):
 
 
 def test_each_critical_speed_is_a_resonance_of_its_excitation_order():
-    from twin.campbell_diagram import critical_speeds
+    from twin.studies.campbell_diagram import critical_speeds
 
     case = load_case("uprm")
     speeds = [4000.0 + 20 * i for i in range(46)]  # Table 6.3's sweep
@@ -150,9 +150,10 @@ def test_each_critical_speed_is_a_resonance_of_its_excitation_order():
 
 def test_speed_servo_pole_in_the_twin_is_the_reported_stability_pole():
     from conftest import kicked
-    from twin.campbell_diagram import stability
-    from twin.mjcf import build_twin
-    from twin.simulation import run_states
+
+    from twin.engines.mujoco_twin import run_states
+    from twin.model.mjcf import build_twin
+    from twin.studies.campbell_diagram import stability
 
     case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0},
                               "simulation": {"duration_s": 0.001}})
@@ -203,7 +204,7 @@ def test_explicit_layout_totals_are_the_sums_of_its_bearings():
 
 
 def test_validate_passes_on_an_asymmetric_spindle_and_leaves_the_thesis_out(tmp_path):
-    from twin.validation import validate
+    from twin.studies.validation import validate
 
     result = validate(load_case(ASYMMETRIC))
     assert result.passed, [c.name for c in result.checks if not c.passed]
@@ -212,7 +213,7 @@ def test_validate_passes_on_an_asymmetric_spindle_and_leaves_the_thesis_out(tmp_
 
 
 def test_an_overdamped_explicit_layout_is_refused_naming_the_bearings():
-    from twin.case import CaseError
+    from twin.model.case import CaseError
 
     with pytest.raises(CaseError, match=r"spindle.bearings: .* radial damping ratio of .* below 1"):
         load_case(ASYMMETRIC, {"spindle": {"bearings": {"front_radial_damping_N_s_per_m": 1e6}}})

@@ -3,9 +3,9 @@ exact solution as its tolerance tightens (timings themselves live in scripts/ben
 
 import numpy as np
 
-from twin.analytic.exact import exact_rotor, unbalance, wrench_to_dof
-from twin.benchmark import bench_forces, max_rel_error, rk45
-from twin.case import load_case
+from twin.engines.exact import exact_rotor, unbalance, wrench_to_dof
+from twin.model.case import load_case
+from twin.studies.benchmark import bench_forces, max_rel_error, rk45
 
 
 def test_rk45_baseline_converges_to_the_exact_solution():
@@ -20,7 +20,7 @@ def test_rk45_baseline_converges_to_the_exact_solution():
 
 
 def test_targets_are_read_in_their_sense():
-    from twin.benchmark import against_targets
+    from twin.studies.benchmark import against_targets
 
     found = against_targets({"exact": {"rtf": 500.0}, "sweep": {"table_6_3_s": 5.1}, "startup": {"help_s": 0.4}})
     assert found["exact.rtf"]["met"] and found["startup.help_s"]["met"]

@@ -5,7 +5,7 @@ from importlib import resources
 
 import pytest
 
-from twin.case import CaseError, load_case, nice_floor, parse_case, read_case_toml
+from twin.model.case import CaseError, load_case, nice_floor, parse_case, read_case_toml
 
 
 def test_updt_preset_carries_thesis_tables(updt):

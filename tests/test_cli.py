@@ -7,7 +7,7 @@ import pytest
 from click.testing import CliRunner
 
 from twin.cli import main
-from twin.trajectory import Trajectory
+from twin.model.trajectory import Trajectory
 
 
 def _run(*args):

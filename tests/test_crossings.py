@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from twin.case import load_case
 from twin.cli import main
-from twin.optimization import crossing_points, exact_mode_frequencies_Hz, nearest_crossing, whirl_crossings
-from twin.prediction import predict
+from twin.model.case import load_case
+from twin.studies.optimization import crossing_points, exact_mode_frequencies_Hz, nearest_crossing, whirl_crossings
+from twin.studies.prediction import predict
 
 
 def test_the_crossings_are_where_a_whirl_meets_an_order_of_the_srf():
@@ -51,7 +51,7 @@ def test_a_recommendation_says_how_far_k_tilt_must_move_to_put_a_crossing_on_it(
     below; a spindle whose kθ differs by the stated relative change has that crossing at
     4110 rpm within 0.05 rpm (n_c ∝ √kθ). With an [uncertainty] σ of kθ it is also said in σ."""
     case = load_case("uprm-t63", {"uncertainty": {"tilt_stiffness_N_m_per_rad_rel_std": 0.01}})
-    from twin.optimization import Spread
+    from twin.studies.optimization import Spread
 
     near = nearest_crossing(case, 4110.0, Spread.of(case))
     assert (near["mode"], near["order"]) == ("tilt_forward", 18)

@@ -8,12 +8,12 @@ import math
 import mujoco
 import numpy as np
 import pytest
-
 from conftest import free_case, kicked
-from twin.pencil import matrix_pencil
-from twin.mjcf import build_model, build_twin
-from twin.simulation import run_states, simulate
-from twin.kinematics import rotation_matrices, tilts_and_spin
+
+from twin.engines.mujoco_twin import run_states, simulate
+from twin.engines.pencil import matrix_pencil
+from twin.model.kinematics import rotation_matrices, tilts_and_spin
+from twin.model.mjcf import build_twin
 
 STRIDE = 5  # 20 kHz sampling of a 1e-5 s run: 10x the highest mode, few thousand samples
 

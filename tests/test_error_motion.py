@@ -10,11 +10,12 @@ import sys
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from signal_records import displacement, write_record
 
-from twin.case import load_case
 from twin.cli import main
-from twin.error_motion import axis_motions, error_values, per_revolution, remove_fundamental
-from twin.simulation import simulate
+from twin.engines.mujoco_twin import simulate
+from twin.model.case import load_case
+from twin.studies.error_motion import axis_motions, error_values, per_revolution, remove_fundamental
 
 REVS, PER_REV = 24, 720
 BASE = 1e-3  # a 1 mm base circle: the nm motion is a deviation on it
@@ -84,13 +85,10 @@ def test_error_motion_of_a_probe_record_through_the_cli(tmp_path):
     t = phi / (2 * math.pi * speed / 60)
     _, d_rear = _record(seed=2)
     _, axial = _record(seed=3)
-    np.savetxt(tmp_path / "probes.csv", np.column_stack([t, d * 1e6, 0 * d, d_rear * 1e6, 0 * d, axial * 1e6]),
-               delimiter=",", header="t_s,fx_um,fy_um,rx_um,ry_um,z_um", comments="")
-    channels = "".join(f'[channels.{n}]\ncolumn = "{n}_um"\nquantity = "displacement"\ndirection = "{n[-1]}"\n'
-                       f'axial_position_mm = {h}\nunit = "um"\n\n'
-                       for n, h in (("fx", 60.0), ("fy", 60.0), ("rx", -40.0), ("ry", -40.0), ("z", 0.0)))
-    (tmp_path / "probes.toml").write_text(f'kind = "operating"\nspeed_rpm = {speed}\ndata_file = "probes.csv"\n\n'
-                                          + channels)
+    write_record(tmp_path, "probes", "operating",
+                 {"t_s": t, "fx_um": d * 1e6, "fy_um": 0 * d, "rx_um": d_rear * 1e6, "ry_um": 0 * d, "z_um": axial * 1e6},
+                 {n: displacement(f"{n}_um", n[-1], axial_position_mm=h)
+                  for n, h in (("fx", 60.0), ("fy", 60.0), ("rx", -40.0), ("ry", -40.0), ("z", 0.0))}, speed_rpm=speed)
     out = tmp_path / "em"
     done = subprocess.run([sys.executable, "-m", "twin.cli", "error-motion", str(tmp_path / "probes.toml"),
                            "--out", str(out)], capture_output=True, text=True)
@@ -114,7 +112,7 @@ def test_error_motion_of_a_probe_record_through_the_cli(tmp_path):
 
 def test_twin_tilt_error_motion_is_the_rotor_tilt():
     case = load_case("uprm", {"simulation": {"duration_s": 0.09, "start": "steady"}})
-    from twin.error_motion import from_trajectory, motion
+    from twin.studies.error_motion import from_trajectory, motion
 
     run = simulate(case)
     result = from_trajectory(case, run)
@@ -127,7 +125,7 @@ def test_twin_tilt_error_motion_is_the_rotor_tilt():
     assert radial["synchronous"] > 0 and radial["asynchronous"] < 0.05 * radial["synchronous"]
 
 
-def _probe_record(folder, extra_channels="", true_rpm=3000.3, declared_rpm=3000.0, revolutions=100, per_rev=256):
+def _probe_record(folder, extra_channels=None, true_rpm=3000.3, declared_rpm=3000.0, revolutions=100, per_rev=256):
     """x/y probes at the tool's plane of a spindle turning at true_rpm whose record says
     declared_rpm: a 400 nm centring offset, 2 nm of 3× and 5× synchronous motion, 0.3 nm of
     noise; an encoder angle and a 5 V once-per-revolution trigger beside them."""
@@ -137,18 +135,15 @@ def _probe_record(folder, extra_channels="", true_rpm=3000.3, declared_rpm=3000.
     phi = 2 * math.pi * true_rpm / 60 * t
     x = 400e-9 * np.cos(phi - 0.7) + 2e-9 * np.cos(3 * phi + 0.2) + 0.3e-9 * rng.standard_normal(t.size)
     y = 400e-9 * np.sin(phi - 0.7) + 2e-9 * np.sin(5 * phi) + 0.3e-9 * rng.standard_normal(t.size)
-    folder.mkdir(parents=True, exist_ok=True)
-    np.savez(folder / "r.npz", t_s=t, x_um=x * 1e6, y_um=y * 1e6, trigger_V=5.0 * (np.mod(phi, 2 * math.pi) < 0.2),
-             encoder_rad=np.mod(phi, 2 * math.pi))
-    channels = "".join(f'[channels.{d}]\ncolumn = "{d}_um"\nquantity = "displacement"\ndirection = "{d}"\nunit = "um"\n'
-                       for d in "xy")
-    (folder / "r.toml").write_text(f'kind = "operating"\nspeed_rpm = {declared_rpm}\ndata_file = "r.npz"\n'
-                                   f"{channels}{extra_channels}")
-    return folder / "r.toml"
+    columns = {"t_s": t, "x_um": x * 1e6, "y_um": y * 1e6, "trigger_V": 5.0 * (np.mod(phi, 2 * math.pi) < 0.2),
+               "encoder_rad": np.mod(phi, 2 * math.pi)}
+    return write_record(folder, "r", "operating", columns,
+                        {**{d: displacement(f"{d}_um", d) for d in "xy"}, **(extra_channels or {})},
+                        speed_rpm=declared_rpm, data="npz")
 
 
-ENCODER = '[channels.encoder]\ncolumn = "encoder_rad"\nquantity = "angle"\nunit = "rad"\n'
-TRIGGER = '[channels.pulse]\ncolumn = "trigger_V"\nquantity = "once_per_revolution"\nunit = "V"\n'
+ENCODER = {"encoder": {"column": "encoder_rad", "quantity": "angle", "unit": "rad"}}
+TRIGGER = {"pulse": {"column": "trigger_V", "quantity": "once_per_revolution", "unit": "V"}}
 
 
 def _motions(tmp_path, record, name):
@@ -189,7 +184,7 @@ def test_a_once_per_revolution_trigger_gives_the_speed_and_the_encoders_error_mo
 def test_the_estimated_speeds_95_percent_interval_covers_the_truth_in_90_to_99_percent_of_80_records():
     """Speeds within ±0.05 % of the declared, random centring phase and synchronous
     harmonics (2×–7×, 0.5–3 nm), 1 nm white noise, 40 revolutions at 64 samples."""
-    from twin.error_motion import fundamental_speed
+    from twin.studies.error_motion import fundamental_speed
 
     inside, seeds = 0, 80
     for seed in range(seeds):

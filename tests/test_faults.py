@@ -79,7 +79,7 @@ def test_a_killed_sweep_resumes_to_byte_identical_files(tmp_path):
 def test_a_commit_killed_between_its_renames_gives_the_old_folder_back_to_the_next_writer(tmp_path):
     """The state a SIGKILL between `rename(folder, .old)` and `rename(staging, folder)`
     leaves: no folder, the old one hidden. The next writer restores it before anything."""
-    from twin.io import OutputFolder
+    from twin.core.io import OutputFolder
 
     out = tmp_path / "run"
     with OutputFolder(out) as folder:
@@ -94,7 +94,7 @@ def test_a_commit_killed_between_its_renames_gives_the_old_folder_back_to_the_ne
 
 
 def test_out_naming_a_link_writes_the_folder_it_points_to_and_keeps_the_link(tmp_path):
-    from twin.io import OutputFolder
+    from twin.core.io import OutputFolder
 
     (tmp_path / "real").mkdir()
     (tmp_path / "link").symlink_to(tmp_path / "real")
@@ -106,8 +106,8 @@ def test_out_naming_a_link_writes_the_folder_it_points_to_and_keeps_the_link(tmp
 
 
 def test_a_command_that_fails_leaves_no_folder_it_created_and_keeps_one_it_found(tmp_path):
-    from twin.errors import CaseError
-    from twin.io import OutputFolder
+    from twin.core.errors import CaseError
+    from twin.core.io import OutputFolder
 
     for out, existed in ((tmp_path / "new", False), (tmp_path / "old", True)):
         if existed:

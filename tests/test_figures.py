@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from twin.figures import figure_png, plt
+from twin.core.rendering import figure_png, subplots
 
 
 def _ink_margins(png: bytes) -> tuple[tuple[int, int], list[int]]:
@@ -18,7 +18,7 @@ def _ink_margins(png: bytes) -> tuple[tuple[int, int], list[int]]:
 
 
 def _figure(layout=None, outside=False):
-    fig, axes = plt.subplots(2, 1, figsize=(6, 4), layout=layout)
+    fig, axes = subplots(2, 1, figsize=(6, 4), layout=layout)
     for ax in axes:
         ax.semilogy(np.linspace(1, 9, 50), np.exp(np.linspace(0, 6, 50)), label="curve")
         ax.set_ylabel("PSD (nm²/Hz)")
@@ -32,7 +32,6 @@ def _figure(layout=None, outside=False):
 def _savefig_tight(fig) -> bytes:
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
-    plt.close(fig)
     return buffer.getvalue()
 
 
@@ -57,26 +56,48 @@ def test_equal_figures_give_equal_bytes():
     assert figure_png(_figure()) == figure_png(_figure())
 
 
+def test_figures_need_no_pyplot_and_show_themselves_in_a_notebook():
+    """No module picks a backend or imports pyplot (a notebook keeps its inline backend,
+    nothing is left open: 50 figures leave no pyplot figure manager), and a figure's
+    _repr_png_ is the PNG the package writes."""
+    import ast
+    from pathlib import Path
+
+    from matplotlib._pylab_helpers import Gcf
+
+    root = Path(__file__).resolve().parents[1]
+    for path in [*root.glob("twin/**/*.py"), *root.glob("surface/**/*.py")]:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [f"{node.module}.{a.name}" for a in node.names] if isinstance(node, ast.ImportFrom) else [])
+            assert not any(n.startswith("matplotlib.pyplot") for n in names), path
+            assert not (isinstance(node, ast.Attribute) and node.attr == "use"
+                        and getattr(node.value, "id", None) == "matplotlib"), path
+    figures = [_figure() for _ in range(50)]
+    assert Gcf.get_num_fig_managers() == 0
+    assert figures[0]._repr_png_() == figure_png(figures[1])
+
+
 def test_both_reports_mark_the_lower_ctf_as_f_theta_as_table_5_4_does(tmp_path, monkeypatch):
     """Table 5.4 at 3000 rpm: f_θ = 1953 Hz, f_φ = 2001 Hz. The run report's marks and
     `analyze --case`'s come from one function and agree with it."""
-    import surface.analysis
-    from twin.case import load_case
+    import surface.metrology.analysis
     from twin.cli import main
-    from twin.run_report import characteristic_marks
+    from twin.model.case import load_case
+    from twin.outputs.run_report import characteristic_marks
 
     case = load_case("updt", {"process": {"speed_rpm": 3000.0}})
     run_marks = characteristic_marks(case)
     # within the 3 Hz validate allows Table 5.4 (its ±1 Hz and the preset's rounded inertias)
     assert run_marks["CTF θ"] == pytest.approx(1953, abs=3) and run_marks["CTF φ"] == pytest.approx(2001, abs=3)
     seen = {}
-    drawn = surface.analysis.analysis_files
+    drawn = surface.metrology.analysis.analysis_files
 
     def spy(surface_, analysis, name, marks=None):
         seen.update(marks or {})
         return drawn(surface_, analysis, name, marks)
 
-    monkeypatch.setattr(surface.analysis, "analysis_files", spy)
+    monkeypatch.setattr(surface.metrology.analysis, "analysis_files", spy)
     rng = np.random.default_rng(2)
     np.savetxt(tmp_path / "m.txt", rng.normal(0, 1e-3, (40, 60)))
     from click.testing import CliRunner
@@ -85,7 +106,7 @@ def test_both_reports_mark_the_lower_ctf_as_f_theta_as_table_5_4_does(tmp_path, 
                                        "um", "--case", "updt", "--set", "process.speed_rpm=3000", "--out",
                                        str(tmp_path / "a")])
     assert result.exit_code == 0, result.output
-    from surface.analysis import feed_marks, Machining
+    from surface.metrology.analysis import Machining, feed_marks
 
     expected = feed_marks(Machining("turning", 3000.0, case.process.feed_per_rev * 1e6), run_marks)
     assert seen == pytest.approx(expected)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from twin.case import CaseError, load_case
-from twin.forces import chip_area, mean_magnitudes_N, step_forces
+from twin.model.case import CaseError, load_case
+from twin.model.forces import chip_area, mean_magnitudes_N, step_forces
 
 
 def _edges(case):

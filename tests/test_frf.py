@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twin.analytic.exact import exact_rotor, rotor_modes
-from twin.case import load_case
-from twin.frequency_response import exact_frf, frf, site, site_row
+from twin.engines.exact import exact_rotor, rotor_modes
+from twin.model.case import load_case
+from twin.studies.frequency_response import exact_frf, frf, site, site_row
 
 ASYMMETRIC = Path(__file__).parent.parent / "docs" / "examples" / "asymmetric.toml"
 

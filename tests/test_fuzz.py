@@ -11,16 +11,16 @@ import json
 import os
 import re
 from collections import Counter
+from pathlib import Path
 
-import pytest
 from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from nested_edits import apply_edits, paths
-from twin.case import CaseError, parse_case, read_case_toml
+
 from twin.cli import main
-from twin.preflight import plan_run
+from twin.model.case import CaseError, parse_case, read_case_toml
+from twin.studies.preflight import plan_run
 
 EXAMPLES = int(os.environ.get("SPINDLE_TWIN_FUZZ_EXAMPLES", "120"))
 TALLY = Counter()
@@ -36,6 +36,21 @@ numbers = st.one_of(
     st.sampled_from([0, -1, 1e-300, 5e-324, 1e300, 1e-9, 1e9, 0.5, 2.0, 1e4, 1e7]))
 values = st.one_of(numbers, st.booleans(), st.text(max_size=12),
                    st.lists(numbers, max_size=3), st.dictionaries(st.text(max_size=5), numbers, max_size=2))
+
+
+def _fuzzed(prop, **fixtures) -> Counter:
+    """Run one property over its examples and return its own tally (added to the file
+    SPINDLE_TWIN_FUZZ_TALLY names, for scripts/fuzz_cases.py): each property must see
+    inputs accepted and refused and no crash, whatever else runs and in what order."""
+    TALLY.clear()
+    prop(**fixtures)
+    found = Counter(TALLY)
+    if os.environ.get("SPINDLE_TWIN_FUZZ_TALLY"):
+        path = Path(os.environ["SPINDLE_TWIN_FUZZ_TALLY"])
+        total = Counter(json.loads(path.read_text())) if path.exists() else Counter()
+        path.write_text(json.dumps(dict(total + found)))
+    assert found["crash"] == 0 and found["accepted"] > 0 and found["refused"] > 0, dict(found)
+    return found
 
 
 def _record(kind: str, detail: str) -> None:
@@ -59,7 +74,7 @@ def _check_outcome(invoke_args) -> tuple[str, str]:
 @given(preset=st.sampled_from(sorted(PRESETS)), edits=st.lists(
     st.tuples(st.integers(0, 10**6), st.sampled_from(["set", "delete", "add"]), values, st.text(max_size=8)),
     min_size=1, max_size=3))
-def test_mutated_case_dicts_are_accepted_or_refused_naming_a_field(preset, edits):
+def _mutated_case_dicts(preset, edits):
     data = apply_edits(copy.deepcopy(PRESETS[preset]), edits)
     try:
         case = parse_case(data)
@@ -84,7 +99,7 @@ raw_values = st.one_of(st.sampled_from(["inf", "nan", "-inf", "true", "1e400", "
 @FUZZ
 @given(preset=st.sampled_from(sorted(PRESETS)), assignments=st.lists(st.tuples(keys, raw_values), min_size=1,
                                                                     max_size=3))
-def test_set_strings_are_accepted_or_refused_naming_a_field(preset, assignments):
+def _set_strings(preset, assignments):
     args = ["check", preset]
     for key, raw in assignments:
         args += ["--set", f"{key}={raw}"]
@@ -97,7 +112,7 @@ def test_set_strings_are_accepted_or_refused_naming_a_field(preset, assignments)
 @given(preset=st.sampled_from(sorted(PRESETS)), position=st.integers(0, 10**6),
        action=st.sampled_from(["insert", "delete", "replace", "duplicate_line"]),
        text=st.text(max_size=6))
-def test_mutated_toml_text_is_accepted_or_refused_naming_a_field(preset, position, action, text, tmp_path_factory):
+def _mutated_toml_text(preset, position, action, text, tmp_path_factory):
     from importlib import resources
 
     source = resources.files("twin.presets").joinpath(f"{preset}.toml").read_text()
@@ -119,9 +134,13 @@ def test_mutated_toml_text_is_accepted_or_refused_naming_a_field(preset, positio
     assert outcome == "accepted" or NAMES_A_FIELD.search(output), output
 
 
-def test_zz_fuzz_tally_has_accepted_and_refused_and_no_crash():
-    """Runs last in this module: the three properties saw both outcomes and no crash."""
-    if os.environ.get("SPINDLE_TWIN_FUZZ_TALLY"):
-        with open(os.environ["SPINDLE_TWIN_FUZZ_TALLY"], "w") as out:
-            json.dump(dict(TALLY), out)
-    assert TALLY["crash"] == 0 and TALLY["accepted"] > 0 and TALLY["refused"] > 0, dict(TALLY)
+def test_mutated_case_dicts_are_accepted_or_refused_naming_a_field():
+    _fuzzed(_mutated_case_dicts)
+
+
+def test_set_strings_are_accepted_or_refused_naming_a_field():
+    _fuzzed(_set_strings)
+
+
+def test_mutated_toml_text_is_accepted_or_refused_naming_a_field(tmp_path_factory):
+    _fuzzed(_mutated_toml_text, tmp_path_factory=tmp_path_factory)

@@ -14,8 +14,8 @@ import pytest
 from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
 from nested_edits import apply_edits
+
 from twin.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,9 +106,9 @@ def test_edited_calibrations_are_drawn_from_or_refused(calibration, edits):
     other is refused with CaseError (exit 2 at the CLI), before any sweep."""
     import copy
 
-    from twin.case import load_case
-    from twin.errors import CaseError
-    from twin.optimization import Spread
+    from twin.core.errors import CaseError
+    from twin.model.case import load_case
+    from twin.studies.optimization import Spread
 
     data = apply_edits(copy.deepcopy(calibration), edits)
     case = load_case("updt", {"uncertainty": {"samples": 2}})

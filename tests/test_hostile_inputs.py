@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from signal_records import displacement, write_record
 
 from twin.cli import main
 
@@ -24,15 +25,8 @@ def _cli(*args):
 def _record(folder: Path, columns: dict[str, np.ndarray] | None = None, text: str | None = None,
             data_file: str = "d.npz", extra: str = "") -> Path:
     """A free-decay record of one displacement channel 'x_um' over t_s."""
-    folder.mkdir(parents=True, exist_ok=True)
-    if columns is not None:
-        np.savez(folder / data_file, **columns)
-    if text is not None:
-        (folder / data_file).write_text(text)
-    (folder / "r.toml").write_text(f'kind = "free_decay"\ndata_file = "{data_file}"\n{extra}\n'
-                                   '[channels.x]\ncolumn = "x_um"\nquantity = "displacement"\n'
-                                   'direction = "x"\nunit = "um"\n')
-    return folder / "r.toml"
+    return write_record(folder, "r", "free_decay", columns, {"x": displacement("x_um", "x")}, data=data_file,
+                        data_text=text, extra=extra)
 
 
 def _ringing(n=400, dt=1e-4):
@@ -88,7 +82,7 @@ def short_run(tmp_path_factory):
 @pytest.mark.parametrize("damaged", ["summary.json", "trajectory.npz"])
 def test_a_run_folder_with_a_truncated_file_exits_2_from_every_reader(tmp_path, short_run, damaged):
     import twin
-    from twin.errors import SurfaceError
+    from twin.core.errors import ResultFolderError
 
     folder = tmp_path / "r"
     shutil.copytree(short_run, folder)
@@ -100,7 +94,7 @@ def test_a_run_folder_with_a_truncated_file_exits_2_from_every_reader(tmp_path, 
         patch = next(folder.glob("surface_*.x3p"))
         result = _cli("compare", folder, patch, "--out", tmp_path / "cmp")
         assert result.exit_code == 2 and damaged in result.output, result.output
-    with pytest.raises(SurfaceError, match=damaged):
+    with pytest.raises(ResultFolderError, match=damaged):
         twin.load(folder)
 
 
@@ -167,7 +161,7 @@ def test_optimize_says_when_its_optimum_sits_at_the_range_edge(tmp_path):
 
 
 def test_a_flat_range_is_said_to_be_flat():
-    from twin.optimization import FLAT_FRACTION, recommendation_warnings
+    from twin.studies.optimization import FLAT_FRACTION, recommendation_warnings
 
     st = np.array([17.00, 17.02, 16.99, 17.01, 17.00])
     said = recommendation_warnings([4000.0, 4010.0, 4020.0, 4030.0, 4040.0], st, 2, None)

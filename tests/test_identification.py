@@ -6,15 +6,14 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
+from signal_records import displacement, tap_record, write_record
 
-from signal_records import tap_record
 from twin.cli import main
-from twin.errors import CaseError
-from twin.identification import identify
-from twin.optimization import exact_mode_frequencies_Hz
-from twin.identification import modes_with_uncertainty
-from twin.signals import read_signals
-from twin.trajectory import Trajectory
+from twin.core.errors import RecordError
+from twin.model.signals import read_signals
+from twin.model.trajectory import Trajectory
+from twin.studies.identification import identify_record, modes_with_uncertainty
+from twin.studies.optimization import exact_mode_frequencies_Hz
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -23,7 +22,7 @@ def test_a_tap_test_at_speed_gives_back_frequencies_damping_and_the_whirl_pair(t
     case = tap_record(tmp_path, speed_rpm=5000.0, duration=0.2, snr_db=30.0)
     at_speed = case.with_(process__speed_rpm=5000.0)
     exact = exact_mode_frequencies_Hz(at_speed)
-    result = identify(read_signals(tmp_path / "tap.toml"), at_speed, max_samples=1200)
+    result = identify_record(read_signals(tmp_path / "tap.toml"), at_speed, max_samples=1200)
     radial = result["channels"]["front_x"]["modes"][0]
     assert radial["frequency_Hz"] == pytest.approx(exact["radial_x"], abs=0.1)
     assert radial["damping_ratio"] == pytest.approx(case.spindle.linear_damping_ratio, rel=0.1)
@@ -57,10 +56,10 @@ def test_identify_command_and_bad_records(tmp_path):
                                        "--surface-speed-rpm", "3000", "--out", str(tmp_path / "t")])
     assert turned.exit_code == 2 and "raster milling" in turned.output and not (tmp_path / "t").exists()
     (tmp_path / "bad.toml").write_text((tmp_path / "tap.toml").read_text().replace('"front_x_um"', '"nope"'))
-    with pytest.raises(CaseError, match="channels.front_x.column"):
+    with pytest.raises(RecordError, match="channels.front_x.column"):
         read_signals(tmp_path / "bad.toml")
     (tmp_path / "unit.toml").write_text((tmp_path / "tap.toml").read_text().replace('unit = "um"', 'unit = "N"', 1))
-    with pytest.raises(CaseError, match="channels.front_x.unit"):
+    with pytest.raises(RecordError, match="channels.front_x.unit"):
         read_signals(tmp_path / "unit.toml")
 
 
@@ -73,15 +72,15 @@ def test_calibration_recovers_a_hidden_spindle_from_tap_tests_at_two_speeds(tmp_
     damped, ξ 60 % higher and J_p 20 % larger than the preset; the fit from the preset
     recovers stiffness within 1 %, damping within 10 %, J_p/J_t within 5 %, and the
     calibrated case file passes `check`."""
-    from twin.calibration import calibrate, calibrated_case, to_toml
-    from twin.case import load_case
+    from twin.model.case import load_case
+    from twin.studies.calibration import calibrated_case, fit_parameters, to_toml
 
     prior = load_case("updt")
     identified = []
     for speed in (4000.0, 8000.0):
         tap_record(tmp_path, speed_rpm=speed, duration=0.2, spindle=HIDDEN, name=f"r{speed:.0f}")
-        identified.append(identify(read_signals(tmp_path / f"r{speed:.0f}.toml"), prior, max_samples=1000))
-    result = calibrate(prior, identified)
+        identified.append(identify_record(read_signals(tmp_path / f"r{speed:.0f}.toml"), prior, max_samples=1000))
+    result = fit_parameters(prior, identified)
     fitted = {name: p["fitted"] for name, p in result["parameters"].items()}
     for name in ("radial_stiffness_N_per_um", "axial_stiffness_N_per_um"):
         assert fitted[name] == pytest.approx(HIDDEN[name], rel=0.01), name
@@ -117,9 +116,9 @@ def test_an_operating_record_gives_the_unbalance_response_at_1x(tmp_path):
     5 %, with its standard uncertainty."""
     import numpy as np
 
-    from twin.analytic.thesis import unbalance_amplitude
-    from twin.case import load_case
-    from twin.simulation import simulate
+    from twin.engines.mujoco_twin import simulate
+    from twin.engines.thesis import unbalance_amplitude
+    from twin.model.case import load_case
 
     case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 1.0},
                               "process": {"speed_rpm": 5000.0}, "simulation": {"duration_s": 0.05, "start": "steady"}})
@@ -127,11 +126,9 @@ def test_an_operating_record_gives_the_unbalance_response_at_1x(tmp_path):
     rng = np.random.default_rng(1)
     x = run.position_m[:, 0]
     noisy = (x - x.mean() + rng.normal(0, np.std(x) / 10 ** 1.5, len(x))) * 1e9
-    np.savetxt(tmp_path / "op.csv", np.column_stack([run.t_s, noisy]), delimiter=",", header="t_s,x_nm", comments="")
-    (tmp_path / "op.toml").write_text('kind = "operating"\nspeed_rpm = 5000.0\ndata_file = "op.csv"\n'
-                                      '[channels.x]\ncolumn = "x_nm"\nquantity = "displacement"\ndirection = "x"\n'
-                                      'unit = "nm"\n')
-    found = identify(read_signals(tmp_path / "op.toml"), case)["channels"]["x"]["one_per_revolution_m"]
+    write_record(tmp_path, "op", "operating", {"t_s": run.t_s, "x_nm": noisy}, {"x": displacement("x_nm", "x", "nm")},
+                 speed_rpm=5000.0)
+    found = identify_record(read_signals(tmp_path / "op.toml"), case)["channels"]["x"]["one_per_revolution_m"]
     expected = unbalance_amplitude(case.spindle, 5000.0)
     assert found["amplitude"] == pytest.approx(expected, rel=0.05)
     assert 0 < found["amplitude_std"] < 0.05 * expected
@@ -142,9 +139,9 @@ def test_calibration_takes_the_unbalance_from_an_operating_record(tmp_path):
     (the preset says 1 µm): the fitted unbalance is within 5 % of 1.5 µm."""
     import numpy as np
 
-    from twin.calibration import calibrate
-    from twin.case import load_case
-    from twin.simulation import simulate
+    from twin.engines.mujoco_twin import simulate
+    from twin.model.case import load_case
+    from twin.studies.calibration import fit_parameters
 
     prior = load_case("updt")
     tap_record(tmp_path, speed_rpm=5000.0, duration=0.2, name="tap")
@@ -153,13 +150,11 @@ def test_calibration_takes_the_unbalance_from_an_operating_record(tmp_path):
     run = simulate(spinning)
     x = run.position_m[:, 0]
     noisy = (x - x.mean() + np.random.default_rng(2).normal(0, np.std(x) / 10 ** 1.5, len(x))) * 1e9
-    np.savetxt(tmp_path / "op.csv", np.column_stack([run.t_s, noisy]), delimiter=",", header="t_s,x_nm", comments="")
-    (tmp_path / "op.toml").write_text('kind = "operating"\nspeed_rpm = 5000.0\ndata_file = "op.csv"\n'
-                                      '[channels.x]\ncolumn = "x_nm"\nquantity = "displacement"\ndirection = "x"\n'
-                                      'unit = "nm"\n')
-    identified = [identify(read_signals(tmp_path / "tap.toml"), prior, max_samples=1000),
-                  identify(read_signals(tmp_path / "op.toml"), prior)]
-    result = calibrate(prior, identified)
+    write_record(tmp_path, "op", "operating", {"t_s": run.t_s, "x_nm": noisy}, {"x": displacement("x_nm", "x", "nm")},
+                 speed_rpm=5000.0)
+    identified = [identify_record(read_signals(tmp_path / "tap.toml"), prior, max_samples=1000),
+                  identify_record(read_signals(tmp_path / "op.toml"), prior)]
+    result = fit_parameters(prior, identified)
     assert result["parameters"]["unbalance_um"]["fitted"] == pytest.approx(1.5, rel=0.05)
     assert result["parameters"]["unbalance_um"]["standard_uncertainty"] < 0.05 * 1.5
 
@@ -172,7 +167,7 @@ def test_reported_95_percent_intervals_cover_the_truth_in_90_to_99_percent_of_20
 
     import numpy as np
 
-    from twin.identification import modes_with_uncertainty
+    from twin.studies.identification import modes_with_uncertainty
 
     dt, n = 5e-5, 400
     t = np.arange(n) * dt
@@ -199,10 +194,10 @@ def test_raster_surfaces_cut_by_a_hidden_spindle_at_two_speeds_give_back_its_til
     the aliases resolved across the two speeds give the hidden forward and backward tilt
     whirls within 0.5 % (the preset's are 3 % off, one alias step away), and `calibrate
     --surface` recovers kθ within 1 % and J_p (from the whirl split) within 5 %."""
-    from surface.export import x3p_bytes
     from surface.generate import heightmap, patch_case
-    from twin.case import Patch, load_case
-    from twin.engines import engine
+    from surface.metrology.export import x3p_bytes
+    from twin.engines.registry import engine
+    from twin.model.case import Patch, load_case
 
     prior = load_case("uprm")
     hidden = {"tilt_stiffness_N_m_per_rad": 1.06 * prior.spindle.k_tilt, "polar_inertia_g_m2": 0.3}

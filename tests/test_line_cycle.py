@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from surface.raster import raster_cusp_height
-from twin.analytic.exact import simulate_exact
-from twin.analytic.thesis import simulate_thesis
-from twin.case import load_case, load_case_like
-from twin.errors import CaseError
-from twin.forces import contact_windows
-from twin.line_cycle import line_plan
-from twin.prediction import line_cycle_states, predict
+from twin.core.errors import CaseError
+from twin.engines.exact import simulate_exact
+from twin.engines.thesis import simulate_thesis
+from twin.model.case import load_case, load_case_like
+from twin.model.forces import contact_windows
+from twin.model.line_cycle import line_plan
+from twin.studies.prediction import line_cycle_states, predict
 
 # A short line and ten times the preset's tilt damping keep the long runs short: the
 # claims are about the cycle's map, which neither changes in kind.
@@ -133,7 +133,7 @@ def test_the_spread_of_st_over_speed_comes_from_each_lines_entry():
     spreads over the speeds less there. On a 0.3 mm part a patch at the first line's start
     is cut 12.6 s into the job and still carries the start-of-cut transient: as cut and
     steady differ (by 0.05 nm at 4100 rpm), and the sweep's rows hold both."""
-    from twin.optimization import line_sources
+    from twin.studies.optimization import line_sources
 
     case = load_case("uprm-t63")
     p = case.process
@@ -147,8 +147,7 @@ def test_the_spread_of_st_over_speed_comes_from_each_lines_entry():
     assert at["as_cut_St_nm"] == pytest.approx(at["mid_line_St_nm"], abs=1e-9)
     assert found["spread_nm"]["mid_line"] < found["spread_nm"]["start_of_line"]
     short = load_case_like(case, {"process": {"line_cycle": {"line_length_mm": 0.3}},
-                                  "surface": {"patches": [{"name": "edge", "feed_mm": 0.1, "cross_mm": 0.03}]}},
-                           plan_patches=False)
+                                  "surface": {"patches": [{"name": "edge", "feed_mm": 0.1, "cross_mm": 0.03}]}})
     row = predict(short, "exact", speed_rpm=4100.0).row()
     assert 0.02 < row["St_nm"] - row["steady_St_nm"] < 0.2
 
@@ -159,18 +158,18 @@ def test_a_patch_moved_along_the_cut_sees_the_start_of_cut_transient_decay_at_xi
     adds to the cusp, decays at the tilt whirls' ξω = 0.387 /s. Fitted over the eleven
     patches it is within 15 % (3.5 % at 4300 rpm, 2.4 % at 4620 rpm; each patch's range
     also carries the beat of the two tilt whirls, 1.15 Hz apart, at its own phase)."""
-    from twin.analytic.exact import classify_modes, exact_rotor
-    from twin.case import load_case_like
+    from twin.engines.exact import classify_modes, exact_rotor
+    from twin.model.case import load_case_like
 
     leads = [round(0.1 * i, 1) for i in range(11)]
     for rpm in (4300.0, 4620.0):
         case = load_case_like(load_case("uprm"), {"process": {"speed_rpm": rpm, "depth_um": 5.0}, "surface": {
             "patches": [{"name": f"p{i}", "feed_mm": 0.1, "cross_mm": 0.03, "lead_in_mm": lead}
-                        for i, lead in enumerate(leads)]}}, plan_patches=False)
+                        for i, lead in enumerate(leads)]}})
         f, zeta = classify_modes(exact_rotor(case))["tilt_forward"]
         times, ranges = [], []
         for i in range(len(leads)):
-            found = predict(load_case_like(case, {"surface": {"evaluate_patch": f"p{i}"}}, plan_patches=False), "exact")
+            found = predict(load_case_like(case, {"surface": {"evaluate_patch": f"p{i}"}}), "exact")
             times.append(found.patch_time_s)
             ranges.append(found.normal_at_patch_nm["max"] - found.normal_at_patch_nm["min"])
         rate = -np.polyfit(times, np.log(ranges), 1)[0]
@@ -187,7 +186,7 @@ def test_a_patch_moved_whole_lines_later_sees_a_single_whirls_transient_scaled_b
     the steady St of the same patch is that range plus 0.008–0.012 nm (the crest sits
     between contacts whose arcs reach in from neighbouring lines)."""
     from surface.raster import layout
-    from twin.analytic.exact import classify_modes, exact_rotor
+    from twin.engines.exact import classify_modes, exact_rotor
 
     case = load_case("uprm", {"spindle": {"polar_inertia_g_m2": 1e-6}, "process": {
         "depth_um": 5.0, "feed_mm_per_min": None, "feed_um_per_rev": 15.0}, "surface": {
@@ -200,9 +199,9 @@ def test_a_patch_moved_whole_lines_later_sees_a_single_whirls_transient_scaled_b
         f, zeta = classify_modes(exact_rotor(case))["tilt_forward"]
     times, ranges, excess = [], [], []
     for patch in case.surface.patches:
-        chosen = load_case_like(case, {"surface": {"evaluate_patch": patch.name}}, plan_patches=False)
+        chosen = load_case_like(case, {"surface": {"evaluate_patch": patch.name}})
         found = predict(chosen, "exact")
-        steady = predict(load_case_like(chosen, {"simulation": {"start": "steady"}}, plan_patches=False), "exact")
+        steady = predict(load_case_like(chosen, {"simulation": {"start": "steady"}}), "exact")
         times.append(found.patch_time_s)
         ranges.append(found.normal_at_patch_nm["max"] - found.normal_at_patch_nm["min"])
         excess.append(found.roughness["St_nm"] - steady.roughness["St_nm"])

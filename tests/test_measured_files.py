@@ -15,10 +15,10 @@ from scipy.ndimage import gaussian_filter
 from SurfaceTopography import open_topography
 from SurfaceTopography.Support.UnitConversion import get_unit_conversion_factor
 
-from surface import iso
-from surface.analysis import analyze
-from surface.heightmap import Heightmap
-from surface.measured import read_measurement
+from surface.metrology import iso
+from surface.metrology.analysis import analyze
+from surface.metrology.heightmap import Heightmap
+from surface.metrology.measured import read_measurement
 from twin.cli import main
 
 MEASURED = Path(__file__).resolve().parents[2] / "shared" / "data" / "measured"
@@ -111,7 +111,7 @@ def test_a_one_row_map_is_analysed_as_the_profile_it_holds():
     analysis = analyze(profile)
     assert analysis.source["kind"] == "profile" and "Sq_nm" not in analysis.roughness
     column = Heightmap(np.array([0.0]), np.arange(50) * 1e-6, np.sin(np.arange(50.0))[:, None] * 1e-9)
-    from surface.measured import _as_profile
+    from surface.metrology.measured import _as_profile
 
     assert _as_profile(column).z_m.shape == (1, 50)
 

@@ -13,9 +13,9 @@ from click.testing import CliRunner
 from scipy.ndimage import gaussian_filter1d
 from SurfaceTopography import Topography, UniformLineScan, read_topography
 
-from surface import iso
-from surface.analysis import analyze
-from surface.measured import read_measurement
+from surface.metrology import iso
+from surface.metrology.analysis import analyze
+from surface.metrology.measured import read_measurement
 from twin.cli import main
 
 
@@ -131,7 +131,7 @@ def test_lambda_s_attenuates_the_feed_marks_as_the_gaussian_transmits_them():
 
     ratio = fundamental(iso.mean_line(z, 2.5e-6, dx)) / fundamental(z)
     assert ratio == pytest.approx(iso.transmission(feed, 2.5e-6), rel=0.01)
-    from surface.heightmap import Heightmap
+    from surface.metrology.heightmap import Heightmap
 
     warned = analyze(Heightmap(x_m=x, y_m=np.array([0.0]), z_m=z[None, :], meta={"feed_axis": "x"}))
     assert any("feed marks" in w for w in warned.filter["warnings"])
@@ -149,8 +149,8 @@ def test_form_removal_takes_off_a_sphere_and_a_polynomial():
 
 
 def test_analyze_writes_the_promised_json_and_report(tmp_path):
-    from surface.export import x3p_bytes
-    from surface.heightmap import Heightmap
+    from surface.metrology.export import x3p_bytes
+    from surface.metrology.heightmap import Heightmap
 
     rng = np.random.default_rng(5)
     x, y = np.arange(900) * 0.5e-6, np.arange(120) * 0.5e-6
@@ -180,9 +180,9 @@ def test_radial_patterns_and_the_vibration_frequency_from_the_surface_alone(freq
     """A face turned with a prescribed vibration (Eq. 5-2) at 3000 rpm: α and ε of Eq. 5-6
     are read back from the heights, and with them the vibration, (α + ε)·SRF, within 0.5 %."""
     from surface.generate import heightmap, patch_case
-    from surface.metrics import phase_shift, radial_patterns
+    from surface.metrology.metrics import phase_shift, radial_patterns
     from surface.prescribed import Vibration, prescribed_trajectory
-    from twin.case import Patch, load_case
+    from twin.model.case import Patch, load_case
 
     case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0}})
     patch = Patch(name="c", radius_mm=0.0, feed_mm=0.2, cross_mm=0.2)
@@ -201,7 +201,7 @@ def test_compare_a_twin_run_with_a_measured_like_surface(tmp_path):
     SurfaceTopography, and every difference in its tables from the two columns."""
     from surface.generate import heightmap, patch_case
     from surface.prescribed import Vibration, prescribed_trajectory
-    from twin.case import Patch, load_case
+    from twin.model.case import Patch, load_case
 
     patch = 'surface.patches=[{name="p", radius_mm=1.0, feed_mm=0.04, cross_mm=0.1}]'
     run = CliRunner().invoke(main, ["run", "updt", "--duration", "0.002", "--no-rrd", "--quiet", "--set", patch,
@@ -257,11 +257,11 @@ def test_raster_patterns_along_the_feed_are_the_aliased_vibration():
     made with a prescribed 1238.3 Hz vibration at 4000 rpm (f/SRF = 18.57) shows a period of
     feed/0.43 = 35.3 µm along the feed, and reading that period back lists 1238.3 Hz among
     the candidate vibrations (n ± δ)·SRF."""
-    from surface.analysis import Machining
     from surface.generate import heightmap, patch_case
+    from surface.metrology.analysis import Machining
+    from surface.metrology.spectra import raster_feed_wavelength
     from surface.prescribed import Vibration, prescribed_trajectory
-    from surface.spectra import raster_feed_wavelength
-    from twin.case import Patch, load_case
+    from twin.model.case import Patch, load_case
 
     case = load_case("uprm", {"forces": {"model": "none"}})
     p = case.process
@@ -276,7 +276,7 @@ def test_raster_patterns_along_the_feed_are_the_aliased_vibration():
 
 
 def test_our_own_npz_reads_back_exactly(tmp_path):
-    from surface.heightmap import Heightmap
+    from surface.metrology.heightmap import Heightmap
 
     surface = Heightmap(x_m=np.arange(20) * 1e-6, y_m=np.arange(10) * 2e-6,
                         z_m=np.random.default_rng(4).normal(0, 1e-9, (10, 20)), meta={"feed_axis": "y"})
@@ -290,20 +290,20 @@ def test_a_patch_compared_with_its_own_x3p_differs_by_nothing(tmp_path):
     """The product's .x3p read back as a measurement: every compared parameter agrees to
     round-off (the export and the reader lose nothing, the same filters apply to both)."""
     import twin
-    from surface.export import x3p_bytes
+    from surface.metrology.export import x3p_bytes
 
     simulated = twin.cut(twin.Case.preset("updt"), twin.Patch(name="p", radius_mm=1.0, feed_mm=0.04, cross_mm=0.1),
                          "exact")
     (tmp_path / "field.x3p").write_bytes(x3p_bytes(simulated))
     result = twin.compare(simulated, twin.read_measurement(tmp_path / "field.x3p"))
-    for row in result["roughness"] + result["unfiltered"]:
+    for row in result.roughness + result.unfiltered:
         assert abs(row["relative_difference"] or 0.0) < 1e-9, row
 
 
 def test_both_psds_find_the_feed_and_the_2d_psd_its_direction():
     """The thesis's Hamming PSD and SurfaceTopography's C¹ᴰ(q) of the same turned profile
     peak at the feed (q = 2π/f), and the 2-D PSD puts it across the lay."""
-    from surface.heightmap import Heightmap
+    from surface.metrology.heightmap import Heightmap
 
     feed, dx = 5e-6, 0.25e-6
     x = np.arange(400) * dx
@@ -322,12 +322,12 @@ def test_ribbon_stripes_across_raster_lines_name_the_vibration():
     """Across the lines a vibration gains (f·T_line) mod 1 of a period per line: with
     f·T_line = 0.735 the line bottoms repeat every 1/0.265 = 3.77 lines (ribbon stripes), and
     the vibration is among the candidates (n ± δ)/T_line read back from them."""
-    from surface.analysis import Machining
     from surface.generate import heightmap, patch_case
+    from surface.metrology.analysis import Machining
+    from surface.metrology.spectra import ribbon_phase
     from surface.prescribed import Vibration, prescribed_trajectory
     from surface.raster import layout
-    from surface.spectra import ribbon_phase
-    from twin.case import Patch, load_case
+    from twin.model.case import Patch, load_case
 
     case = load_case("uprm", {"forces": {"model": "none"}})
     p = case.process
@@ -348,14 +348,14 @@ def test_modes_are_marked_where_the_feed_aliases_them(tmp_path):
     """Once a revolution the cut samples a mode f: along the feed it shows at δ/feed,
     δ = distance of f/SRF to a whole number (the UPDT axial mode, 1125.4 Hz at 3000 rpm:
     δ = 0.49, so about 98 mm⁻¹ for a 5 µm feed); `analyze --case` marks these on its PSD."""
-    from surface.analysis import Machining, feed_marks
+    from surface.metrology.analysis import Machining, feed_marks
 
     marks = feed_marks(Machining("turning", 3000.0, 5.0), {"axial": 1125.4, "at_srf_multiple": 1150.0})
     assert marks["1/feed"] == pytest.approx(200.0)
     assert marks["axial"] == pytest.approx(abs(1125.4 / 50 - 23) / 5e-3, rel=1e-9)
     assert "at_srf_multiple" not in marks  # a whole multiple of the SRF leaves no pattern along the feed
-    from surface.export import x3p_bytes
-    from surface.heightmap import Heightmap
+    from surface.metrology.export import x3p_bytes
+    from surface.metrology.heightmap import Heightmap
 
     z = 2e-9 * np.sin(2 * np.pi * np.arange(300)[:, None] * 0.5e-6 / 5e-6) * np.ones((1, 40))
     (tmp_path / "t.x3p").write_bytes(x3p_bytes(Heightmap(np.arange(40) * 0.5e-6, np.arange(300) * 0.5e-6, z)))

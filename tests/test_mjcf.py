@@ -7,8 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from twin.case import PRESETS, load_case
-from twin.mjcf import build_model, to_xml
+from twin.model.case import PRESETS, load_case
+from twin.model.mjcf import build_model, to_xml
 
 MJCF_DIR = Path(__file__).resolve().parents[1] / "mjcf"
 

@@ -6,12 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from twin.case import load_case
-from twin.forces import chip_area
-from twin.optimization import optimize
-from twin.prediction import predict
-from twin.optimization import exact_mode_frequencies_Hz, local_maxima, local_minima, resonance_speeds
-from twin.sweeps import connect, read_rows, run_sweep
+from twin.model.case import load_case
+from twin.model.forces import chip_area
+from twin.studies.optimization import exact_mode_frequencies_Hz, local_maxima, local_minima, optimize, resonance_speeds
+from twin.studies.prediction import predict
+from twin.studies.sweeps import connect, read_rows, run_sweep
 
 TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
                          "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}
@@ -107,8 +106,8 @@ def test_optimizer_picks_the_lowest_and_the_twin_confirms(tmp_path):
     st = [r["St_nm"] for r in rows]
     assert result["recommended_rpm"][0]["St_nm"] == min(st)
     assert result["worst"]["St_nm"] == max(st)
-    for confirmation in result["twin_confirmation"]:
-        assert confirmation["twin_St_nm"] == pytest.approx(confirmation["engine_St_nm"], rel=0.05)
+    for confirmation in result["twin_confirmation"]:  # measured 1.1e-4 and 8.8e-4 apart
+        assert confirmation["twin_St_nm"] == pytest.approx(confirmation["engine_St_nm"], rel=0.01)
     assert any(band["low_rpm"] <= 4104 <= band["high_rpm"] for band in result["avoid_rpm"])
     assert set(result["strategies"]) >= {"stiffness_plus_20pct", "forces_minus_20pct", "balanced", "as_is"}
 
@@ -179,9 +178,9 @@ def test_st_counts_only_heights_inside_the_patch():
     17.900 nm). Against the sampler's heights on 0.025 µm rows around the sampled highest
     and lowest points, all inside the patch, St agrees within its own sampling bound plus
     0.005 nm, and is at least the grid's range."""
-    from surface.metrics import roughness_nm
+    from surface.metrology.metrics import roughness_nm
     from surface.raster import layout, raster_surface
-    from twin.prediction import PREDICTION_PATCH, contact_states, tip_jacobian
+    from twin.studies.prediction import PREDICTION_PATCH, contact_states, tip_jacobian
 
     case = load_case("uprm", {"process": {"speed_rpm": 4620.0, "depth_um": 5.0}})
     patch = PREDICTION_PATCH["raster_milling"]

@@ -60,7 +60,8 @@ def test_every_api_name_the_readme_calls_is_the_api_function_even_after_every_su
     import twin.api
 
     for info in pkgutil.walk_packages(twin.__path__, "twin."):
-        importlib.import_module(info.name)
+        if not info.name.endswith(".__main__"):  # `python -m twin.cli`: a script, not a module
+            importlib.import_module(info.name)
     called = set(re.findall(r"\btwin\.([A-Za-z_]\w*)\s*\(", README.read_text()))
     assert {"identify", "read_signals", "calibrate", "run", "analyze"} <= called
     for name in called:
@@ -73,4 +74,4 @@ def test_the_readmes_prose_identify_call_runs_on_its_example_record():
     records = twin.read_signals(README.parent / "docs" / "examples" / "tap.toml")
     twin.campbell  # noqa: B018 - what made twin.identify a module before
     found = twin.identify(records, twin.Case.preset("updt"))
-    assert isinstance(found, dict) and found
+    assert isinstance(found, twin.Identification) and found.result["channels"]

@@ -7,9 +7,9 @@ import json
 import pytest
 from click.testing import CliRunner
 
-from twin.case import load_case
 from twin.cli import main
-from twin.optimization import optimize, resonance_speeds, TILT_MODES
+from twin.model.case import load_case
+from twin.studies.optimization import TILT_MODES, optimize, resonance_speeds
 
 # Thesis Table 6.3 cut on the Freeform 705G, in the periodic steady state, where St is a
 # smooth function of the spindle (from rest it hangs on the phase of a ~12 s tilt transient).
@@ -69,7 +69,7 @@ def test_each_recommendation_says_whether_it_comes_from_the_transient_and_how_lo
     calibration.json's uncertainties and refuses a file that is not one."""
     import math
 
-    from twin.optimization import exact_mode_frequencies_Hz
+    from twin.studies.optimization import exact_mode_frequencies_Hz
 
     case = load_case("uprm", TABLE_6_3)
     found = optimize(case, 4400.0, 4440.0, 20.0, confirm_with_twin=False)

@@ -6,8 +6,6 @@ import json
 import math
 import os
 import stat
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -15,18 +13,18 @@ import pytest
 from click.testing import CliRunner
 
 from surface.generate import heightmap, patch_case
-from surface.metrics import roughness_nm
+from surface.metrology.metrics import roughness_nm
 from surface.prescribed import prescribed_trajectory
 from surface.raster import raster_cusp_height
-from twin.analytic.exact import simulate_exact
-from twin.analytic.thesis import simulate_thesis
-from twin.case import Patch, load_case, load_case_like
 from twin.cli import main
-from twin.errors import CaseError
-from twin.prediction import predict
-from twin.simulation import simulate
-from twin.sweeps import read_rows, run_sweep
-from twin.checks import history_checks, steady_checks
+from twin.core.errors import CaseError
+from twin.engines.exact import simulate_exact
+from twin.engines.mujoco_twin import simulate
+from twin.engines.thesis import simulate_thesis
+from twin.model.case import Patch, load_case, load_case_like
+from twin.studies.checks import history_checks, steady_checks
+from twin.studies.prediction import predict
+from twin.studies.sweeps import read_rows, run_sweep
 
 TABLE_6_3 = {"process": {"feed_mm_per_min": None, "feed_um_per_rev": 20.0, "depth_um": 5.0,
                          "swing_radius_mm": 28.48, "step_um": 10.0, "nose_radius_mm": 0.619}}
@@ -47,7 +45,7 @@ def test_raster_prediction_plans_its_contacts_from_the_cutting_layout():
 def test_a_point_that_cannot_be_computed_is_a_row_with_its_reason(tmp_path):
     case = load_case("uprm", {**TABLE_6_3, "forces": {"main_N": 1000.0}})
     rows, computed = run_sweep(case, [4100.0], [5.0], "twin", tmp_path / "s")
-    assert computed == 1 and rows[0]["St_nm"] is None if "St_nm" in rows[0] else True
+    assert computed == 1 and rows[0]["speed_rpm"] == 4100.0 and rows[0].get("St_nm") is None
     assert "bearing clearance" in rows[0]["error"]
 
 
@@ -121,7 +119,7 @@ def _long_record(tmp_path, scale, duration):
 
 
 def test_raster_prediction_honours_a_recorded_force_or_refuses_it(tmp_path):
-    from twin.prediction import PREDICTION_PATCH
+    from twin.studies.prediction import PREDICTION_PATCH
 
     shallow = {"process": {"depth_um": 0.5}}  # a short cut: the arc reaches ±0.15 mm
     duration = patch_case(load_case("uprm", shallow), PREDICTION_PATCH["raster_milling"]).simulation.duration_s + 0.01
@@ -195,14 +193,14 @@ def test_validation_checks_hold_at_5000_rpm_and_with_no_force():
 
 
 def test_validate_uprm_shows_no_optoform_table(tmp_path):
-    from twin.checks import thesis_speed_table
+    from twin.studies.checks import thesis_speed_table
 
     assert all(r["thesis_table_Hz"] is None for r in thesis_speed_table(load_case("uprm")))
     assert all(r["thesis_table_Hz"] for r in thesis_speed_table(load_case("updt")))
 
 
 def test_optimize_never_recommends_a_speed_it_says_to_avoid(tmp_path):
-    from twin.optimization import optimize
+    from twin.studies.optimization import optimize
 
     # The 705G's thesis tilt frequency puts its order-18 band at ~4104 rpm.
     result = optimize(load_case("uprm"), 4000.0, 4200.0, 20.0, "thesis", tmp_path, confirm_with_twin=False).result
@@ -280,9 +278,9 @@ def test_a_run_over_the_memory_limit_is_refused_with_the_estimate(tmp_path):
 
 
 def test_an_unreachable_scheduler_is_refused_quickly_leaving_nothing(tmp_path, monkeypatch):
-    import twin.sweeps
+    import twin.studies.sweeps
 
-    monkeypatch.setattr(twin.sweeps, "SCHEDULER_TIMEOUT_S", 1)
+    monkeypatch.setattr(twin.studies.sweeps, "SCHEDULER_TIMEOUT_S", 1)
     result = _cli("sweep", "uprm", "--scheduler", "tcp://127.0.0.1:1", "--out", str(tmp_path / "s"))
     assert result.exit_code == 2 and "scheduler" in result.output and not (tmp_path / "s").exists()
 
@@ -298,10 +296,10 @@ def test_case_names_become_safe_path_parts(tmp_path, monkeypatch):
 
 
 def test_an_unexpected_failure_is_one_line_and_a_log(tmp_path, monkeypatch):
-    import twin.summary
+    import twin.outputs.summary
 
     monkeypatch.setenv("SPINDLE_TWIN_LOG_DIR", str(tmp_path / "logs"))
-    monkeypatch.setattr(twin.summary, "run_summary", lambda *a: 1 / 0)
+    monkeypatch.setattr(twin.outputs.summary, "run_summary", lambda *a: 1 / 0)
     result = CliRunner().invoke(main, ["run", "updt", "--duration", "0.001", "--no-surface", "--quiet",
                                                        "--out", str(tmp_path / "o")])
     assert result.exit_code == 70 and "internal error" in result.stderr
@@ -327,7 +325,7 @@ def test_rerun_replaces_the_whole_folder_with_usual_modes(tmp_path):
 
 
 def test_a_second_writer_is_refused_while_the_first_holds_the_folder(tmp_path):
-    from twin.io import OutputFolder
+    from twin.core.io import OutputFolder
 
     with OutputFolder(tmp_path / "run"):
         result = _cli("run", "updt", "--duration", "0.001", "--no-surface", "--out", str(tmp_path / "run"))
@@ -368,7 +366,7 @@ def test_a_damaged_row_file_is_repaired_not_duplicated(tmp_path):
 
 
 def test_resumed_sweep_files_keep_the_column_order_and_bytes(tmp_path):
-    from twin.sweeps import SweepResult
+    from twin.studies.sweeps import SweepResult
 
     def files(rows):
         return SweepResult("uprm", "exact", "steady", rows).files()

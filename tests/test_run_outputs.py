@@ -143,13 +143,11 @@ def test_view_web_serves_the_viewer_on_localhost(tmp_path):
         server.wait(timeout=10)
 
 
-def test_run_report_is_self_contained_headline_first_and_renders_in_a_browser(main_job, tmp_path):
-    """report.html needs nothing beside it (every figure an embedded PNG that decodes), puts
-    the roughness table the user came for before the vibration and the case table, and,
-    where a Chromium is installed, headless Chromium draws it (text and figures on screen)."""
+def test_run_report_is_self_contained_headline_first(main_job, tmp_path):
+    """report.html needs nothing beside it (every figure an embedded PNG that decodes) and
+    puts the roughness table the user came for before the vibration and the case table."""
     import base64
     import io
-    import shutil
 
     from PIL import Image
 
@@ -159,15 +157,24 @@ def test_run_report_is_self_contained_headline_first_and_renders_in_a_browser(ma
     assert len(images) >= 5 and not re.search(r"src=['\"](?!data:)", page)
     for data in images:
         assert min(Image.open(io.BytesIO(base64.b64decode(data))).size) > 100
+
+
+def test_the_run_report_renders_in_headless_chromium(main_job, tmp_path):
+    """Headless Chromium draws report.html: text and figures on screen."""
+    import shutil
+
+    from PIL import Image
+
     browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-    if browser:  # a machine without one has the checks above
-        shot = tmp_path / "report.png"
-        flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
-                 "--disable-component-update", "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
-                 "--window-size=1000,1200", f"--screenshot={shot}"]
-        subprocess.run([browser, *flags, (main_job / "report.html").as_uri()], capture_output=True, timeout=120)
-        image = np.asarray(Image.open(shot).convert("L"))
-        assert image.shape == (1200, 1000) and (image < 128).mean() > 0.01  # text and figures drawn
+    if not browser:
+        pytest.skip("no Chromium on this machine (Debian package `chromium`): the report is not drawn")
+    shot = tmp_path / "report.png"
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
+             "--disable-component-update", "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
+             "--window-size=1000,1200", f"--screenshot={shot}"]
+    subprocess.run([browser, *flags, (main_job / "report.html").as_uri()], capture_output=True, timeout=120)
+    image = np.asarray(Image.open(shot).convert("L"))
+    assert image.shape == (1200, 1000) and (image < 128).mean() > 0.01
 
 
 def test_run_progress_names_each_phase_after_the_simulation(tmp_path):
@@ -178,7 +185,7 @@ def test_run_progress_names_each_phase_after_the_simulation(tmp_path):
 
 
 def test_a_long_line_is_drawn_as_its_envelope_with_every_peak():
-    from twin.plots import envelope
+    from twin.outputs.plots import envelope
 
     t = np.linspace(0, 1, 1_000_003)
     y = np.sin(2 * np.pi * 7 * t) + 0.3 * np.sin(2 * np.pi * 911 * t)
@@ -190,7 +197,7 @@ def test_a_long_line_is_drawn_as_its_envelope_with_every_peak():
 
 def test_spectra_use_the_longest_fast_fft_length_that_fits():
     """2^a·3^b·5^c ≤ n and no longer such length below n+1: brute force over a range."""
-    from twin.plots import fast_length
+    from twin.outputs.plots import fast_length
 
     def smooth(m):
         for q in (2, 3, 5):
@@ -204,6 +211,8 @@ def test_spectra_use_the_longest_fast_fft_length_that_fits():
 
 
 def test_the_printed_run_time_is_what_the_user_waited(tmp_path):
+    """Orderings, not thresholds (a loaded machine moves every duration): the printed time
+    includes the simulation summary.json times and is no more than the caller waited."""
     import time
 
     began = time.perf_counter()
@@ -211,12 +220,12 @@ def test_the_printed_run_time_is_what_the_user_waited(tmp_path):
                            str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
     waited = time.perf_counter() - began
     printed = float(re.search(r" in ([\d.]+) s;", done.stdout).group(1))
-    # interpreter start and imports included; only the exit after the message is not
-    assert waited - 1.0 < printed <= waited + 0.05
+    simulated = json.loads((tmp_path / "r" / "summary.json").read_text())["wall_time_s"]
+    assert simulated < printed <= waited + 0.05  # the message rounds to 0.01 s
 
 
 def test_compressed_trajectory_reads_back_the_same_arrays(tmp_path):
-    from twin.trajectory import Trajectory
+    from twin.model.trajectory import Trajectory
 
     plain, packed = tmp_path / "plain", tmp_path / "packed"
     for folder, extra in ((plain, []), (packed, ["--compress"])):

@@ -4,12 +4,12 @@ import math
 
 import numpy as np
 import pytest
-
 from conftest import free_case
-from twin.case import load_case
-from twin.forces import step_forces
-from twin.simulation import SimulationError, simulate
-from twin.trajectory import Trajectory
+
+from twin.engines.mujoco_twin import SimulationError, simulate
+from twin.model.case import load_case
+from twin.model.forces import step_forces
+from twin.model.trajectory import Trajectory
 
 FIELDS = ("position_m", "tilt_rad", "spin_angle_rad", "spin_rate_rad_per_s", "tool_tip_wp_m")
 
@@ -32,9 +32,9 @@ def test_the_engines_model_steps_the_mjcf_files_bits(preset):
     same wrenches and set-points."""
     import mujoco
 
-    from twin.kinematics import rotation_matrices
-    from twin.mjcf import build_spec, build_twin, com_offset
-    from twin.simulation import initial_state, motor_command, run_states, set_rotor_state
+    from twin.engines.mujoco_twin import initial_state, motor_command, run_states, set_rotor_state
+    from twin.model.kinematics import rotation_matrices
+    from twin.model.mjcf import build_spec, build_twin, com_offset
 
     case = load_case(preset, {"simulation": {"duration_s": 0.01}})
     forces = step_forces(case, case.dt * np.arange(case.n_steps + 2))
@@ -65,9 +65,9 @@ def test_same_inputs_give_bit_identical_trajectories():
 def test_chunk_by_chunk_samples_equal_the_whole_run_converted_at_once():
     """The twin turns each chunk of states into samples as it arrives; over chunk edges
     and with decimation, those are the bits of converting all states at the end."""
-    from twin.mjcf import build_twin
-    from twin.simulation import CHUNK_STEPS, initial_state, run_states
-    from twin.trajectory import state_fields
+    from twin.engines.mujoco_twin import CHUNK_STEPS, initial_state, run_states
+    from twin.model.mjcf import build_twin
+    from twin.model.trajectory import state_fields
 
     case = load_case("uprm", {"simulation": {"duration_s": 2.3 * CHUNK_STEPS * 1e-5, "output_every": 7}})
     forces = step_forces(case, case.dt * np.arange(case.n_steps + 2))
@@ -135,7 +135,7 @@ def test_rotations_are_scipys_intrinsic_xyz_matrices_to_round_off(scale):
     spin over many turns."""
     from scipy.spatial.transform import Rotation
 
-    from twin.kinematics import rotations
+    from twin.model.kinematics import rotations
 
     alpha, beta = np.random.default_rng(3).normal(0, scale, (2, 500))
     phi = np.linspace(-40.0, 900.0, 500)
@@ -152,7 +152,7 @@ def test_tool_tip_is_the_tool_seen_from_the_workpiece_through_scipys_rotations(p
     counts; to round-off of the 3 mm – 0.1 m lengths."""
     from scipy.spatial.transform import Rotation
 
-    from twin.process import owner
+    from twin.model.process import owner
 
     case = load_case(preset, {"simulation": {"duration_s": 0.01}})
     rng = np.random.default_rng(5)
@@ -184,8 +184,9 @@ def test_turning_tool_tip_spirals_inward_on_the_face():
     # (less the velocity servo's 5e-4 rad/s lag under the braking torque ρ·Fm).
     angle = np.unwrap(np.arctan2(tip[:, 1], tip[:, 0]))
     assert np.polyfit(traj.t_s, angle, 1)[0] == pytest.approx(-2 * math.pi * 50, rel=1e-5)
-    # Height: the axial shift −Ft/k1 moves the face away from the tool (tip 2 nm above it).
-    assert np.mean(tip[:, 2]) == pytest.approx(0.05 / 25e6, rel=0.2)
+    # Height: the axial shift −Ft/k1 moves the face away from the tool (tip 2 nm above it);
+    # the mean over 0.04 s carries the ring-down of the start (measured 5.1e-4 below it).
+    assert np.mean(tip[:, 2]) == pytest.approx(0.05 / 25e6, rel=5e-3)
 
 
 def test_fly_cutter_reaches_depth_once_per_revolution_and_feeds():

@@ -9,16 +9,16 @@ import pytest
 import trimesh
 import x3pio
 
-from surface.export import stl_bytes, x3p_bytes
 from surface.generate import heightmap, patch_case
-from surface.heightmap import Heightmap, SurfaceError
-from surface.metrics import areal_roughness, pattern_count, phase_shift, profile_roughness
+from surface.metrology.export import stl_bytes, x3p_bytes
+from surface.metrology.heightmap import Heightmap, SurfaceError
+from surface.metrology.metrics import areal_roughness, pattern_count, phase_shift, profile_roughness
 from surface.prescribed import Vibration, prescribed_trajectory
 from surface.raster import raster_cusp_height
-from twin.analytic.exact import simulate_exact
-from twin.case import CaseError, Patch, load_case, load_case_like
-from twin.process import owner
-from twin.simulation import simulate
+from twin.engines.exact import simulate_exact
+from twin.engines.mujoco_twin import simulate
+from twin.model.case import CaseError, Patch, load_case, load_case_like
+from twin.model.process import owner
 
 
 def _aligned_cut(patch, nose_mm=0.762, spacing_um=0.25):
@@ -81,7 +81,7 @@ def test_raster_half_shift_cusp_height_rederived():
     predicted = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, half_shift=True)
     zero = raster_cusp_height(p.swing_radius, p.feed_per_rev, p.nose_radius, p.step, half_shift=False)
     # the crest lies on the crease between lines, off the grid's rows: followed along it
-    # (surface.metrics._crease_peak), St is the closed form to 1e-3 nm (a search along x
+    # (surface.metrology.metrics._crease_peak), St is the closed form to 1e-3 nm (a search along x
     # then y from the grid's highest points read 1.7 % low)
     assert areal_roughness(surface, level=False)["St"] == pytest.approx(predicted, abs=1e-12)
     assert 21.0e-9 < predicted < zero < 22.1e-9  # the printed Eq. 5-18 gives ~60 nm here
@@ -144,12 +144,13 @@ def test_nearest_first_heights_are_every_candidates_minimum_bit_for_bit(preset, 
 
 
 def test_twin_and_exact_surfaces_agree():
+    """Sa of the twin's cut and of the exact engine's: 2e-7 apart (measured), within 2e-6."""
     case = load_case("updt", {"surface": {"spacing_um": 1.0}, "spindle": {"unbalance_um": 2.0}})
     patch = Patch(name="p", radius_mm=3.0, feed_mm=0.03, cross_mm=0.5)
     cut = patch_case(case, patch)
     twin = areal_roughness(heightmap(cut, simulate(cut), patch))["Sa"]
     exact = areal_roughness(heightmap(cut, simulate_exact(cut), patch))["Sa"]
-    assert twin == pytest.approx(exact, rel=0.02)
+    assert twin == pytest.approx(exact, rel=2e-6)
 
 
 def _grid(z, spacing=1e-6):
@@ -222,7 +223,7 @@ def test_x3p_opens_in_three_readers_with_heights_sizes_and_offsets(tmp_path):
     import verity_x3p
     from SurfaceTopography import read_topography
 
-    from twin import __version__
+    from twin.core.version import __version__
 
     z = np.random.default_rng(2).normal(0, 3e-9, (30, 50))
     surface = Heightmap(x_m=1.5e-3 + 0.5e-6 * np.arange(50), y_m=-2e-4 + 1e-6 * np.arange(30), z_m=z)
@@ -251,7 +252,7 @@ def test_st_at_the_turned_centre_does_not_depend_on_the_grid_beyond_its_stated_b
     (9.227 nm, the issue's outside reading), which a search along x then y stops short of;
     the polar search finds it on every grid, within the stated sampling bound."""
     import twin
-    from surface.metrics import areal_roughness
+    from surface.metrology.metrics import areal_roughness
 
     readings = []
     for spacing in (0.5, 0.25):

@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 
 from surface.generate import heightmap, patch_case
-from twin.analytic.exact import classify_modes, exact_rotor
-from twin.calibration import calibration
-from twin.case import Patch, load_case
-from twin.engines import engine
-from twin.errors import CaseError
-from twin.identification import identify_surface, unalias
-from twin.optimization import exact_mode_frequencies_Hz
+from twin.core.errors import CaseError
+from twin.engines.exact import classify_modes, exact_rotor
+from twin.engines.registry import engine
+from twin.model.case import Patch, load_case
+from twin.studies.calibration import calibrate
+from twin.studies.identification import identify_surface, unalias
+from twin.studies.optimization import exact_mode_frequencies_Hz
 
 PRIOR = load_case("uprm")
 SEEDS = 80
@@ -78,7 +78,7 @@ def test_a_prior_11_percent_stiff_in_tilt_is_calibrated_from_two_speeds():
     whirl split) within 10 % and 3σ."""
     case = hidden_spindle(0.89)
     speeds = (4150.0, 4550.0)
-    result = calibration(PRIOR, [], [cut(case, s) for s in speeds], speeds).result
+    result = calibrate(PRIOR, [], [cut(case, s) for s in speeds], speeds).result
     assert not result["ambiguous_vibrations"]
     for name, rel in (("tilt_stiffness_N_m_per_rad", 5e-4), ("polar_inertia_g_m2", 0.1)):
         fitted, truth = tilt(result, name), case.spindle.value(name)
@@ -94,7 +94,7 @@ def test_an_alias_order_two_speeds_agree_on_twice_is_reported_and_not_fitted():
     and 3σ, but not J_p."""
     case = hidden_spindle(0.93)
     speeds = (4150.0, 4550.0)
-    result = calibration(PRIOR, [], [cut(case, s) for s in speeds], speeds).result
+    result = calibrate(PRIOR, [], [cut(case, s) for s in speeds], speeds).result
     (ambiguous,) = result["ambiguous_vibrations"]
     true_backward = exact_mode_frequencies_Hz(case)["tilt_backward"]
     assert min(abs(c - true_backward) for c in ambiguous["candidates_Hz"]) < 0.05
@@ -113,10 +113,10 @@ def test_where_two_speeds_cannot_fix_the_alias_order_the_third_speed_named_does(
     speeds = [4150.0, 4550.0]
     surfaces = [cut(case, s) for s in speeds]
     with pytest.raises(CaseError, match="ambiguous") as refused:
-        calibration(PRIOR, [], surfaces, speeds)
+        calibrate(PRIOR, [], surfaces, speeds)
     third = float(refused.value.args[0].split("(at ")[1].split(" rpm")[0])
     assert third not in speeds and 0.9 * min(speeds) <= third <= 1.1 * max(speeds)
-    result = calibration(PRIOR, [], surfaces + [cut(case, third)], speeds + [third]).result
+    result = calibrate(PRIOR, [], surfaces + [cut(case, third)], speeds + [third]).result
     fitted = tilt(result, "tilt_stiffness_N_m_per_rad")
     assert fitted["fitted"] == pytest.approx(case.spindle.k_tilt, rel=2e-3)
     assert abs(fitted["fitted"] - case.spindle.k_tilt) < 3 * fitted["standard_uncertainty"]

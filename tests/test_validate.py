@@ -8,10 +8,10 @@ import re
 import pytest
 from click.testing import CliRunner
 
-from twin.case import load_case
 from twin.cli import main
-from twin.io import strict_json
-from twin.validation import validate
+from twin.core.io import strict_json
+from twin.model.case import load_case
+from twin.studies.validation import validate
 
 
 @pytest.fixture(scope="module", params=["updt", "uprm"])
@@ -24,7 +24,7 @@ def validation(request):
 
 
 def test_validate_reports_each_phase_for_progress(validation):
-    from twin.validation import VALIDATION_PHASES
+    from twin.studies.validation import VALIDATION_PHASES
 
     assert validation[1] == list(VALIDATION_PHASES)
 

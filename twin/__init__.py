@@ -3,17 +3,14 @@ the surfaces it cuts. The Python API is in twin.api and re-exported here, import
 use so that `import twin` (and the CLI's --help) stays instant."""
 
 from importlib import import_module
-from importlib.metadata import PackageNotFoundError, version
 
-try:
-    __version__ = version("spindle-twin")
-except PackageNotFoundError:  # a source tree that was never installed
-    __version__ = "0+unknown"
+from twin.core.version import __version__
 
 _API = ("Case", "Patch", "MaterialOffsets", "Machining", "read_measurement", "analyze", "compare", "run", "simulate",
         "cut", "validate", "campbell", "frf", "sweep", "optimize", "predict", "bench", "read_signals", "identify", "calibrate",
         "load", "RunResult", "Validation", "CampbellResult", "SweepResult", "OptimizeResult", "Prediction",
-        "BenchResult", "CalibrationResult", "FRFResult", "ErrorMotionResult", "error_motions", "Trajectory")
+        "BenchResult", "CalibrationResult", "FRFResult", "ErrorMotionResult", "error_motions", "Trajectory",
+        "Analysis", "Comparison", "Identification")
 __all__ = ["__version__", *_API]
 
 

@@ -1,0 +1,57 @@
+"""The lower envelope both generators take: a grid point is cut by the pass of the tool
+that leaves it lowest, and only passes whose lower bound can still beat the best found are
+evaluated. A pass Δ away along a pitch of a profile of radius R leaves at least Δ²/2R
+above the nearest one (the parabolic floor), so the passes each side that can still be
+lowest are those with (K·pitch)²/(2R) below the range of the tool's heights."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+# What a candidate's lower bound may fall short of its height by through rounding alone:
+# heights are ~1e-6 m, their rounding ~1e-22 m.
+BOUND_SLACK_M = 1e-15
+ENVELOPE_SLACK_M = 1e-10  # candidates beyond the heights' spread: rounding and the step in between
+CHUNK_POINTS = 131072  # grid points per vectorised block: big enough to amortise Python
+
+
+def nearby_passes(nose_radius: float, pitch: float, height_range: float) -> int:
+    """Passes each side that can still be lowest: those with (K·pitch)²/(2R) < the range
+    of the tool's heights (the case's nose margin, or more if the vibration is larger)."""
+    return max(2, math.ceil(math.sqrt(2 * nose_radius * height_range) / pitch) + 1)
+
+
+def half_chord(radius: float, depth: float) -> float:
+    """How far from its bottom a cut of this profile radius still reaches below the
+    uncut surface at this depth of cut: √(2ρd0 − d0²)."""
+    return math.sqrt(max(2 * radius * depth - depth * depth, 0.0))
+
+
+def lower_outward(best: np.ndarray, points: np.ndarray, ways, bound, height) -> np.ndarray:
+    """Lower best[points] by further candidates, nearest first. Each way is a sequence of
+    candidate steps along which the lower bound bound(points, step) never decreases, so a
+    point drops out of a way at the first step whose bound is not below its best.
+    height(points, step) is then evaluated only for the candidates that can still be
+    lowest, and the minimum is the same bits as over them all."""
+    for way in ways:
+        active = points
+        for step in way:
+            active = active[bound(active, step) < best[active] + BOUND_SLACK_M]
+            if not active.size:
+                break
+            best[active] = np.minimum(best[active], height(active, step))
+    return best
+
+
+def both_ways(reach: int) -> tuple[range, range]:
+    """Steps ±1 … ±reach from the nearest candidate."""
+    return range(1, reach + 1), range(-1, -reach - 1, -1)
+
+
+def parabolic_floor(distance: np.ndarray, spread: float, radius: float) -> np.ndarray:
+    """A lower bound of radius − √(radius² − d²) (≥ d²/2·radius) wherever |d| ≥ distance −
+    spread; distance may be a bound that says nothing (≤ 0)."""
+    gap = np.maximum(distance - spread, 0.0)
+    return gap * gap / (2 * radius)

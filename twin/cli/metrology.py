@@ -1,0 +1,142 @@
+"""Measured and simulated surfaces: `analyze` and `compare`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from twin.cli.common import SET_HELP, load_case_options, main, number_list, out_path, report_done, reporting, warn
+from twin.core.errors import CaseError, ResultFolderError
+from twin.core.io import OutputFolder
+
+
+@main.command()
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--lc-mm", type=click.FloatRange(min=0, max=100), default=None,
+              help="λc cut-off, mm (default: ISO 4288's choice from the surface; 0: off).")
+@click.option("--ls-um", type=click.FloatRange(min=0, max=10000), default=None,
+              help="λs cut-off, µm (default: ISO 3274's for λc; 0: off).")
+@click.option("--form", default="plane", show_default=True,
+              help="Form removal: none, plane, sphere, cylinder, poly1..poly10.")
+@click.option("--spacing-um", type=click.FloatRange(min=1e-6, max=1e6), default=None,
+              help="Grid spacing, µm, for a file that carries none (a plain matrix).")
+@click.option("--height-unit", type=click.Choice(["m", "mm", "um", "nm"]), default=None,
+              help="Height unit, for a file that carries none.")
+@click.option("--lateral-unit", type=click.Choice(["m", "mm", "um", "nm"]), default=None,
+              help="Unit of a profile table's positions, where the file names none [default: the height unit].")
+@click.option("--process", type=click.Choice(["turning", "raster_milling"]), default=None,
+              help="How the surface was cut: read its patterns as vibrations (needs --speed-rpm, --feed-um-per-rev).")
+@click.option("--speed-rpm", type=click.FloatRange(min=1, max=1e5), default=None, help="Spindle speed of the cut.")
+@click.option("--feed-um-per-rev", type=click.FloatRange(min=1e-3, max=1e4), default=None, help="Feed of the cut.")
+@click.option("--centre-mm", default=None, help="Turning: the face centre x,y in the file's coordinates, mm.")
+@click.option("--radius-mm", type=click.FloatRange(min=0, max=1e4), default=None,
+              help="Turning: the radius of the patch's middle, mm (maps wavelengths along the cut to Hz).")
+@click.option("--step-um", type=click.FloatRange(min=1e-3, max=1e4), default=None,
+              help="Raster milling: the line step (with --line-period-s: ribbon stripes as vibrations).")
+@click.option("--line-period-s", type=click.FloatRange(min=1e-6, max=1e5), default=None,
+              help="Raster milling: the time from one line to the next, s.")
+@click.option("--case", "case_name", default=None,
+              help="The case (preset or TOML) that cut it: process, speed and feed unless given, and the spindle's "
+                   "modes and CTFs marked on the PSD.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
+              help="Output folder (default runs/<file>-analysis-<UTC time>).")
+@click.option("--set", "assignments", multiple=True, help="With --case: " + SET_HELP)
+@reporting
+def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
+            radius_mm, step_um, line_period_s, case_name, out_dir, assignments, as_json, quiet) -> None:
+    """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
+
+    FILE: .opd, .opdx, .dat, .datx, .x3p, .plu, .sur, .frt, .tmd, Mitutoyo .xlsx, matrix
+    text, a profile table as profilometers export it (CSV or text, preamble and units in
+    the header or on a line of their own) or a spindle-twin surface .npz. Missing points
+    stay missing through the filters and parameters.
+
+    \b
+    Example:
+      spindle-twin analyze runs/updt/surface_r3mm.x3p --out runs/analysis
+    """
+    from surface.metrology.analysis import Machining, analysis_files
+    from surface.metrology.analysis import analyze as run_analysis
+    from surface.metrology.analysis import feed_marks, headline
+    from surface.metrology.iso import check_form
+    from surface.metrology.measured import read_measurement
+
+    machining, modes = None, {}
+    if case_name:
+        from twin.outputs.run_report import characteristic_marks
+
+        cut_by = load_case_options(case_name, assignments)
+        process = process or cut_by.process.kind
+        speed_rpm = speed_rpm or cut_by.process.speed_rpm
+        feed_um_per_rev = feed_um_per_rev or cut_by.process.feed_per_rev * 1e6
+        modes = characteristic_marks(cut_by.with_(process__speed_rpm=speed_rpm))
+    if process:
+        if speed_rpm is None or feed_um_per_rev is None:
+            raise CaseError("--process: give --speed-rpm and --feed-um-per-rev with it")
+        centre = number_list(centre_mm, "--centre-mm", -1e6, 1e6) if centre_mm else None
+        if centre is not None and len(centre) != 2:
+            raise CaseError(f"--centre-mm {centre_mm!r}: expected x,y in mm")
+        machining = Machining(process, speed_rpm, feed_um_per_rev,
+                              None if centre is None else (centre[0] * 1e-3, centre[1] * 1e-3),
+                              None if radius_mm is None else radius_mm * 1e-3, step_um, line_period_s)
+    surface = read_measurement(file, None if spacing_um is None else spacing_um * 1e-6, height_unit, lateral_unit)
+    check_form(form)  # an unknown --form is refused before any work
+    out_dir = out_path(out_dir, f"{Path(file).stem}-analysis")
+    with OutputFolder(out_dir) as folder:
+        result = run_analysis(surface, lc_mm, ls_um, form, machining=machining,
+                              source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
+        folder.commit(analysis_files(surface, result, Path(file).name, feed_marks(machining, modes) or None))
+    warn(result.filter["warnings"])
+    report_done(f"{headline(result.roughness)}; wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "analysis.json", as_json)
+
+
+@main.command()
+@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.argument("file", type=click.Path(path_type=Path))
+@click.option("--patch", default=None, help="The run's patch to compare (default: its first).")
+@click.option("--lc-mm", type=click.FloatRange(min=0, max=100), default=None, help="λc, mm (default: ISO 4288's).")
+@click.option("--ls-um", type=click.FloatRange(min=0, max=10000), default=None, help="λs, µm (default: ISO 3274's).")
+@click.option("--form", default="plane", show_default=True, help="Form removal for both.")
+@click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
+@reporting
+def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -> None:
+    """A simulated patch of RUN_DIR beside the measured surface FILE: compare.{json,png}, report.
+
+    \b
+    Example:
+      spindle-twin compare runs/updt measured.opd --out runs/compare
+    """
+    from surface.metrology.analysis import Machining
+    from surface.metrology.analysis import compare as run_compare
+    from surface.metrology.analysis import comparison_files, feed_marks
+    from surface.metrology.heightmap import Heightmap
+    from surface.metrology.measured import read_measurement
+    from twin.studies.job import read_summary
+
+    summary = read_summary(run_dir)
+    patches = list(summary.get("surfaces") or {})
+    if not patches:
+        raise CaseError(f"RUN_DIR {str(run_dir)!r}: the run cut no surface patch (made with --no-surface?)")
+    name = patch or patches[0]
+    if name not in patches:
+        raise CaseError(f"--patch {name!r}: not one of the run's patches ({', '.join(patches)})")
+    simulated = Heightmap.load(Path(run_dir) / f"surface_{name}.npz")
+    measured = read_measurement(file)
+    try:
+        cut = summary["case"]["process"]
+        speed_rpm = float(cut["speed_rpm"])
+        feed = cut.get("feed_um_per_rev") or cut["feed_mm_per_min"] * 1e3 / speed_rpm
+    except (KeyError, TypeError, ValueError):
+        raise ResultFolderError(f"{Path(run_dir) / 'summary.json'}: damaged (no process of the cut); run the case again") \
+            from None
+    drawn = simulated.meta.get("patch", {})
+    machining = Machining(cut.get("kind", "turning"), speed_rpm, feed,
+                          radius_m=(drawn.get("radius_mm") or None) and drawn["radius_mm"] * 1e-3)
+    out_dir = out_path(out_dir, f"{Path(file).stem}-compare")
+    with OutputFolder(out_dir) as folder:
+        names = (Path(file).name, f"simulated {name}")
+        result = run_compare(simulated, measured, names[1], names[0], lc_mm, ls_um, form, machining)
+        modes = summary.get("natural_frequencies_Hz") or {}
+        folder.commit(comparison_files(simulated, measured, result, names, feed_marks(machining, modes)))
+    report_done(f"wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "compare.json", as_json)

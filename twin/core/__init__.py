@@ -1,0 +1,1 @@
+"""Lowest layer: errors, units, files, rendering, report markup, kernels; imports nothing of the package."""

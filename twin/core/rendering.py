@@ -1,0 +1,101 @@
+"""Matplotlib without pyplot for every figure of the package: figures are `Figure` objects
+on their own Agg canvas (no backend chosen, no pyplot figure manager: nothing to close,
+nothing that leaks, notebooks and threads alike) until the edge (a report, a CLI file) turns
+them into PNG bytes here. In a notebook a figure shows itself inline (`_repr_png_`)."""
+
+from __future__ import annotations
+
+import io
+import math
+import warnings
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from PIL import Image
+
+_FIGURE_KEYS = ("figsize", "dpi", "layout", "facecolor")
+
+
+class PlotFigure(Figure):
+    """A Figure that IPython shows as the PNG the package would write."""
+
+    def _repr_png_(self) -> bytes:
+        return figure_png(self)
+
+
+def figure(**options) -> PlotFigure:
+    """A new figure (Figure's own keywords: figsize, layout, …) on an Agg canvas."""
+    fig = PlotFigure(**options)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def subplots(nrows: int = 1, ncols: int = 1, **options):
+    """(figure, axes) as pyplot's subplots gives them, without pyplot."""
+    fig = figure(**{k: options.pop(k) for k in _FIGURE_KEYS if k in options})
+    return fig, fig.subplots(nrows, ncols, **options)
+
+
+def figure_png(fig, dpi: int = 110, pad_inches: float = 0.1) -> bytes:
+    """The figure as PNG bytes cropped to its ink and a pad (savefig's "tight" box), no
+    timestamp or software tag (equal figures, equal bytes). It is
+    drawn once and the drawing cropped, the pad filled with the face colour where it
+    reaches past the canvas: savefig's tight box lays every text out twice, which took a
+    fifth of the main job. Ink past the canvas, which a crop would cut, goes to savefig,
+    which grows the canvas instead."""
+    fig.set_dpi(dpi)
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    ink = fig.get_tightbbox(canvas.get_renderer())
+    width, height = canvas.get_width_height()
+    buffer = io.BytesIO()
+    if ink.x0 < 0 or ink.y0 < 0 or ink.x1 * dpi > width or ink.y1 * dpi > height:
+        fig.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight", pad_inches=pad_inches,
+                    metadata={"Software": None})
+    else:
+        box = ink.padded(pad_inches)
+        left, right = math.floor(box.x0 * dpi), math.ceil(box.x1 * dpi)
+        top, bottom = math.floor(height - box.y1 * dpi), math.ceil(height - box.y0 * dpi)
+        image = np.empty((bottom - top, right - left, 4), dtype=np.uint8)
+        image[:] = np.round(np.array(fig.get_facecolor()) * 255)
+        drawn = np.asarray(canvas.buffer_rgba())[max(top, 0):bottom, max(left, 0):right]
+        image[max(-top, 0):max(-top, 0) + drawn.shape[0], max(-left, 0):max(-left, 0) + drawn.shape[1]] = drawn
+        Image.fromarray(image).save(buffer, format="png", dpi=(dpi, dpi))
+    return buffer.getvalue()
+
+
+def psd_axes(title: str, ax=None):
+    """A profile-PSD figure's (figure, axes): nm²·mm over mm⁻¹, log-log, gridded; `ax` given,
+    that axes in its own figure. The bottom margin leaves room for the decades' superscripts
+    above the x label: with the default one the label ends below the canvas and figure_png
+    takes savefig's second layout."""
+    if ax is None:
+        fig, ax = subplots(figsize=(9, 4))
+        fig.subplots_adjust(bottom=0.14)
+    else:
+        fig = ax.figure
+    ax.set(xscale="log", yscale="log", xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title=title)
+    ax.grid(alpha=0.3, which="both")
+    return fig, ax
+
+
+def mark_frequencies(ax, marks: dict[str, float], span: tuple[float, float], log: bool = False) -> None:
+    """Dashed vertical lines at the marks, labelled at the top; labels closer than 4 % of
+    the axis span (linear, or decades on a log axis) step down, so that neighbours such as
+    the tilt whirls and the CTFs stay readable."""
+    def position(value):
+        return np.log10(value) if log else value
+
+    width = position(span[1]) - position(span[0])
+    level, previous = 0, -np.inf
+    for label, value in sorted(marks.items(), key=lambda item: item[1]):
+        if not np.isfinite(value) or value <= 0 and log:
+            continue
+        with warnings.catch_warnings():  # a log axis that got no curve warns about its limits
+            warnings.simplefilter("ignore", UserWarning)
+            ax.axvline(value, color="0.5", lw=0.6, ls="--")
+        level = level + 1 if position(value) - previous < 0.04 * width else 0
+        previous = position(value)
+        ax.text(value, 0.97 - 0.16 * (level % 5), f" {label}", fontsize=7, va="top", ha="left",
+                transform=ax.get_xaxis_transform(), bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 0.5})

@@ -1,0 +1,1 @@
+"""Result objects, plots, recordings, summaries and run reports."""

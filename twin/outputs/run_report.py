@@ -1,0 +1,112 @@
+"""report.{md,html} of a run: the case, frequencies, vibration, surfaces, roughness."""
+
+from __future__ import annotations
+
+from surface.metrology.heightmap import Heightmap
+from surface.metrology.metrics import feed_profile
+from surface.metrology.psd import psd
+from twin.core.markup import Figure, Heading, Paragraph, Table
+from twin.core.rendering import figure_png, psd_axes
+from twin.core.units import rpm_to_Hz
+from twin.engines import thesis
+from twin.model.case import Case
+from twin.model.trajectory import Trajectory
+from twin.outputs import plots
+
+
+def case_rows(case: Case) -> list[list]:
+    data = case.model_dump(mode="json", exclude_none=True)
+    rows = []
+    for section in ("spindle", "process", "forces", "simulation"):
+        rows += [[f"{section}.{key}", value] for key, value in data[section].items()]
+    return rows
+
+
+def frequency_rows(summary: dict) -> list[list]:
+    """Mode, frequency in Hz: the rows of the report's frequency table, from summary.json."""
+    return [[mode, f] for mode, f in summary["natural_frequencies_Hz"].items()]
+
+
+def characteristic_marks(case: Case) -> dict[str, float]:
+    """The frequencies every report and plot marks (Hz): the SRF, the natural and whirl
+    frequencies, and the thesis's CTFs (thesis.CoupledTilting: f_θ the lower)."""
+    f = case.spindle.natural_frequencies_Hz(case.process.speed_rpm)
+    ctf = thesis.coupled_tilting_frequencies_Hz(case.spindle, case.process.speed_rpm)
+    return {"SRF": rpm_to_Hz(case.process.speed_rpm), "radial": f["radial"], "axial": f["axial"],
+            "tilt fwd": f["tilt_forward"], "tilt bwd": f["tilt_backward"],
+            "CTF θ": ctf.theta_Hz, "CTF φ": ctf.phi_Hz}
+
+
+def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
+    fig, ax = psd_axes("feed-direction profile PSD")
+    for name, surface in surfaces.items():
+        x, z, _ = feed_profile(surface)
+        f, p = psd(z * 1e9, (x[1] - x[0]) * 1e3)  # nm over mm: frequencies in mm⁻¹
+        ax.plot(f[1:], p[1:], label=name)
+    ax.legend()
+    return figure_png(fig)
+
+
+def headline_rows(summary: dict) -> list[list]:
+    """Per patch what a user came for: Ra, Sa, St and the profile's Rt, in nm."""
+    rows = []
+    for name, entry in summary.get("surfaces", {}).items():
+        r = entry["roughness"]
+        rows.append([name, r["Ra_nm"], r["Rt_nm"], r["Sa_nm"], r["Sq_nm"], r["St_nm"]])
+    return rows
+
+
+def motion_figures(case: Case, traj: Trajectory) -> list[Figure]:
+    """The rotor-motion figures of the report: they need the run alone, not its surfaces."""
+    runs = {"twin": traj}
+    return [
+        Figure("time_histories.png", "Rotor DOF over the run", figure_png(plots.time_histories(runs, case.name))),
+        Figure("spectra.png", "PSD with the SRF, natural, whirl and the thesis's CTF frequencies",
+               figure_png(plots.spectra(runs, characteristic_marks(case), case.name))),
+        Figure("orbits.png", "Rotor-centre and spin-axis orbits", figure_png(plots.orbits(runs, case.name))),
+    ]
+
+
+def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surface_pngs: dict[str, bytes],
+               motion: list[Figure]) -> list:
+    """The headline first (roughness per patch, the vibration), then the figures behind it
+    (motion: motion_figures of the run), the frequencies, and the whole case last."""
+    blocks = [
+        Paragraph(f"{case.description or case.name}. Simulated {summary['duration_s']:.4g} s at dt = "
+                  f"{summary['dt_s']:g} s ({summary['steps']} RK4 steps) in {summary['wall_time_s']:.2f} s "
+                  f"of wall time (real-time factor {summary['real_time_factor']:.3g}, surfaces included)."),
+    ]
+    if surfaces:
+        blocks += [Heading("Roughness"),
+                   Table(["patch", "Ra (nm)", "Rt (nm)", "Sa (nm)", "Sq (nm)", "St (nm)"], headline_rows(summary),
+                         digits=4),
+                   Paragraph("Unfiltered, from the nominal plane (the thesis's convention): Ra and Rt of the "
+                             "feed-direction profile through the patch centre, Sa, Sq, St of the patch. For ISO "
+                             "filtering (λs, λc) run `spindle-twin analyze` on a surface_<patch>.x3p.")]
+    blocks += [
+        Heading("Vibration"),
+        Paragraph("Over the last half of the run; translations in nm, tilts in µrad."),
+        Table(["DOF", "mean", "amplitude (half p-p)", "rms"],
+              [[dof, *values.values()] for dof, values in summary["vibration_steady"].items()], digits=4),
+    ]
+    if surfaces:
+        names = list(summary["surfaces"])
+        parameters = list(summary["surfaces"][names[0]]["roughness"])
+        blocks += [Heading("Surfaces"),
+                   Table(["parameter (nm)", *names],
+                         [[key.removesuffix("_nm"), *(summary["surfaces"][n]["roughness"][key] for n in names)]
+                          for key in parameters], digits=4)]
+        blocks += [Figure(f"surface_{name}.png", f"surface {name} (levelled, nm)", surface_pngs[name])
+                   for name in surfaces]
+        blocks.append(Figure("profile_psd.png", "Feed-direction profile PSD (Hamming-smoothed periodogram)",
+                             profile_psd_png(surfaces)))
+    blocks += [
+        Heading("Rotor motion"),
+        *motion,
+        Heading("Natural and whirl frequencies"),
+        Table(["mode", "frequency (Hz)"], frequency_rows(summary)),
+        Paragraph("Radial, axial and tilt at rest are √(k/m), √(k1/m), √(kθ/J_t); the tilt whirls "
+                  "are the gyroscopic forward/backward frequencies at the case speed, inertial frame."),
+        Heading("Case"), Table(["field", "value"], case_rows(case)),
+    ]
+    return blocks
