@@ -111,3 +111,19 @@ def test_both_reports_mark_the_lower_ctf_as_f_theta_as_table_5_4_does(tmp_path, 
     expected = feed_marks(Machining("turning", 3000.0, case.process.feed_per_rev * 1e6), run_marks)
     assert seen == pytest.approx(expected)
     assert "CTF θ" in seen
+
+
+def test_a_plot_drawn_into_the_users_axes_draws_there_and_nowhere_else():
+    """OptimizeResult.plot(ax) and Analysis.plot_psd(ax=…) compose into a figure of the
+    user's: the curves land on the axes given, the figure gains no other axes."""
+    import twin
+    from twin.core.rendering import subplots
+
+    patch = twin.cut(twin.Case.preset("updt"), twin.Patch(name="p", radius_mm=1.0, feed_mm=0.04, cross_mm=0.1),
+                     "exact")
+    fig, (left, right) = subplots(1, 2, figsize=(10, 4))
+    twin.analyze(patch).plot_psd(ax=right)
+    assert fig.axes == [left, right] and right.lines and not left.lines and right.get_xscale() == "log"
+    best = twin.optimize(twin.Case.preset("uprm"), 4000.0, 4040.0, 20.0, confirm_with_twin=False)
+    assert best.plot(ax=left) is fig and [len(line.get_xdata()) for line in left.lines][0] == 3
+    assert fig.axes == [left, right]

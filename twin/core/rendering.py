@@ -37,6 +37,12 @@ def subplots(nrows: int = 1, ncols: int = 1, **options):
     return fig, fig.subplots(nrows, ncols, **options)
 
 
+def on_axes(ax=None, **options):
+    """(figure, axes): the user's axes (to compose a figure of their own) and its figure,
+    else a new single-axes figure with these options."""
+    return (ax.figure, ax) if ax is not None else subplots(**options)
+
+
 def figure_png(fig, dpi: int = 110, pad_inches: float = 0.1) -> bytes:
     """The figure as PNG bytes cropped to its ink and a pad (savefig's "tight" box), no
     timestamp or software tag (equal figures, equal bytes). It is
@@ -70,11 +76,10 @@ def psd_axes(title: str, ax=None):
     that axes in its own figure. The bottom margin leaves room for the decades' superscripts
     above the x label: with the default one the label ends below the canvas and figure_png
     takes savefig's second layout."""
-    if ax is None:
-        fig, ax = subplots(figsize=(9, 4))
+    new = ax is None
+    fig, ax = on_axes(ax, figsize=(9, 4))
+    if new:
         fig.subplots_adjust(bottom=0.14)
-    else:
-        fig = ax.figure
     ax.set(xscale="log", yscale="log", xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title=title)
     ax.grid(alpha=0.3, which="both")
     return fig, ax

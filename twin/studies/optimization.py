@@ -24,7 +24,7 @@ import numpy as np
 
 from twin.core.errors import CaseError
 from twin.core.io import json_bytes
-from twin.core.rendering import figure_png, subplots
+from twin.core.rendering import figure_png, on_axes
 from twin.core.results import Result, rows_dataframe
 from twin.core.units import Hz_to_rpm, rpm_to_Hz
 from twin.engines.exact import MODES, classify_modes, exact_rotor
@@ -173,9 +173,10 @@ class OptimizeResult(Result):
     def recommended_rpm(self) -> list[float]:
         return [r["speed_rpm"] for r in self.result["recommended_rpm"]]
 
-    def plot(self):
-        """The objective St against speed, the recommended speeds and the bands to avoid."""
-        fig, ax = subplots(figsize=(10, 4.5))
+    def plot(self, ax=None):
+        """The objective St against speed, the recommended speeds and the bands to avoid;
+        into `ax` where given (a figure of the user's)."""
+        fig, ax = on_axes(ax, figsize=(10, 4.5))
         speeds = [r["speed_rpm"] for r in self.rows]
         ax.plot(speeds, [r[OBJECTIVE] for r in self.rows], "o-", ms=3, color="#1f5fa8", label="predicted St")
         for k, band in enumerate(self.result["avoid_rpm"]):
