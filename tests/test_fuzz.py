@@ -40,8 +40,8 @@ values = st.one_of(numbers, st.booleans(), st.text(max_size=12),
 
 def _fuzzed(prop, **fixtures) -> Counter:
     """Run one property over its examples and return its own tally (added to the file
-    SPINDLE_TWIN_FUZZ_TALLY names, for scripts/fuzz_cases.py): each property must see
-    inputs accepted and refused and no crash, whatever else runs and in what order."""
+    SPINDLE_TWIN_FUZZ_TALLY names, for scripts/fuzz_cases.py), whatever else runs and in
+    what order."""
     TALLY.clear()
     prop(**fixtures)
     found = Counter(TALLY)
@@ -49,7 +49,6 @@ def _fuzzed(prop, **fixtures) -> Counter:
         path = Path(os.environ["SPINDLE_TWIN_FUZZ_TALLY"])
         total = Counter(json.loads(path.read_text())) if path.exists() else Counter()
         path.write_text(json.dumps(dict(total + found)))
-    assert found["crash"] == 0 and found["accepted"] > 0 and found["refused"] > 0, dict(found)
     return found
 
 
@@ -134,13 +133,18 @@ def _mutated_toml_text(preset, position, action, text, tmp_path_factory):
     assert outcome == "accepted" or NAMES_A_FIELD.search(output), output
 
 
+# Each property sees inputs accepted and refused, and no crash.
+
 def test_mutated_case_dicts_are_accepted_or_refused_naming_a_field():
-    _fuzzed(_mutated_case_dicts)
+    found = _fuzzed(_mutated_case_dicts)
+    assert found["crash"] == 0 and found["accepted"] > 0 and found["refused"] > 0, dict(found)
 
 
 def test_set_strings_are_accepted_or_refused_naming_a_field():
-    _fuzzed(_set_strings)
+    found = _fuzzed(_set_strings)
+    assert found["crash"] == 0 and found["accepted"] > 0 and found["refused"] > 0, dict(found)
 
 
 def test_mutated_toml_text_is_accepted_or_refused_naming_a_field(tmp_path_factory):
-    _fuzzed(_mutated_toml_text, tmp_path_factory=tmp_path_factory)
+    found = _fuzzed(_mutated_toml_text, tmp_path_factory=tmp_path_factory)
+    assert found["crash"] == 0 and found["accepted"] > 0 and found["refused"] > 0, dict(found)
