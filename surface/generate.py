@@ -12,9 +12,10 @@ from surface.metrology.heightmap import Heightmap
 from surface.raster import raster_heightmap, raster_run_overrides
 from surface.turning import turning_heightmap, turning_run_overrides
 from twin.core.errors import CaseError
-from twin.model.case import Case, Patch, load_case_like
+from twin.model.case import Case, load_case_like
 from twin.model.line_cycle import line_plan
 from twin.model.process import owner
+from twin.model.sections import Patch
 from twin.model.trajectory import Trajectory
 
 

@@ -24,8 +24,9 @@ from surface.envelope import (CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_ch
                               parabolic_floor)
 from surface.metrology.heightmap import Heightmap, SurfaceError, grid
 from twin.core.errors import CaseError
-from twin.model.case import Case, Patch, RasterMilling
+from twin.model.case import Case
 from twin.model.line_cycle import line_plan
+from twin.model.sections import Patch, RasterMilling
 from twin.model.trajectory import Trajectory, dof_trajectory
 
 

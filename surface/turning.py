@@ -17,7 +17,8 @@ import numpy as np
 from surface.envelope import (CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward, nearby_passes,
                               parabolic_floor)
 from surface.metrology.heightmap import Heightmap, SurfaceError, grid
-from twin.model.case import Case, Patch, Turning
+from twin.model.case import Case
+from twin.model.sections import Patch, Turning
 from twin.model.trajectory import Trajectory
 
 

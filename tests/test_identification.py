@@ -197,7 +197,8 @@ def test_raster_surfaces_cut_by_a_hidden_spindle_at_two_speeds_give_back_its_til
     from surface.generate import heightmap, patch_case
     from surface.metrology.export import x3p_bytes
     from twin.engines.registry import engine
-    from twin.model.case import Patch, load_case
+    from twin.model.case import load_case
+    from twin.model.sections import Patch
 
     prior = load_case("uprm")
     hidden = {"tilt_stiffness_N_m_per_rad": 1.06 * prior.spindle.k_tilt, "polar_inertia_g_m2": 0.3}

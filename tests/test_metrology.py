@@ -182,7 +182,8 @@ def test_radial_patterns_and_the_vibration_frequency_from_the_surface_alone(freq
     from surface.generate import heightmap, patch_case
     from surface.metrology.metrics import phase_shift, radial_patterns
     from surface.prescribed import Vibration, prescribed_trajectory
-    from twin.model.case import Patch, load_case
+    from twin.model.case import load_case
+    from twin.model.sections import Patch
 
     case = load_case("updt", {"forces": {"model": "none"}, "spindle": {"unbalance_um": 0.0}})
     patch = Patch(name="c", radius_mm=0.0, feed_mm=0.2, cross_mm=0.2)
@@ -201,7 +202,8 @@ def test_compare_a_twin_run_with_a_measured_like_surface(tmp_path):
     SurfaceTopography, and every difference in its tables from the two columns."""
     from surface.generate import heightmap, patch_case
     from surface.prescribed import Vibration, prescribed_trajectory
-    from twin.model.case import Patch, load_case
+    from twin.model.case import load_case
+    from twin.model.sections import Patch
 
     patch = 'surface.patches=[{name="p", radius_mm=1.0, feed_mm=0.04, cross_mm=0.1}]'
     run = CliRunner().invoke(main, ["run", "updt", "--duration", "0.002", "--no-rrd", "--quiet", "--set", patch,
@@ -261,7 +263,8 @@ def test_raster_patterns_along_the_feed_are_the_aliased_vibration():
     from surface.metrology.analysis import Machining
     from surface.metrology.spectra import raster_feed_wavelength
     from surface.prescribed import Vibration, prescribed_trajectory
-    from twin.model.case import Patch, load_case
+    from twin.model.case import load_case
+    from twin.model.sections import Patch
 
     case = load_case("uprm", {"forces": {"model": "none"}})
     p = case.process
@@ -327,7 +330,8 @@ def test_ribbon_stripes_across_raster_lines_name_the_vibration():
     from surface.metrology.spectra import ribbon_phase
     from surface.prescribed import Vibration, prescribed_trajectory
     from surface.raster import layout
-    from twin.model.case import Patch, load_case
+    from twin.model.case import load_case
+    from twin.model.sections import Patch
 
     case = load_case("uprm", {"forces": {"model": "none"}})
     p = case.process

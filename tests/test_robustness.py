@@ -21,7 +21,8 @@ from twin.core.errors import CaseError
 from twin.engines.exact import simulate_exact
 from twin.engines.mujoco_twin import simulate
 from twin.engines.thesis import simulate_thesis
-from twin.model.case import Patch, load_case, load_case_like
+from twin.model.case import load_case, load_case_like
+from twin.model.sections import Patch
 from twin.studies.checks import history_checks, steady_checks
 from twin.studies.prediction import predict
 from twin.studies.sweeps import read_rows, run_sweep

@@ -17,8 +17,9 @@ from surface.prescribed import Vibration, prescribed_trajectory
 from surface.raster import raster_cusp_height
 from twin.engines.exact import simulate_exact
 from twin.engines.mujoco_twin import simulate
-from twin.model.case import CaseError, Patch, load_case, load_case_like
+from twin.model.case import CaseError, load_case, load_case_like
 from twin.model.process import owner
+from twin.model.sections import Patch
 
 
 def _aligned_cut(patch, nose_mm=0.762, spacing_um=0.25):

@@ -10,7 +10,8 @@ from surface.generate import heightmap, patch_case
 from twin.core.errors import CaseError
 from twin.engines.exact import classify_modes, exact_rotor
 from twin.engines.registry import engine
-from twin.model.case import Patch, load_case
+from twin.model.case import load_case
+from twin.model.sections import Patch
 from twin.studies.calibration import calibrate
 from twin.studies.identification import identify_surface, unalias
 from twin.studies.optimization import exact_mode_frequencies_Hz

@@ -20,7 +20,8 @@ from typing import Callable
 from surface.metrology.analysis import Analysis, Comparison, Machining, analyze, compare
 from surface.metrology.measured import read_measurement
 from twin.engines.registry import engine
-from twin.model.case import Case, Patch
+from twin.model.case import Case
+from twin.model.sections import Patch
 from twin.model.signals import read_signals
 from twin.model.trajectory import Trajectory
 from twin.studies.benchmark import BenchResult, bench

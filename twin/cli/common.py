@@ -24,7 +24,8 @@ import click
 
 from twin.core.errors import CaseError, InputError, OutputError, TwinError
 from twin.core.version import __version__
-from twin.model.case import MAX_SPEED_RPM, Case, load_case, safe_name
+from twin.model.case import Case, load_case, safe_name
+from twin.model.sections import MAX_SPEED_RPM
 
 _IMPORTED = time.monotonic()
 

@@ -126,7 +126,7 @@ def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_tw
       spindle-twin optimize uprm --speed-range 4000:4900 --out runs/opt
       spindle-twin optimize runs/cal/calibrated.toml --calibration runs/cal/calibration.json
     """
-    from twin.model.case import MAX_SPEED_RPM
+    from twin.model.sections import MAX_SPEED_RPM
     from twin.studies.optimization import optimize as run_optimize
     from twin.studies.optimization import optimize_speeds, sweep_points
 

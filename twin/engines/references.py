@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from twin.model.case import Spindle
+from twin.model.sections import Spindle
 
 # Thesis Tables 4.1/4.3: the Optoform 30 spindle of its UPDT chapters.
 OPTOFORM_30 = {"mass_kg": 0.5, "radial_stiffness_N_per_um": 20.0, "axial_stiffness_N_per_um": 25.0,

@@ -31,10 +31,11 @@ from twin.core.errors import CaseError
 from twin.core.units import rpm_to_Hz, rpm_to_rad_per_s
 from twin.engines.exact import period_steps, require_constant_speed
 from twin.engines.linear import Harmonic, LinearRotor
-from twin.model.case import Case, Spindle
+from twin.model.case import Case
 from twin.model.forces import engagement, mean_magnitudes_N
 from twin.model.kinematics import origin_position
 from twin.model.process import owner
+from twin.model.sections import Spindle
 from twin.model.trajectory import dof_trajectory, trajectory_meta
 
 TWO_PI = 2 * math.pi

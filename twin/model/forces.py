@@ -21,10 +21,11 @@ from pathlib import Path
 import numpy as np
 
 from twin.core.errors import CaseError
-from twin.model.case import Case, RasterMilling
+from twin.model.case import Case
 from twin.model.kinematics import nominal_com, nominal_spin_angle
 from twin.model.line_cycle import line_plan
 from twin.model.process import owner
+from twin.model.sections import RasterMilling
 
 # The chip-area model's default specific forces are the thesis's forces over the chip of
 # the conditions at which it quotes them (the process's reference_chip).

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from twin.model.case import Case, RasterMilling, Turning
+from twin.model.case import Case
 from twin.model.kinematics import nominal_spin_angle, tool_tip
+from twin.model.sections import RasterMilling, Turning
 
 STEEL = (0.62, 0.64, 0.68, 1.0)
 BRASS = (0.78, 0.62, 0.30, 1.0)

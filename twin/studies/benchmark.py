@@ -31,10 +31,11 @@ from twin.core.results import Result
 from twin.engines.exact import exact_rotor, simulate_exact, unbalance, wrench_to_dof
 from twin.engines.mujoco_twin import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
                                       set_rotor_state, simulate, stage_timers_off)
-from twin.model.case import Case, Patch, load_case, load_case_like
+from twin.model.case import Case, load_case, load_case_like
 from twin.model.forces import StepForces, step_forces
 from twin.model.mjcf import build_spec, build_twin
 from twin.model.process import owner
+from twin.model.sections import Patch
 from twin.studies.prediction import contact_states
 from twin.studies.sweeps import sweep
 

@@ -29,10 +29,11 @@ from twin.engines import thesis
 from twin.engines.exact import exact_rotor
 from twin.engines.linear import LinearRotor
 from twin.engines.registry import engine as run_engine
-from twin.model.case import Case, Patch, load_case_like
+from twin.model.case import Case, load_case_like
 from twin.model.forces import mean_magnitudes_N
 from twin.model.line_cycle import line_plan
 from twin.model.process import owner
+from twin.model.sections import Patch
 
 Engine = Literal["exact", "twin", "thesis"]
 # Profile values along the feed (ISO 4287) and the areal ones (ISO 25178); the thesis's

@@ -1,0 +1,572 @@
+"""The sections of a case file, one pydantic model each: the spindle (and its explicit
+bearing layout), the process (face turning, raster milling and its line cycle), the forces,
+the simulation, the surface patches and the parameter uncertainty. The models hold the
+values as written (unit in the key name); their properties give SI quantities, which is all
+the rest of the package reads. Each field is checked here, once."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from typing import Annotated, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from twin.core.units import rpm_to_rad_per_s, si_view
+
+# The stiffness of an aerostatic film is speed-independent only below ~10 000 rpm
+# (thesis assumption 1); beyond that the linear model this twin is validated against
+# no longer describes the bearing.
+MAX_SPEED_RPM = 10000.0
+# RK4 resolves a mode with a few 1e-3 phase error per period at T/20; coarser steps
+# give results that look plausible and are wrong, so they are refused.
+MIN_STEPS_PER_PERIOD = 20.0
+DEFAULT_STEPS_PER_PERIOD = 50.0
+MAX_STEPS = 20_000_000
+LARGE_STEPS = 5_000_000
+MIN_STEPS = 10
+MIN_SAMPLES = 4
+# Outside these a value is legal but unlike any real aerostatic spindle or diamond cut
+# (thesis Tables 4.3, 4.5 and the spindles of SPEC §12 sit well inside): warn, do not refuse.
+PLAUSIBLE = {
+    ("spindle", "mass_kg"): (0.2, 200.0),
+    ("spindle", "radial_stiffness_N_per_um"): (1.0, 2000.0),
+    ("spindle", "axial_stiffness_N_per_um"): (1.0, 5000.0),
+    ("spindle", "bearing_l1_mm"): (5.0, 1000.0),
+    ("spindle", "bearing_l2_mm"): (5.0, 1000.0),
+    ("spindle", "rotor_radius_mm"): (5.0, 300.0),
+    ("spindle", "polar_inertia_g_m2"): (0.01, 1e5),
+    ("spindle", "transverse_inertia_g_m2"): (0.01, 1e5),
+    ("spindle", "unbalance_um"): (0.0, 50.0),
+    ("spindle", "bearing_clearance_um"): (1.0, 50.0),
+    ("process", "nose_radius_mm"): (0.01, 10.0),
+    ("process", "depth_um"): (0.01, 200.0),
+    ("process", "feed_um_per_rev"): (0.05, 500.0),
+    ("process", "tool_axial_offset_mm"): (1.0, 1000.0),
+    ("process", "swing_radius_mm"): (1.0, 500.0),
+    ("process", "step_um"): (0.1, 500.0),
+    ("forces", "main_N"): (0.0, 100.0),
+    ("forces", "thrust_N"): (0.0, 100.0),
+    ("forces", "feed_N"): (0.0, 100.0),
+}
+# Integer multiples of these make readable, reproducible default time steps.
+NICE_MANTISSAS = (1.0, 2.0, 5.0)
+
+
+
+
+class Section(BaseModel):
+    # strict: a boolean or a quoted string is not a number; no inf/nan anywhere.
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
+
+
+def Span(lo: float, hi: float, *, open_lo: bool = False) -> type:
+    """A finite float in [lo, hi] ((lo, hi] with open_lo). Every field has an upper bound:
+    beyond it the SI products overflow or the model means nothing."""
+    return Annotated[float, Field(gt=lo, le=hi) if open_lo else Field(ge=lo, le=hi)]
+
+
+Ratio = Annotated[float, Field(ge=0, lt=1)]
+Length_mm = Span(1e-3, 1e4)
+Length_um = Span(1e-3, 1e4)
+Force_N = Span(0, 1e4)
+
+
+class Bearings(Section):
+    """An explicit radial-bearing layout: the front bearing (tool side) l2 ahead of the CoM
+    and the rear one l1 behind it (spindle.bearing_l2_mm, bearing_l1_mm), each with its own
+    film stiffness and damping; the thrust bearing adds its tilt stiffness k1·R² and damping
+    c1·R². Unequal arms or stiffnesses couple radial and tilt motion (SPEC §12)."""
+
+    front_radial_stiffness_N_per_um: Span(1e-3, 1e6)
+    rear_radial_stiffness_N_per_um: Span(1e-3, 1e6)
+    front_radial_damping_N_s_per_m: Span(0, 1e9) = 0.0
+    rear_radial_damping_N_s_per_m: Span(0, 1e9) = 0.0
+
+
+# Lumped fields an explicit layout replaces: giving both would leave one of them unread.
+_LUMPED_ONLY = ("radial_stiffness_N_per_um", "tilt_stiffness_N_m_per_rad", "angular_damping_ratio")
+
+
+class Spindle(Section):
+    name: str = ""
+    mass_kg: Span(1e-3, 1e4)
+    radial_stiffness_N_per_um: Span(1e-3, 1e6) | None = None
+    axial_stiffness_N_per_um: Span(1e-3, 1e6)
+    tilt_stiffness_N_m_per_rad: Span(1e-3, 1e12) | None = None
+    bearing_l1_mm: Length_mm
+    bearing_l2_mm: Length_mm
+    rotor_radius_mm: Length_mm
+    polar_inertia_g_m2: Span(1e-6, 1e7)
+    transverse_inertia_g_m2: Span(1e-6, 1e7)
+    linear_damping_ratio: Ratio
+    angular_damping_ratio: Ratio | None = None
+    bearings: Bearings | None = None
+    unbalance_um: Span(0, 1e4) = 0.0
+    # Couple (dynamic) unbalance: the principal spin axis tilted by this angle toward the
+    # static unbalance, i.e. the product of inertia I_xz = (J_p − J_t)·τ.
+    couple_unbalance_urad: Span(0, 1e4) = 0.0
+    bearing_clearance_um: Length_um = 5.0
+    motor_bandwidth_Hz: Span(1e-3, 20000) = 1000.0
+
+    @model_validator(mode="after")
+    def _rigid_body(self) -> "Spindle":
+        # A rigid body's principal moments obey J_p <= 2 J_t; MuJoCo refuses others.
+        if self.polar_inertia_g_m2 > 2 * self.transverse_inertia_g_m2:
+            raise ValueError(
+                f"spindle.polar_inertia_g_m2 = {self.polar_inertia_g_m2}: must be <= "
+                f"2 x transverse_inertia_g_m2 = {2 * self.transverse_inertia_g_m2} "
+                "(triangle inequality of a rigid body's inertia)"
+            )
+        if self.bearings is None:
+            for key in ("radial_stiffness_N_per_um", "angular_damping_ratio"):
+                if getattr(self, key) is None:
+                    raise ValueError(f"spindle.{key}: required field is missing (or give an explicit "
+                                     "layout in [spindle.bearings])")
+        else:
+            for key in _LUMPED_ONLY:
+                if getattr(self, key) is not None:
+                    raise ValueError(f"spindle.{key} = {getattr(self, key)}: not with [spindle.bearings], "
+                                     "whose front and rear bearings set the radial and tilt stiffness and damping")
+        if self.bearings is not None:
+            # The lumped ratios are < 1 by their type; an explicit layout's must be too, or
+            # the rotor has no whirl to simulate (an overdamped mode does not oscillate).
+            (k_uu, _, k_tt), (c_uu, _, c_tt) = self.plane_stiffness, self.plane_damping
+            for name, ratio in (("radial", c_uu / (2 * math.sqrt(k_uu * self.m))),
+                                ("tilt", c_tt / (2 * math.sqrt(k_tt * self.J_t)))):
+                if ratio >= 1:
+                    raise ValueError(f"spindle.bearings: the front/rear radial damping gives a {name} damping "
+                                     f"ratio of {ratio:.3g}; it must be below 1 (an overdamped rotor does not whirl)")
+        # On-axis radial dampers carry the tilt damping only if there is radial damping.
+        _, _, tilt_damping = self.plane_damping
+        if tilt_damping > 0 and self.c_radial == 0:
+            field = ("angular_damping_ratio" if self.bearings is None
+                     else "linear_damping_ratio (the thrust film's tilt damping c1·R²)")
+            raise ValueError(f"spindle.{field}: a tilt damping needs radial damping to carry it; "
+                             "give the radial bearings damping too")
+        return self
+
+    @property
+    def tilt_arm(self) -> float:
+        """a = √(kθ/k): where a radial pair of stiffness k carries the tilt stiffness kθ."""
+        return math.sqrt(self.k_tilt / self.k_radial)
+
+    # --- SI view -----------------------------------------------------------------
+    @property
+    def m(self) -> float:
+        return self.mass_kg
+
+    @property
+    def k_radial(self) -> float:
+        """Total radial stiffness (both bearings)."""
+        if self.bearings is not None:
+            return self.plane_stiffness[0]
+        return self.radial_stiffness_N_per_um * 1e6
+
+    k_axial = si_view("axial_stiffness_N_per_um")
+    l1 = si_view("bearing_l1_mm")
+    l2 = si_view("bearing_l2_mm")
+    radius = si_view("rotor_radius_mm")
+
+    def value(self, field: str) -> float:
+        """A parameter's value in its field's unit, the tilt stiffness's default included."""
+        return self.k_tilt if field == "tilt_stiffness_N_m_per_rad" else getattr(self, field)
+
+    @property
+    def k_tilt(self) -> float:
+        """Tilt stiffness about the CoM; lumped default the thesis's kθ = (k2+k3)(l1²+l2²)
+        + k1 R²; explicit layout k_f·l2² + k_r·l1² + k1 R²."""
+        if self.tilt_stiffness_N_m_per_rad is not None:
+            return self.tilt_stiffness_N_m_per_rad
+        if self.bearings is not None:
+            return self.plane_stiffness[2]
+        return 2 * self.k_radial * (self.l1**2 + self.l2**2) + self.k_axial * self.radius**2
+
+    def _radial_bearings(self) -> list[tuple[float, float, float]]:
+        """(stiffness N/m, damping N·s/m, axial position from the CoM) of the explicit
+        layout's front and rear bearings."""
+        b = self.bearings
+        return [(b.front_radial_stiffness_N_per_um * 1e6, b.front_radial_damping_N_s_per_m, self.l2),
+                (b.rear_radial_stiffness_N_per_um * 1e6, b.rear_radial_damping_N_s_per_m, -self.l1)]
+
+    def _plane(self, index: int, thrust: float) -> tuple[float, float, float]:
+        moments = [sum(b[index] * b[2] ** p for b in self._radial_bearings()) for p in range(3)]
+        return moments[0], moments[1], moments[2] + thrust * self.radius**2
+
+    @property
+    def plane_stiffness(self) -> tuple[float, float, float]:
+        """(K_uu, K_uθ, K_θθ) of one radial plane about the CoM: radial force and moment per
+        unit radial displacement u and tilt θ (θ moves an axis point at h by θ·h). The
+        lumped model has no coupling K_uθ; an explicit layout K_uθ = k_f·l2 − k_r·l1."""
+        if self.bearings is None:
+            return self.k_radial, 0.0, self.k_tilt
+        return self._plane(0, self.k_axial)
+
+    @property
+    def plane_damping(self) -> tuple[float, float, float]:
+        """(C_uu, C_uθ, C_θθ), as plane_stiffness for the dampers."""
+        if self.bearings is None:
+            return self.c_radial, 0.0, self.d_tilt
+        return self._plane(1, self.c_axial)
+
+    J_p = si_view("polar_inertia_g_m2")
+    J_t = si_view("transverse_inertia_g_m2")
+    e = si_view("unbalance_um")
+    clearance = si_view("bearing_clearance_um")
+    couple_tilt = si_view("couple_unbalance_urad")
+
+    @property
+    def balanced(self) -> bool:
+        """No static and no couple unbalance: nothing turns with the spin."""
+        return self.e == 0 and self.couple_tilt == 0
+
+    @property
+    def c_radial(self) -> float:
+        """Total radial damping; with an explicit layout the bearings' own, and the linear
+        damping ratio then sets the axial damping only."""
+        if self.bearings is not None:
+            return self.plane_damping[0]
+        return 2 * self.linear_damping_ratio * math.sqrt(self.k_radial * self.m)
+
+    @property
+    def c_axial(self) -> float:
+        return 2 * self.linear_damping_ratio * math.sqrt(self.k_axial * self.m)
+
+    @property
+    def d_tilt(self) -> float:
+        if self.bearings is not None:
+            return self.plane_damping[2]
+        return 2 * self.angular_damping_ratio * math.sqrt(self.k_tilt * self.J_t)
+
+    @property
+    def com_axial_offset(self) -> float:
+        """CoM position on the spin axis, from the midpoint between the bearing planes.
+
+        The CoM is l1 from the rear bearing and l2 from the front one."""
+        return (self.l1 - self.l2) / 2
+
+    def whirl_frequencies_Hz(self, speed_rpm: float) -> list[tuple[float, float]]:
+        """The undamped radial–tilt whirls of one plane pair in closed form: (frequency Hz,
+        tilt-to-radial shape Θ/U in rad/m), frequency signed (+ forward, − backward).
+
+        With u = x + iy, θ = β − iα ∝ e^{iωt} (so an axis point at h moves u + h·θ),
+        (K_uu − mω²)(K_θθ + J_pΩω − J_tω²) = K_uθ², a quartic in ω; Θ/U = (mω² − K_uu)/K_uθ
+        (0 or ∞ without coupling: then the radial roots ±√(K_uu/m) have Θ = 0)."""
+        k_uu, k_ut, k_tt = self.plane_stiffness
+        jp_w = self.J_p * rpm_to_rad_per_s(speed_rpm)
+        m, jt = self.m, self.J_t
+        roots = np.roots([m * jt, -m * jp_w, -(m * k_tt + jt * k_uu), k_uu * jp_w, k_uu * k_tt - k_ut**2])
+        found = []
+        for w in sorted(float(r.real) for r in roots):
+            if k_ut:
+                shape = (m * w * w - k_uu) / k_ut
+            else:
+                shape = 0.0 if abs(m * w * w - k_uu) < abs(jt * w * w - jp_w * w - k_tt) * m / jt else math.inf
+            found.append((w / (2 * math.pi), shape))
+        return found
+
+    def natural_frequencies_Hz(self, speed_rpm: float) -> dict[str, float]:
+        """Undamped natural frequencies: radial √(k/m), axial √(k1/m), tilt √(kθ/J_t) at
+        rest, and the inertial-frame gyroscopic tilt whirls at speed,
+        λ = [J_pΩ ± √((J_pΩ)² + 4 J_t kθ)] / (2 J_t). With an explicit layout's radial–tilt
+        coupling, radial and tilt are the coupled modes (whirl_frequencies_Hz) whose shape
+        is mostly translation or mostly tilt (kinetic energy m|U|² against J_t|Θ|²)."""
+        omega = rpm_to_rad_per_s(speed_rpm)
+        jp_w = self.J_p * omega
+        root = math.sqrt(jp_w**2 + 4 * self.J_t * self.k_tilt)
+        rates = {
+            "radial": math.sqrt(self.k_radial / self.m),
+            "axial": math.sqrt(self.k_axial / self.m),
+            "tilt": math.sqrt(self.k_tilt / self.J_t),
+            "tilt_forward": (root + jp_w) / (2 * self.J_t),
+            "tilt_backward": (root - jp_w) / (2 * self.J_t),
+        }
+        frequencies = {name: rate / (2 * math.pi) for name, rate in rates.items()}
+        if self.plane_stiffness[1]:
+            def by_tilt_share(modes):
+                return [f for f, shape in sorted(modes, key=lambda mode: self.J_t * mode[1] ** 2 / self.m)]
+
+            radial, tilt = by_tilt_share(m for m in self.whirl_frequencies_Hz(0.0) if m[0] > 0)
+            whirl = self.whirl_frequencies_Hz(speed_rpm)
+            frequencies.update(radial=radial, tilt=tilt,
+                               tilt_forward=by_tilt_share(m for m in whirl if m[0] > 0)[-1],
+                               tilt_backward=-by_tilt_share(m for m in whirl if m[0] < 0)[-1])
+        return frequencies
+
+    def highest_natural_frequency_Hz(self, speed_rpm: float) -> float:
+        return max(self.natural_frequencies_Hz(speed_rpm).values())
+
+
+def _nose_chord(nose_radius: float, depth: float) -> float:
+    return 2 * math.sqrt(2 * nose_radius * depth - depth**2)
+
+
+def _check_nose_cut(depth_um: float, nose_radius_mm: float, pitch_key: str, pitch_um: float,
+                    leaves: str) -> None:
+    """The cut stays on the nose arc, and neighbouring cuts across it overlap."""
+    if depth_um * 1e-3 >= nose_radius_mm:
+        raise ValueError(
+            f"process.depth_um = {depth_um}: must be < nose_radius_mm x 1000 = "
+            f"{nose_radius_mm * 1e3} (the cut must stay on the nose arc)"
+        )
+    chord_um = _nose_chord(nose_radius_mm * 1e-3, depth_um * 1e-6) * 1e6
+    if pitch_um >= chord_um:
+        raise ValueError(
+            f"process.{pitch_key} = {pitch_um}: must be < the nose chord at this depth, "
+            f"{chord_um:.4g} um (else {leaves})"
+        )
+
+
+class Turning(Section):
+    """UPDT face turning: workpiece on the rotor, tool fixed in space, feeding inward."""
+
+    kind: Literal["turning"]
+    speed_rpm: Span(1, MAX_SPEED_RPM)
+    feed_um_per_rev: Length_um
+    depth_um: Span(1e-3, 1e7)
+    nose_radius_mm: Span(1e-3, 100)
+    tool_radius_mm: Length_mm = 3.0
+    tool_axial_offset_mm: Length_mm
+    rake_deg: Annotated[float, Field(ge=-45, le=45)] = 0.0
+    clearance_deg: Annotated[float, Field(gt=0, lt=90)] = 15.0
+
+    @model_validator(mode="after")
+    def _geometry(self) -> "Turning":
+        _check_nose_cut(self.depth_um, self.nose_radius_mm, "feed_um_per_rev", self.feed_um_per_rev,
+                        "the tool leaves uncut ridges")
+        return self
+
+    @property
+    def feed_per_rev(self) -> float:
+        return self.feed_um_per_rev * 1e-6
+
+    depth = si_view("depth_um")
+    nose_radius = si_view("nose_radius_mm")
+
+    @property
+    def tool_radius(self) -> float:
+        """d1 of the thesis: where the tool starts on the face."""
+        return self.tool_radius_mm * 1e-3
+
+    d2 = si_view("tool_axial_offset_mm")
+
+    @property
+    def chip_feed(self) -> float:
+        """The pitch between neighbouring cuts across the nose: the feed per revolution."""
+        return self.feed_per_rev
+
+
+class LineCycle(Section):
+    """The raster line cycle as the machine cuts it (SPEC §13): each line runs the length of
+    the workpiece along the feed, entering and leaving it with partial chips; the tool then
+    steps over and the slides return to the line start out of the cut (unidirectional) or
+    the next line runs back (zig-zag), and the next line enters. The defaults are assumptions
+    for a 10 mm copper test piece on a Freeform 705G-class machine (the thesis gives no
+    line length or return speed): a return at 1000 mm/min and 0.2 s for the step-over and
+    the slides' reversals, so a line cycle leaves the rotor ~0.8 s without a pulse."""
+
+    line_length_mm: Span(1e-3, 1e4) = 10.0
+    return_speed_mm_per_min: Span(1e-3, 1e6) = 1000.0
+    step_over_s: Span(0, 1e4) = 0.2
+    # unidirectional: every line cut the same way, a return stroke between; zigzag: lines
+    # cut there and back (up-cut and down-cut in turn), only the step-over between
+    strategy: Literal["unidirectional", "zigzag"] = "unidirectional"
+
+    line_length = si_view("line_length_mm")
+
+    @property
+    def out_of_cut_s(self) -> float:
+        """The time between leaving one line and entering the next: the return stroke
+        (unidirectional) and the step-over."""
+        back = self.line_length_mm / self.return_speed_mm_per_min * 60 if self.strategy == "unidirectional" else 0.0
+        return back + self.step_over_s
+
+
+class RasterMilling(Section):
+    """UPRM raster fly-cutting: tool on the rotor at swing radius d1, workpiece on slides.
+    Without `line_cycle` the raster lines follow each other back to back (one full contact
+    every revolution, no line ends, the thesis's idealisation)."""
+
+    kind: Literal["raster_milling"]
+    speed_rpm: Span(1, MAX_SPEED_RPM)
+    feed_um_per_rev: Length_um | None = None
+    feed_mm_per_min: Span(1e-6, 1e5) | None = None
+    depth_um: Span(1e-3, 1e7)
+    swing_radius_mm: Length_mm
+    tool_axial_offset_mm: Length_mm
+    step_um: Length_um
+    nose_radius_mm: Span(1e-3, 100)
+    strategy: Literal["horizontal", "vertical"] = "horizontal"
+    direction: Literal["up", "down"] = "up"
+    shift_um: Span(0, 1e4) = 0.0
+    line_cycle: LineCycle | None = None
+
+    @model_validator(mode="after")
+    def _geometry(self) -> "RasterMilling":
+        if self.line_cycle is not None and self.strategy != "horizontal":
+            raise ValueError("process.line_cycle: modelled for strategy = 'horizontal' (the arc enters and leaves "
+                             f"the part along the feed); got strategy = {self.strategy!r}")
+        if (self.feed_um_per_rev is None) == (self.feed_mm_per_min is None):
+            raise ValueError(
+                "process: give exactly one of feed_um_per_rev or feed_mm_per_min "
+                f"(got feed_um_per_rev = {self.feed_um_per_rev}, "
+                f"feed_mm_per_min = {self.feed_mm_per_min})"
+            )
+        if self.depth_um * 1e-3 >= self.swing_radius_mm:
+            raise ValueError(
+                f"process.depth_um = {self.depth_um}: must be < swing_radius_mm x 1000 = "
+                f"{self.swing_radius_mm * 1e3} (depth of cut below the swing radius)"
+            )
+        _check_nose_cut(self.depth_um, self.nose_radius_mm, "step_um", self.step_um,
+                        "the raster lines leave uncut ridges")
+        arc_um = _nose_chord(self.swing_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
+        if self.feed_per_rev * 1e6 >= arc_um:
+            raise ValueError(
+                f"process feed = {self.feed_per_rev * 1e6:.4g} um/rev: must be < the swing-arc "
+                f"chord at this depth, {arc_um:.4g} um"
+            )
+        return self
+
+    @property
+    def feed_per_rev(self) -> float:
+        if self.feed_um_per_rev is not None:
+            return self.feed_um_per_rev * 1e-6
+        return self.feed_mm_per_min * 1e-3 / self.speed_rpm
+
+    depth = si_view("depth_um")
+
+    @property
+    def swing_radius(self) -> float:
+        """d1 of the thesis: the fly-cutter tip's distance from the spin axis."""
+        return self.swing_radius_mm * 1e-3
+
+    d2 = si_view("tool_axial_offset_mm")
+    step = si_view("step_um")
+    nose_radius = si_view("nose_radius_mm")
+
+    @property
+    def chip_feed(self) -> float:
+        """The pitch between neighbouring cuts across the nose: the raster step."""
+        return self.step
+
+    @property
+    def contact_half_angle(self) -> float:
+        """Half the spindle angle during which the tip is below the workpiece surface."""
+        return math.acos((self.swing_radius - self.depth) / self.swing_radius)
+
+    @property
+    def contact_time(self) -> float:
+        """τ = 60·arccos((d1−d0)/d1)/(π n)."""
+        return 60 * self.contact_half_angle / (math.pi * self.speed_rpm)
+
+
+Process = Annotated[Union[Turning, RasterMilling], Field(discriminator="kind")]
+
+
+class Forces(Section):
+    """Cutting-force magnitudes (main Fm, thrust Ft, feed/raster Fr) and how they vary."""
+
+    model: Literal["constant", "chip_area", "recorded", "none"] = "constant"
+    main_N: Force_N = 0.05
+    thrust_N: Force_N = 0.05
+    feed_N: Force_N = 0.003
+    specific_main_N_per_mm2: Span(1e-6, 1e7) | None = None
+    specific_thrust_N_per_mm2: Span(1e-6, 1e7) | None = None
+    specific_feed_N_per_mm2: Span(1e-6, 1e7) | None = None
+    record_file: str | None = None
+    fluctuation_rms_percent: Annotated[float, Field(ge=0, le=50)] = 0.0
+    fluctuation_bandwidth_Hz: Span(1, 1e7) = 2000.0
+    fluctuation_seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Forces":
+        if self.model == "recorded" and not self.record_file:
+            raise ValueError("forces.record_file: required when forces.model = 'recorded'")
+        if self.model != "recorded" and self.record_file:
+            raise ValueError(
+                f"forces.record_file = {self.record_file!r}: only allowed with "
+                f"forces.model = 'recorded' (got {self.model!r})"
+            )
+        specific = (self.specific_main_N_per_mm2, self.specific_thrust_N_per_mm2,
+                    self.specific_feed_N_per_mm2)
+        if self.model != "chip_area" and any(v is not None for v in specific):
+            raise ValueError(
+                "forces.specific_*_N_per_mm2: only allowed with forces.model = 'chip_area' "
+                f"(got {self.model!r})"
+            )
+        return self
+
+
+class Simulation(Section):
+    duration_s: Span(0, 60, open_lo=True) = 0.05
+    dt_s: Span(1e-9, 1e-2) | None = None
+    start: Literal["at_speed", "standstill", "steady"] = "at_speed"
+    output_every: Annotated[int, Field(ge=1, le=1000)] = 1
+    # rollout: the same xfrc_applied per step, bit-identical to the step loop, ~1.2× faster
+    method: Literal["loop", "rollout"] = "rollout"
+
+
+class Patch(Section):
+    """A machined patch to generate. Turning: centred radius_mm from the face centre on
+    the tool's radial line, feed_mm along the feed (radial), cross_mm along the cut.
+    Raster milling: feed_mm along the feed, cross_mm along the raster steps."""
+
+    name: Annotated[str, Field(pattern=r"^[A-Za-z0-9_-]{1,64}$")]
+    radius_mm: Span(0, 1e4) = 0.0
+    feed_mm: Span(0, 1e3, open_lo=True)
+    cross_mm: Span(0, 1e3, open_lo=True)
+    # Where the patch lies on the part: uncut material before it along the feed (turning:
+    # outside its outer radius) and, raster milling only, across the raster lines. The cut
+    # starts where the tool first engages that material, which sets the start-of-cut
+    # transient the patch sees.
+    lead_in_mm: Span(0, 1e3) = 0.0
+    cross_lead_in_mm: Span(0, 1e3) = 0.0
+
+
+class SurfaceSettings(Section):
+    spacing_um: Annotated[float, Field(ge=0.05, le=50)] = 0.5
+    nose_margin_nm: Annotated[float, Field(gt=0, le=1000)] = 50.0
+    # the STL's height exaggeration (mm laterally); default a 1-2-5 factor for ~5 % relief
+    stl_vertical_exaggeration: Span(1.0, 1e9) | None = None
+    patches: list[Patch] = []
+    # The patch predict, sweep and optimize evaluate (a name from `patches`, or `--patch`);
+    # unset: their built-in window at the start of the cut (twin.studies.prediction.PREDICTION_PATCH).
+    evaluate_patch: str | None = None
+
+    @model_validator(mode="after")
+    def _unique(self) -> "SurfaceSettings":
+        names = [p.name for p in self.patches]
+        if len(set(names)) != len(names):
+            raise ValueError(f"surface.patches: names must be unique (got {names})")
+        if self.evaluate_patch is not None and self.evaluate_patch not in names:
+            hint = difflib.get_close_matches(self.evaluate_patch, names, n=1)
+            raise ValueError(f"surface.evaluate_patch = {self.evaluate_patch!r}: must name one of surface.patches "
+                             f"({', '.join(names) or 'none defined'})"
+                             + (f"; did you mean {hint[0]!r}?" if hint else ""))
+        return self
+
+
+class Uncertainty(Section):
+    """The spindle parameters' standard uncertainties, for optimisation under uncertainty:
+    each `<spindle field>_rel_std` is the standard deviation of the parameter's logarithm
+    (≈ its relative standard uncertainty; log-normal, so a sample stays positive). optimize
+    draws `samples` spindles from them (seeded) and recommends speeds that stay good."""
+
+    samples: Annotated[int, Field(ge=2, le=10000)] = 32
+    seed: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    mass_kg_rel_std: Span(0, 2) = 0.0
+    radial_stiffness_N_per_um_rel_std: Span(0, 2) = 0.0
+    axial_stiffness_N_per_um_rel_std: Span(0, 2) = 0.0
+    tilt_stiffness_N_m_per_rad_rel_std: Span(0, 2) = 0.0
+    polar_inertia_g_m2_rel_std: Span(0, 2) = 0.0
+    transverse_inertia_g_m2_rel_std: Span(0, 2) = 0.0
+    linear_damping_ratio_rel_std: Span(0, 2) = 0.0
+    angular_damping_ratio_rel_std: Span(0, 2) = 0.0
+    unbalance_um_rel_std: Span(0, 2) = 0.0
+
+    @property
+    def relative_std(self) -> dict[str, float]:
+        """spindle field -> standard deviation of its logarithm, for those uncertain."""
+        return {name.removesuffix("_rel_std"): value for name, value in self
+                if name.endswith("_rel_std") and value > 0}
