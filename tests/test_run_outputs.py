@@ -160,14 +160,14 @@ def test_run_report_is_self_contained_headline_first(main_job, tmp_path):
 
 
 def test_the_run_report_renders_in_headless_chromium(main_job, tmp_path):
-    """Headless Chromium draws report.html: text and figures on screen."""
+    """Headless Chromium draws report.html: text and figures on screen. The browser is a
+    test requirement (Debian package `chromium`; .ci/run installs it), not an option."""
     import shutil
 
     from PIL import Image
 
     browser = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
-    if not browser:
-        pytest.skip("no Chromium on this machine (Debian package `chromium`): the report is not drawn")
+    assert browser, "no Chromium on this machine: install the Debian package `chromium` to draw the report"
     shot = tmp_path / "report.png"
     flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking",
              "--disable-component-update", "--disable-sync", f"--user-data-dir={tmp_path / 'profile'}",
