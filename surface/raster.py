@@ -24,6 +24,7 @@ from surface.envelope import (CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_ch
                               parabolic_floor)
 from surface.metrology.heightmap import Heightmap, SurfaceError, grid
 from twin.core.errors import CaseError
+from twin.core.units import in_unit
 from twin.model.case import Case
 from twin.model.line_cycle import line_plan
 from twin.model.sections import Patch, RasterMilling
@@ -89,18 +90,18 @@ def layout(case: Case, patch: Patch) -> RasterLayout:
     feed_pitch, feed_radius, line_pitch, line_radius = _pitches(p)
     feed_reach = half_chord(feed_radius, p.depth)
     line_reach = half_chord(line_radius, p.depth)
-    half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
-    centre_line = math.ceil((half_cross + patch.cross_lead_in_mm * 1e-3 + line_reach) / line_pitch)
+    half_feed, half_cross = patch.feed / 2, patch.cross / 2
+    centre_line = math.ceil((half_cross + patch.cross_lead_in + line_reach) / line_pitch)
     lines = centre_line + math.ceil((half_cross + line_reach) / line_pitch) + 1
     reaches = (math.ceil(feed_reach / feed_pitch) + 1, math.ceil(line_reach / line_pitch) + 1)
     plan = line_plan(case)
     if plan is None:
-        centre_k = math.ceil((half_feed + patch.lead_in_mm * 1e-3 + feed_reach) / feed_pitch)
+        centre_k = math.ceil((half_feed + patch.lead_in + feed_reach) / feed_pitch)
         per_line = centre_k + math.ceil((half_feed + feed_reach) / feed_pitch) + 1
         return RasterLayout(per_line, lines, centre_k, centre_line, *reaches)
-    centre = patch.lead_in_mm * 1e-3 + half_feed  # from the workpiece edge along the line
+    centre = patch.lead_in + half_feed  # from the workpiece edge along the line
     if centre + half_feed > p.line_cycle.line_length:
-        raise CaseError(f"surface.patches[{patch.name}]: lead_in_mm + feed_mm = {(centre + half_feed) * 1e3:.6g} "
+        raise CaseError(f"surface.patches[{patch.name}]: lead_in_mm + feed_mm = {in_unit(centre + half_feed, 'mm'):.6g} "
                         f"reaches past process.line_cycle.line_length_mm = {p.line_cycle.line_length_mm:g}")
     sign = _directions(p)[0]
 
@@ -129,10 +130,10 @@ def patch_contacts(case: Case, patch: Patch) -> tuple[np.ndarray, float]:
     feed_pitch, _, line_pitch, _ = _pitches(p)
     sign, centre_k, offset = plan.line_geometry(p)
     j, k = np.divmod(np.arange(plan.contacts_per_line * plan.lines), plan.contacts_per_line)
-    shift = np.mod((j - plan.centre_line) * p.shift_um * 1e-6, feed_pitch) + offset[j]
+    shift = np.mod((j - plan.centre_line) * p.shift, feed_pitch) + offset[j]
     along = (k - centre_k[j]) * sign[j] * feed_pitch + shift
     across = (j - plan.centre_line) * line_pitch
-    inside = (np.abs(along) <= patch.feed_mm * 5e-4) & (np.abs(across) <= patch.cross_mm * 5e-4)
+    inside = (np.abs(along) <= patch.feed / 2) & (np.abs(across) <= patch.cross / 2)
     centre = plan.centre_line * plan.contacts_per_line + plan.centre_k
     return inside, float(plan.revolutions(case, centre + 1)[-1] * 2 * math.pi / case.omega)
 
@@ -197,12 +198,12 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     """The patch cut by contacts whose tip vibration at the arc bottom (and its rate) are
     given, in cutting order: line by line, plan.contacts_per_line contacts each."""
     p: RasterMilling = case.process
-    spacing = case.surface.spacing_um * 1e-6
+    spacing = case.surface.spacing
     plan = layout(case, patch)
     # Which contacts can still be lowest depends on how far the vibration spreads the cuts:
     # fewer candidates than can reach, same envelope.
     feed_pitch, feed_radius, line_pitch, line_radius = _pitches(p)
-    spread = max(float(np.ptp(at_bottom[:, 0])), case.surface.nose_margin_nm * 1e-9) + ENVELOPE_SLACK_M
+    spread = max(float(np.ptp(at_bottom[:, 0])), case.surface.nose_margin) + ENVELOPE_SLACK_M
     feed_neighbours = min(plan.feed_reach, nearby_passes(feed_radius, feed_pitch, spread))
     line_neighbours = min(plan.line_reach, nearby_passes(line_radius, line_pitch, spread))
     if len(at_bottom) != plan.contacts_per_line * plan.lines:
@@ -211,7 +212,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
     omega = case.omega
     horizontal = p.strategy == "horizontal"
     _, line_sign = _directions(p)
-    half_feed, half_cross = patch.feed_mm * 5e-4, patch.cross_mm * 5e-4
+    half_feed, half_cross = patch.feed / 2, patch.cross / 2
     feed_axis = grid(-half_feed, half_feed, spacing)
     cross_axis = grid(-half_cross, half_cross, spacing)
     # Contact (line j, k-th of the line) bottoms out at feed (k − centre_k)·f + shift_j,
@@ -229,7 +230,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
         j = np.clip(line_centre + line_step, 0, plan.lines - 1)
         line_offset = (j - first) * line_sign * line_pitch
         at = j.astype(int)
-        shift = np.mod((j - first) * p.shift_um * 1e-6, feed_pitch) + offset_of[at]
+        shift = np.mod((j - first) * p.shift, feed_pitch) + offset_of[at]
         k_centre = np.round((feed - shift) / (sign_of[at] * feed_pitch)) + centre_of[at]
         return j, shift, k_centre, cross - line_offset
 
@@ -331,7 +332,7 @@ def raster_surface(case: Case, patch: Patch, at_bottom: np.ndarray, rate: np.nda
             "patch": patch.model_dump(),
             "x_axis": "feed", "y_axis": "raster (line steps)",
             "contacts_per_line": plan.contacts_per_line, "lines": plan.lines}
-    if np.mod(p.shift_um * 1e-6, feed_pitch) > 0 or len(set(offset_of.tolist())) > 1:
+    if np.mod(p.shift, feed_pitch) > 0 or len(set(offset_of.tolist())) > 1:
         # the lines' contacts at different places along the feed: their creases' tops lie
         # off the grid (surface.metrology.metrics._crease_peak)
         meta["lines_offset_along_feed"] = True

@@ -17,6 +17,7 @@ import numpy as np
 from surface.envelope import (CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward, nearby_passes,
                               parabolic_floor)
 from surface.metrology.heightmap import Heightmap, SurfaceError, grid
+from twin.core.units import in_unit, to_si
 from twin.model.case import Case
 from twin.model.sections import Patch, Turning
 from twin.model.trajectory import Trajectory
@@ -24,8 +25,8 @@ from twin.model.trajectory import Trajectory
 
 def patch_grid(patch: Patch, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     """x along the cut (tangential), y along the feed (radial), centred on (0, radius)."""
-    half_cut, half_feed = patch.cross_mm * 5e-4, patch.feed_mm * 5e-4
-    centre = patch.radius_mm * 1e-3
+    half_cut, half_feed = patch.cross / 2, patch.feed / 2
+    centre = patch.radius
     return grid(-half_cut, half_cut, spacing), grid(centre - half_feed, centre + half_feed, spacing)
 
 
@@ -43,7 +44,7 @@ def _pass_height(signed, n, rev, tip_r, tip_z, nose):
 def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     process: Turning = case.process
     nose, pitch = process.nose_radius, process.feed_per_rev
-    spacing = case.surface.spacing_um * 1e-6
+    spacing = case.surface.spacing
     x, y = patch_grid(patch, spacing)
     tip = traj.tool_tip_wp_m
     tip_r = np.hypot(tip[:, 0], tip[:, 1])
@@ -56,7 +57,7 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     # Passes that can still be lowest are set by the heights' actual spread, and none
     # beyond the nose's reach at this depth can cut at all.
     reach = half_chord(nose, process.depth)
-    K = min(nearby_passes(nose, pitch, max(float(np.ptp(tip_z)), case.surface.nose_margin_nm * 1e-9)
+    K = min(nearby_passes(nose, pitch, max(float(np.ptp(tip_z)), case.surface.nose_margin)
                           + ENVELOPE_SLACK_M), math.ceil(reach / pitch) + 1)
     span = min(K * pitch, reach)
     rho_start, rho_end = float(tip_r[0]), float(tip_r[-1])
@@ -124,10 +125,10 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     if np.isnan(heights).any():
         raise SurfaceError(
             f"surface.patches[{patch.name}]: not covered by the trajectory, whose tool radius runs "
-            f"{rho_start * 1e3:.4g} -> {rho_end * 1e3:.4g} mm; the patch needs "
-            f"{(patch.radius_mm + patch.feed_mm / 2) + span * 1e3:.4g} -> "
-            f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - span * 1e3:.4g} mm (tool heights span "
-            f"{np.ptp(tip_z) * 1e9:.3g} nm)")
+            f"{in_unit(rho_start, 'mm'):.4g} -> {in_unit(rho_end, 'mm'):.4g} mm; the patch needs "
+            f"{(patch.radius_mm + patch.feed_mm / 2) + in_unit(span, 'mm'):.4g} -> "
+            f"{max(patch.radius_mm - patch.feed_mm / 2, 0) - in_unit(span, 'mm'):.4g} mm (tool heights span "
+            f"{in_unit(np.ptp(tip_z), 'nm'):.3g} nm)")
     meta = {"process": "turning", "feed_axis": "y", "patch": patch.model_dump(), "engine": traj.meta.get("engine"),
             "passes_each_side": K, "x_axis": "cutting (tangential)", "y_axis": "feed (radial)"}
     return Heightmap(x_m=x, y_m=y, z_m=heights, meta=meta, sampler=heights_at)
@@ -140,10 +141,10 @@ def turning_run_overrides(case: Case, patch: Patch) -> dict:
     half-chord inside the patch's inner edge, or at the centre)."""
     p: Turning = case.process
     reach = half_chord(p.nose_radius, p.depth)
-    outer = math.hypot(patch.radius_mm + patch.feed_mm / 2, patch.cross_mm / 2) * 1e-3
-    inner = max(patch.radius_mm - patch.feed_mm / 2, 0.0) * 1e-3
-    start = outer + patch.lead_in_mm * 1e-3 + reach
+    outer = to_si(math.hypot(patch.radius_mm + patch.feed_mm / 2, patch.cross_mm / 2), "mm")
+    inner = to_si(max(patch.radius_mm - patch.feed_mm / 2, 0.0), "mm")
+    start = outer + patch.lead_in + reach
     end = max(inner - reach - p.feed_per_rev, 0.0)
     revolutions = (start - end) / p.feed_per_rev
-    return {"process": {"tool_radius_mm": start * 1e3},
+    return {"process": {"tool_radius_mm": in_unit(start, "mm")},
             "simulation": {"duration_s": revolutions * 60 / p.speed_rpm}}

@@ -218,6 +218,30 @@ def test_process_type_branches_live_in_the_process_owners():
     assert len(outside) <= 2, outside
 
 
+# SI <-> display factors (nm, µm, mm and their inverses, the PSD's nm²·mm); a relative
+# tolerance is written the other way round (1e-6 * x), which this does not count.
+DISPLAY_FACTORS = {1e9, 1e6, 1e3, 1e-3, 1e-6, 1e-9, 1e18, 1e21}
+
+
+def display_scalings(source: str) -> list[int]:
+    """Lines that scale by a display factor or turn rpm into Hz by hand: `x * 1e9`,
+    `x / 1e-3`, `n / 60`."""
+    lines = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.BinOp) and isinstance(node.op, (ast.Mult, ast.Div)) \
+                and isinstance(node.right, ast.Constant) and isinstance(node.right.value, (int, float)):
+            if node.right.value in DISPLAY_FACTORS or (isinstance(node.op, ast.Div) and node.right.value == 60):
+                lines.append(node.lineno)
+    return lines
+
+
+def test_display_scaling_lives_in_the_units_module_only():
+    assert display_scalings("a = x * 1e9\nb = n / 60\nc = 1e-6 * x\nd = x * 2") == [1, 2]  # what it sees
+    found = {f"{p.relative_to(ROOT)}:{n}" for p in [*ROOT.glob("twin/**/*.py"), *ROOT.glob("surface/**/*.py")]
+             if p.relative_to(ROOT).as_posix() != "twin/core/units.py" for n in display_scalings(p.read_text())}
+    assert not found, sorted(found)
+
+
 if __name__ == "__main__":  # the import graph, as the layer tests see it
     import json
 

@@ -81,7 +81,8 @@ def test_asymmetric_twin_follows_the_exact_engine_under_unbalance_and_cutting():
     twin, exact = simulate(case), simulate_exact(case)
     swing = np.ptp(exact.dofs, axis=0)
     drift = np.abs(twin.dofs - exact.dofs).max(axis=0)
-    assert (drift[[0, 1, 3, 4]] < 1e-2 * swing[[0, 1, 3, 4]]).all(), drift / swing
+    # measured: 1.0e-7 to 3.7e-7 of the swing (RK4 at the case step); 10x that
+    assert (drift[[0, 1, 3, 4]] < 4e-6 * swing[[0, 1, 3, 4]]).all(), drift / swing
 
 
 def test_couple_unbalance_gives_the_closed_form_conical_1x_response():
@@ -106,7 +107,7 @@ def test_couple_unbalance_gives_the_closed_form_conical_1x_response():
     assert abs(backward) < 1e-3 * abs(forward)
     # The exact engine carries the same excitation.
     exact = simulate_exact(case)
-    assert np.abs(exact.tilt_rad[late] - run.tilt_rad[late]).max() < 2e-3 * abs(expected)
+    assert np.abs(exact.tilt_rad[late] - run.tilt_rad[late]).max() < 1e-6 * abs(expected)  # 6e-8 measured
 
 
 def test_log_decrement_of_the_radial_mode_is_the_textbook_value():
@@ -191,8 +192,9 @@ def test_tendons_reproduce_the_bearing_layout_matrices(front_c, rear_c):
         assert matrix[2, 2] == pytest.approx(axial, rel=1e-12)
     twin = twin_modes(case, 5000.0)
     for name, mode in rotor_modes(exact_rotor(case, 5000.0)).items():
-        assert abs(twin[name][0].frequency_Hz) == pytest.approx(mode.frequency_Hz, abs=0.05), name
-        assert twin[name][0].damping_ratio == pytest.approx(mode.damping_ratio, rel=0.01), name
+        # measured: within 7.2e-4 Hz and 1.3e-6 of the damping ratio (RK4 at the case step)
+        assert abs(twin[name][0].frequency_Hz) == pytest.approx(mode.frequency_Hz, abs=0.007), name
+        assert twin[name][0].damping_ratio == pytest.approx(mode.damping_ratio, rel=1.5e-5), name
 
 
 def test_explicit_layout_totals_are_the_sums_of_its_bearings():

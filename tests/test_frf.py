@@ -15,7 +15,7 @@ ASYMMETRIC = Path(__file__).parent.parent / "docs" / "examples" / "asymmetric.to
 
 
 @pytest.mark.parametrize("name, speed_rpm", [("updt", 0.0), ("updt", 5000.0), (str(ASYMMETRIC), 5000.0)])
-def test_twin_frf_matches_the_analytic_frf_within_1_percent_and_1_degree(name, speed_rpm):
+def test_twin_frf_matches_the_analytic_frf_within_3e_4_and_0_04_degree(name, speed_rpm):
     case = load_case(name)
     result = frf(case, [speed_rpm], "axis:60", "x")
     curve = result.curves[0]
@@ -26,8 +26,9 @@ def test_twin_frf_matches_the_analytic_frf_within_1_percent_and_1_degree(name, s
         inside |= (f >= 0.2 * mode.frequency_Hz) & (f <= 2 * mode.frequency_Hz)
     ratio = curve["twin"][inside] / curve["exact"][inside]
     assert inside.sum() > 1000
-    assert np.abs(np.abs(ratio) - 1).max() < 0.01
-    assert np.degrees(np.abs(np.angle(ratio))).max() < 1.0
+    # measured: 3.4e-5 in magnitude and 3.7e-3° in phase at worst (updt at rest); 10x that
+    assert np.abs(np.abs(ratio) - 1).max() < 3e-4
+    assert np.degrees(np.abs(np.angle(ratio))).max() < 0.04
 
 
 def test_static_compliance_is_the_bearing_flexibility():

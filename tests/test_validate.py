@@ -36,12 +36,15 @@ def test_validate_passes_on_the_presets(validation):
     for c in checks.values():
         assert set(c) >= {"name", "quantity", "twin", "reference", "reference_kind", "abs_error",
                           "rel_error", "tolerance", "passed"}
-    # The issue's tolerances, as asserted by the checks themselves.
-    assert checks["frequency_radial_x"]["rel_error"] <= 5e-4
-    assert checks["frequency_tilt_forward"]["abs_error"] <= 0.05
-    for dof in ("radial_x", "radial_y", "axial", "tilt_alpha", "tilt_beta"):
-        assert checks[f"history_{dof}"]["twin"] <= 0.02
-        assert checks[f"steady_drift_{dof}"]["twin"] <= 0.01
+    # Within 10x of the agreement measured on both presets (RK4 at the case's step): the
+    # radial frequency 1.3e-7 relative, the forward whirl 3.5e-3 Hz; time histories 1.6e-6
+    # (translations) and 4.2e-3 (tilts) of their range, steady drift 1.6e-6 and 4.7e-4.
+    assert checks["frequency_radial_x"]["rel_error"] <= 1.5e-6
+    assert checks["frequency_tilt_forward"]["abs_error"] <= 0.035
+    for dof, history, drift in (("radial_x", 2e-5, 2e-5), ("radial_y", 2e-5, 2e-5), ("axial", 2e-5, 2e-5),
+                                ("tilt_alpha", 0.02, 0.005), ("tilt_beta", 0.02, 0.005)):
+        assert checks[f"history_{dof}"]["twin"] <= history
+        assert checks[f"steady_drift_{dof}"]["twin"] <= drift
     for dof in ("tilt_alpha", "tilt_beta"):  # the tilt error is RK4's: halving the step gains 16x
         # (to 2 %: the next order and the round-off floor move it either way; third order: 8x)
         assert checks[f"halving_{dof}"]["twin"] == pytest.approx(16, rel=0.02)
@@ -76,7 +79,7 @@ def test_campbell_writes_rows_for_every_speed_and_mode(tmp_path):
     for r in rows:
         assert set(r) == {"speed_rpm", "mode", "whirl", "twin_Hz", "exact_Hz", "thesis_Hz", "damping_ratio",
                           "log_decrement"}
-        assert abs(r["twin_Hz"] - r["exact_Hz"]) < 0.05
+        assert abs(r["twin_Hz"] - r["exact_Hz"]) < 0.04  # 10x the 4.4e-3 Hz measured
     fwd = [r for r in rows if r["mode"] == "tilt_forward"]
     assert fwd[-1]["thesis_Hz"] - fwd[-1]["exact_Hz"] > 10  # the thesis's CTF split is far wider
     assert (out / "campbell.csv").read_text().startswith("speed_rpm,mode,whirl,twin_Hz,exact_Hz,thesis_Hz")

@@ -15,7 +15,7 @@ from surface.metrology.metrics import areal_roughness, parabola_vertex, profile_
 from surface.metrology.psd import psd
 from twin.core.errors import SurfaceError
 from twin.core.results import Result
-from twin.core.units import rpm_to_Hz
+from twin.core.units import SCALES, in_unit, rpm_to_Hz, to_si
 
 PEAKS = 5
 SPIKE_SIGMAS = 10
@@ -32,13 +32,13 @@ def _nm(values: dict) -> dict:
     out = {}
     for key, value in values.items():
         if key in ("RSm", "Sal", "evaluation_length"):
-            out[f"{key}_um"] = None if value is None else value * 1e6
+            out[f"{key}_um"] = None if value is None else in_unit(value, "um")
         elif key in ("Rsk", "Rku", "Psk", "Pku", "Ssk", "Sku", "Sdr", "Str", "sampling_lengths", "Std_deg"):
             out[key if key != "Sdr" else "Sdr_ratio"] = value
         elif key == "Sdq":
             out["Sdq_rad"] = value
         else:
-            out[f"{key}_nm"] = None if value is None else value * 1e9
+            out[f"{key}_nm"] = None if value is None else in_unit(value, "nm")
     return out
 
 
@@ -101,8 +101,8 @@ def dominant_wavelengths(z: np.ndarray, spacing: float, count: int = PEAKS) -> l
     for i in peaks:
         shift = float(parabola_vertex(*np.log(p[i - 1: i + 2] + 1e-300))[0])
         frequency = f[i] + shift * (f[1] - f[0])
-        found.append({"wavelength_um": 1e6 / frequency, "spatial_frequency_per_mm": frequency * 1e-3,
-                      "psd_nm2_mm": float(p[i]) * 1e18 * 1e3})
+        found.append({"wavelength_um": SCALES["um"] / frequency, "spatial_frequency_per_mm": in_unit(frequency, "per_mm"),
+                      "psd_nm2_mm": in_unit(float(p[i]), "nm2_mm")})
     return found
 
 
@@ -214,18 +214,18 @@ class Machining:
 
 def vibration_patterns(surface: Heightmap, machining: Machining, waves: list[dict]) -> dict:
     """The vibrations the surface's patterns point to (see surface.metrology.spectra)."""
-    feed = machining.feed_um_per_rev * 1e-6
+    feed = to_si(machining.feed_um_per_rev, "um")
     found: dict = {"process": machining.process, "speed_rpm": machining.speed_rpm}
     if machining.process == "raster_milling":
         found["feed_wavelengths"] = [
             {"wavelength_um": w["wavelength_um"],
-             "candidate_vibrations_Hz": spectra.raster_candidates(w["wavelength_um"] * 1e-6, machining.speed_rpm, feed,
+             "candidate_vibrations_Hz": spectra.raster_candidates(to_si(w["wavelength_um"], "um"), machining.speed_rpm, feed,
                                                                    upto_Hz=CANDIDATES_UP_TO_HZ)}
-            for w in waves if w["wavelength_um"] * 1e-6 > 1.5 * feed]
+            for w in waves if to_si(w["wavelength_um"], "um") > 1.5 * feed]
         if machining.step_um and machining.line_period_s and len(surface.y_m) > 2:
             # Ribbon stripes: across the lines a vibration advances by (f·T_line) mod 1 of a
             # period per line, so a stripe period of `step/δ` names f = (n ± δ)/T_line.
-            step = machining.step_um * 1e-6
+            step = to_si(machining.step_um, "um")
             feed_along_x = surface.meta.get("feed_axis", "x") == "x"
             across = surface.z_m[:, len(surface.x_m) // 2] if feed_along_x else surface.z_m[len(surface.y_m) // 2]
             position = surface.y_m if feed_along_x else surface.x_m
@@ -235,9 +235,9 @@ def vibration_patterns(surface: Heightmap, machining: Machining, waves: list[dic
             if len(bottoms) >= 8:
                 waves_per_line = dominant_wavelengths(bottoms - bottoms.mean(), 1.0, 1)
                 if waves_per_line:
-                    lines = waves_per_line[0]["wavelength_um"] * 1e-6  # dominant_wavelengths works in metres
+                    lines = to_si(waves_per_line[0]["wavelength_um"], "um")  # dominant_wavelengths works in metres
                     found["ribbon_stripes"] = {
-                        "period_lines": lines, "wavelength_um": lines * step * 1e6,
+                        "period_lines": lines, "wavelength_um": in_unit(lines * step, "um"),
                         "candidate_vibrations_Hz": spectra.raster_candidates(lines * step, 60 / machining.line_period_s,
                                                                              step, upto_Hz=CANDIDATES_UP_TO_HZ)}
         return found
@@ -256,7 +256,7 @@ def vibration_patterns(surface: Heightmap, machining: Machining, waves: list[dic
         along = surface.z_m[len(surface.y_m) // 2] if surface.meta.get("feed_axis") == "y" else surface.z_m[:, 0]
         cut = dominant_wavelengths(np.nan_to_num(along - np.nanmean(along)), surface.spacing[0], 3)
         found["along_the_cut"] = [{**w, "vibration_Hz": spectra.vibration_from_cut_wavelength(
-            w["wavelength_um"] * 1e-6, machining.speed_rpm, machining.radius_m)} for w in cut]
+            to_si(w["wavelength_um"], "um"), machining.speed_rpm, machining.radius_m)} for w in cut]
     return found
 
 
@@ -301,27 +301,27 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
     warnings = []
     waves = dominant_wavelengths(run, spacing)
     if ls and waves:
-        feed = waves[0]["wavelength_um"] * 1e-6
-        kept = iso.transmission(feed, ls * 1e-6)
+        feed = to_si(waves[0]["wavelength_um"], "um")
+        kept = iso.transmission(feed, to_si(ls, "um"))
         if kept < 0.9:
-            warnings.append(f"λs = {ls:g} µm passes {kept:.0%} of the {feed * 1e6:.3g} µm feed marks: their "
+            warnings.append(f"λs = {ls:g} µm passes {kept:.0%} of the {in_unit(feed, 'um'):.3g} µm feed marks: their "
                             "Rz/Rt are lowered; --ls-um 0 turns λs off")
     coarsest = surface.meta.get("resampled", {}).get("median_spacing_m") or (
         max(surface.spacing) if len(surface.y_m) > 2 else spacing)
-    if ls and coarsest > ls * 1e-6 / iso.LAMBDA_S_PER_SPACING * (1 + 1e-9):
-        warnings.append(f"sampled at {coarsest * 1e6:.3g} µm, coarser than the λs/{iso.LAMBDA_S_PER_SPACING} = "
+    if ls and coarsest > to_si(ls, "um") / iso.LAMBDA_S_PER_SPACING * (1 + 1e-9):
+        warnings.append(f"sampled at {in_unit(coarsest, 'um'):.3g} µm, coarser than the λs/{iso.LAMBDA_S_PER_SPACING} = "
                         f"{ls / iso.LAMBDA_S_PER_SPACING:.3g} µm ISO 3274 asks for with λs = {ls:g} µm: the "
                         "sampling, not λs, sets the short-wave limit, and peak heights (Rp, Rt, Sp, Sz) read low")
     missing = float(np.mean(~np.isfinite(surface.z_m)))
     length = len(profile) * spacing
-    if lc and length < 2 * lc * 1e-3:
-        warnings.append(f"the profile ({length * 1e3:.3g} mm) is shorter than the 2 λc = {2 * lc:g} mm "
+    if lc and length < 2 * to_si(lc, "mm"):
+        warnings.append(f"the profile ({in_unit(length, 'mm'):.3g} mm) is shorter than the 2 λc = {2 * lc:g} mm "
                         "the filter needs: R-parameters are not given (the P-parameters are)")
         lc = None
     standard = chosen.standard if (lc_mm is None and ls_um is None) else "as asked (--lc-mm/--ls-um)"
-    r = iso.profile_parameters(profile, spacing, None if lc is None else lc * 1e-3,
-                               None if ls is None else ls * 1e-6, form="line")
-    if lc and r.get("evaluation_length", 0) < 5 * lc * 1e-3 * (1 - 1e-9):
+    r = iso.profile_parameters(profile, spacing, None if lc is None else to_si(lc, "mm"),
+                               None if ls is None else to_si(ls, "um"), form="line")
+    if lc and r.get("evaluation_length", 0) < 5 * to_si(lc, "mm") * (1 - 1e-9):
         warnings.append(f"{r['sampling_lengths']} sampling lengths instead of ISO 4288's 5")
     roughness = _nm(r)
     areal = len(surface.y_m) > 2
@@ -329,9 +329,9 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         dx, dy = surface.spacing
         z = iso.remove_form(surface.z_m, surface.x_m, surface.y_m, form=form)
         if ls:
-            z = iso.areal_mean(z, ls * 1e-6, dx, dy)
-        if lc and min(np.ptp(surface.x_m), np.ptp(surface.y_m)) > 2 * lc * 1e-3:
-            z = z - iso.areal_mean(z, lc * 1e-3, dx, dy)
+            z = iso.areal_mean(z, to_si(ls, "um"), dx, dy)
+        if lc and min(np.ptp(surface.x_m), np.ptp(surface.y_m)) > 2 * to_si(lc, "mm"):
+            z = z - iso.areal_mean(z, to_si(lc, "mm"), dx, dy)
         roughness.update(_nm(iso.areal_parameters(z, dx, dy)))
     spikes = spike_points(surface.z_m if areal else profile)
     kurtosis = roughness.get("Sku") if areal else roughness.get("Rku", roughness.get("Pku"))
@@ -340,11 +340,11 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         warnings.append(f"{spikes} spike point(s) stand out of their neighbours (more than {SPIKE_SIGMAS} robust σ); "
                         f"kurtosis {shown}: instrument outliers dominate Sp/Sv/Sz/Rt and the kurtosis; "
                         "remove them before trusting those")
-    unfiltered = {f"{k}_nm": (None if v is None else v * 1e9)
+    unfiltered = {f"{k}_nm": (None if v is None else in_unit(v, "nm"))
                   for k, v in profile_roughness(profile, x).items()
                   if not k.endswith("bound")}
     if areal:
-        unfiltered.update({f"{k}_nm": (None if v is None else v * 1e9)
+        unfiltered.update({f"{k}_nm": (None if v is None else in_unit(v, "nm"))
                            for k, v in areal_roughness(surface).items() if not k.endswith("bound")})
     f, p = psd(run, spacing)
     spectra_2d = {}
@@ -353,7 +353,7 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         iy, ix = np.unravel_index(np.argmax(np.where((np.abs(kx)[None, :] + np.abs(ky)[:, None]) > 0, power, 0)),
                                   power.shape)
         spectra_2d = {"psd_2d_peak": {"kx_per_mm": float(kx[ix]), "ky_per_mm": float(ky[iy]),
-                                      "wavelength_um": float(1e3 / np.hypot(kx[ix], ky[iy]))}}
+                                      "wavelength_um": float(SCALES["um"] / SCALES["mm"] / np.hypot(kx[ix], ky[iy]))}}
     measured_points = {"measured_fraction": 1.0 - missing, "spike_points": spikes}
     stored = {k: surface.meta[k] for k in ("stored_as", "resampled") if k in surface.meta}
     return Analysis(
@@ -367,7 +367,7 @@ def analyze(surface: Heightmap, lc_mm: float | None = None, ls_um: float | None 
         filter={"lc_mm": lc, "ls_um": ls, "form": form, "standard": standard, "warnings": warnings},
         roughness=roughness, unfiltered=unfiltered,
         psd={"method": "Hamming-smoothed periodogram of the feed-direction profile (thesis)",
-             "spatial_frequency_per_mm": (f[1:] * 1e-3).tolist(), "psd_nm2_mm": (p[1:] * 1e21).tolist(),
+             "spatial_frequency_per_mm": in_unit(f[1:], "per_mm").tolist(), "psd_nm2_mm": in_unit(p[1:], "nm2_mm").tolist(),
              "surfacetopography": _st_psd(run, spacing), **spectra_2d},
         patterns={"dominant_wavelengths": waves, "lay_direction_deg": roughness.get("Std_deg"),
                   **({"vibrations": vibration_patterns(surface, machining, waves)} if machining else {})})
@@ -392,7 +392,7 @@ def instrument_comparison(instrument: dict, roughness: dict) -> dict:
     rows = []
     for name, value in instrument.get("parameters_m", {}).items():
         ours = roughness.get(f"{name}_nm")
-        theirs = value * 1e9
+        theirs = in_unit(value, "nm")
         row = {"parameter": name, "instrument_nm": theirs, "ours_nm": ours}
         if ours is not None and theirs:
             row["relative_difference"] = (ours - theirs) / theirs
@@ -520,12 +520,12 @@ def feed_marks(machining: Machining | None, modes_Hz: dict[str, float]) -> dict[
     δ = 0, leaves no pattern along the feed)."""
     if machining is None:
         return {}
-    feed = machining.feed_um_per_rev * 1e-6
-    marks = {"1/feed": 1e-3 / feed, "2/feed": 2e-3 / feed}
+    feed = to_si(machining.feed_um_per_rev, "um")
+    marks = {"1/feed": SCALES["per_mm"] / feed, "2/feed": 2 * SCALES["per_mm"] / feed}
     for mode, f in modes_Hz.items():
         wavelength = spectra.raster_feed_wavelength(f, machining.speed_rpm, feed)
         if np.isfinite(wavelength):
-            marks[mode] = 1e-3 / wavelength
+            marks[mode] = SCALES["per_mm"] / wavelength
     return marks
 
 
@@ -550,12 +550,12 @@ def comparison_files(simulated: Heightmap, measured: Heightmap, result: Comparis
     heights = [min(max(a, 0.15), 1.0) for a in aspects]
     fig, axes = subplots(3, 1, figsize=(10, 3.2 + 8 * sum(heights) * 0.55),
                          gridspec_kw={"height_ratios": [*heights, 0.8]}, layout="constrained")
-    levelled = [s.levelled().z_m * 1e9 for s, _ in pair]
+    levelled = [in_unit(s.levelled().z_m, "nm") for s, _ in pair]
     lo, hi = np.nanpercentile(np.concatenate([z.ravel() for z in levelled]), [1, 99])
     for ax, (surface, name), z in zip(axes, pair, levelled):
         image = ax.imshow(z, origin="lower", cmap="viridis", vmin=lo, vmax=hi, aspect="auto",
                           interpolation="antialiased",
-                          extent=(0, np.ptp(surface.x_m) * 1e6, 0, max(np.ptp(surface.y_m), surface.spacing[1]) * 1e6))
+                          extent=(0, in_unit(np.ptp(surface.x_m), "um"), 0, in_unit(max(np.ptp(surface.y_m), surface.spacing[1]), "um")))
         ax.set(title=name, xlabel="x (µm)", ylabel="y (µm)")
     fig.colorbar(image, ax=axes[:2], shrink=0.9, label="height (nm); one scale, 1–99 % of both")
     for name, analysis in result.analyses.items():

@@ -13,6 +13,7 @@ import x3pio
 
 from surface.metrology.heightmap import Heightmap
 from twin.core.rendering import figure_png, subplots
+from twin.core.units import SCALES, in_unit
 
 if TYPE_CHECKING:
     import trimesh
@@ -35,8 +36,8 @@ def surface_figure(surface: Heightmap, title: str):
     bar as tall as the image and a scale bar along x."""
     from mpl_toolkits.axes_grid1 import make_axes_locatable
 
-    z = surface.levelled().z_m * 1e9
-    x, y = surface.x_m * 1e6, surface.y_m * 1e6
+    z = in_unit(surface.levelled().z_m, "nm")
+    x, y = in_unit(surface.x_m, "um"), in_unit(surface.y_m, "um")
     ratio = np.ptp(y) / max(np.ptp(x), 1e-12)
     stretched = ratio < MIN_ASPECT
     fig, ax = subplots(figsize=(9, 1.6 + 7.5 * max(ratio, MIN_ASPECT)))
@@ -84,7 +85,7 @@ def x3p_bytes(surface: Heightmap, comment: str = "") -> bytes:
     return buffer.getvalue()
 
 
-STL_UNIT_SCALE = 1e3  # STL carries no unit; CAD viewers read millimetres
+STL_UNIT_SCALE = SCALES["mm"]  # STL carries no unit; CAD viewers read millimetres
 STL_RELIEF = 0.05  # auto exaggeration: the height range drawn as 5 % of the shorter side
 
 

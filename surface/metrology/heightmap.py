@@ -11,6 +11,7 @@ import numpy as np
 
 from twin.core.errors import SurfaceError
 from twin.core.io import npz_bytes
+from twin.core.units import in_unit
 
 
 @dataclass(frozen=True, eq=False)
@@ -65,7 +66,7 @@ class Heightmap:
         inside = ((points[:, 0] >= self.y_m[0]) & (points[:, 0] <= self.y_m[-1])
                   & (points[:, 1] >= self.x_m[0]) & (points[:, 1] <= self.x_m[-1]))
         if not inside.all():
-            raise SurfaceError(f"circle radius = {radius * 1e3:.4g} mm: leaves the patch")
+            raise SurfaceError(f"circle radius = {in_unit(radius, 'mm'):.4g} mm: leaves the patch")
         from scipy.interpolate import RegularGridInterpolator  # a third of a second to import: on use only
 
         interp = RegularGridInterpolator((self.y_m, self.x_m), self.z_m)

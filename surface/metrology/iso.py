@@ -26,6 +26,7 @@ import numpy as np
 from scipy.ndimage import convolve1d
 
 from twin.core.errors import SurfaceError
+from twin.core.units import in_unit, to_si
 
 ALPHA = math.sqrt(math.log(2) / math.pi)
 # ISO 4288 Tables 1-3 (mm): λc by RSm (periodic) and by Ra (non-periodic, µm); ISO 3274 λs (µm).
@@ -133,12 +134,12 @@ def profile_defaults(z: np.ndarray, spacing: float) -> FilterChoice:
     """ISO 4288 / ISO 3274 cut-offs for this profile: from its RSm where it is periodic
     (RSm found), else from Ra, iterated once from the 0.8 mm start the standard gives."""
     r = z - mean_line(z, 0.8e-3, spacing) if len(z) * spacing > 1.6e-3 else z - np.mean(z)
-    rsm = profile_elements_width(r, spacing, CUTOFFS_MM[0] * 1e-3)
+    rsm = profile_elements_width(r, spacing, to_si(CUTOFFS_MM[0], "mm"))
     if rsm is not None:
-        lc = _standard_cutoff(rsm * 1e3, RSM_UPPER_MM)
-        basis = f"ISO 4288 (periodic, RSm = {rsm * 1e6:.3g} µm)"
+        lc = _standard_cutoff(in_unit(rsm, "mm"), RSM_UPPER_MM)
+        basis = f"ISO 4288 (periodic, RSm = {in_unit(rsm, 'um'):.3g} µm)"
     else:
-        lc = _standard_cutoff(float(np.mean(np.abs(r))) * 1e6, RA_UPPER_UM)
+        lc = _standard_cutoff(in_unit(float(np.mean(np.abs(r))), "um"), RA_UPPER_UM)
         basis = "ISO 4288 (non-periodic, by Ra)"
     return FilterChoice(lc_mm=lc, ls_um=LAMBDA_S_UM[lc], form="line", standard=f"{basis}; λs by ISO 3274")
 
@@ -226,8 +227,8 @@ def profile_parameters(z: np.ndarray, spacing: float, lc: float | None, ls: floa
         # whole sampling lengths of `per` samples (λc need not be a whole number of spacings)
         n_lengths = min(int(len(r) * spacing / lc + 1e-9), len(r) // per)
         if n_lengths < 1:
-            raise SurfaceError(f"profile: {len(z) * spacing * 1e3:.4g} mm is shorter than 2 cut-offs "
-                               f"λc = {lc * 1e3:g} mm (one sampling length plus the filter's run-in)")
+            raise SurfaceError(f"profile: {in_unit(len(z) * spacing, 'mm'):.4g} mm is shorter than 2 cut-offs "
+                               f"λc = {in_unit(lc, 'mm'):g} mm (one sampling length plus the filter's run-in)")
         r = r[: n_lengths * per]
         ra, rq, rsk, rku = _moments(r)
         rp, rv = _extremes(r)

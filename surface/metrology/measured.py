@@ -21,6 +21,7 @@ import numpy as np
 from surface.metrology.heightmap import Heightmap
 from surface.metrology.profile_text import UNITS_M, even_profile, read_text_profile, text_table, unit_m
 from twin.core.errors import MeasurementError, SurfaceError
+from twin.core.units import in_unit
 
 
 def read_measurement(path: str | Path, spacing_m: float | None = None, height_unit: str | None = None,
@@ -151,7 +152,7 @@ def _instrument(info: dict | None) -> dict:
     if found:
         out["parameters_m"] = found
     try:
-        out["lc_mm"] = float(cut_off["value"]) * UNITS_M[str(cut_off["unit"]).strip().lower()] * 1e3
+        out["lc_mm"] = in_unit(float(cut_off["value"]) * UNITS_M[str(cut_off["unit"]).strip().lower()], "mm")
     except (KeyError, TypeError, ValueError):
         pass
     vendor = ((info or {}).get("instrument") or {}).get("vendor")

@@ -27,7 +27,7 @@ import numpy as np
 from scipy.ndimage import maximum_filter, minimum_filter
 
 from surface.metrology.heightmap import Heightmap, SurfaceError
-from twin.core.units import rpm_to_Hz
+from twin.core.units import in_unit, rpm_to_Hz
 
 SAMPLING_LENGTHS = 5
 TEN_POINT = 5
@@ -306,7 +306,7 @@ def roughness_nm(surface: Heightmap, level: bool | None = None) -> dict[str, flo
     level = surface.sampler is None if level is None else level
     positions, profile, sampler = feed_profile(surface)
     values = {**profile_roughness(profile, positions, sampler, level), **areal_roughness(surface, level)}
-    return {f"{name}_nm": None if value is None else value * 1e9 for name, value in values.items()}
+    return {f"{name}_nm": None if value is None else in_unit(value, "nm") for name, value in values.items()}
 
 
 def feed_profile(surface: Heightmap):
@@ -349,7 +349,7 @@ def radial_patterns(surface: Heightmap, feed_per_rev: float, outer_radius: float
     inward, `circles` feeds apart in all."""
     radii = outer_radius - feed_per_rev * np.arange(circles + 1)
     if radii[-1] <= 0:
-        raise SurfaceError(f"radial patterns: {circles} feeds inward of {outer_radius * 1e3:.4g} mm pass the centre")
+        raise SurfaceError(f"radial patterns: {circles} feeds inward of {in_unit(outer_radius, 'mm'):.4g} mm pass the centre")
     spectra = [np.fft.rfft(z - z.mean()) for z in (surface.circle(r)[1] for r in radii)]
     # A circle holds α + ε cycles; its strongest harmonic is the nearest whole number.
     harmonic = int(np.argmax(np.mean([np.abs(s[1:]) for s in spectra], axis=0)) + 1)

@@ -30,10 +30,11 @@ import numpy as np
 
 from surface.metrology.heightmap import Heightmap
 from twin.core.errors import MeasurementError
+from twin.core.units import SI_PER
 
 # Length units as instruments spell them, in metres.
-UNITS_M = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "µm": 1e-6, "μm": 1e-6, "micron": 1e-6, "microns": 1e-6,
-           "microm": 1e-6, "nm": 1e-9, "a": 1e-10, "å": 1e-10, "Å": 1e-10, "angstrom": 1e-10,
+UNITS_M = {**{u: SI_PER[u] for u in ("m", "mm", "um", "nm")}, **dict.fromkeys(("µm", "μm", "micron", "microns", "microm"), SI_PER["um"]),
+           "a": 1e-10, "å": 1e-10, "Å": 1e-10, "angstrom": 1e-10,
            "angstroms": 1e-10, "ang": 1e-10, "pm": 1e-12, "in": 0.0254, "mil": 2.54e-5,
            "uin": 2.54e-8, "µin": 2.54e-8}
 MISSING = {"", "nan", "-", "--", "---", "*", "na", "n/a", "null", "invalid", "nodata"}

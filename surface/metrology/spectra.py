@@ -24,13 +24,13 @@ import numpy as np
 
 from surface.metrology.heightmap import Heightmap, SurfaceError
 from surface.metrology.metrics import feed_profile, parabola_vertex
-from twin.core.units import rpm_to_Hz, rpm_to_rad_per_s
+from twin.core.units import in_unit, rpm_to_Hz, rpm_to_rad_per_s
 
 
 def psd_2d(surface: Heightmap) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(kx per mm, ky per mm, PSD in nm²·mm²), zero frequency in the middle."""
-    z = np.nan_to_num(surface.z_m - np.nanmean(surface.z_m)) * 1e9
-    dx, dy = (s * 1e3 for s in surface.spacing)
+    z = in_unit(np.nan_to_num(surface.z_m - np.nanmean(surface.z_m)), "nm")
+    dx, dy = (in_unit(s, "mm") for s in surface.spacing)
     power = np.abs(np.fft.fftshift(np.fft.fft2(z))) ** 2 * dx * dy / z.size
     return (np.fft.fftshift(np.fft.fftfreq(z.shape[1], dx)), np.fft.fftshift(np.fft.fftfreq(z.shape[0], dy)), power)
 
@@ -39,9 +39,9 @@ def circumferential_spectrum(surface: Heightmap, radius: float, harmonics: int =
     """Amplitude (nm) of each harmonic per revolution round the circle of `radius` about
     the face centre (0, 0), and the strongest one."""
     _, z = surface.circle(radius)
-    amplitude = 2 * np.abs(np.fft.rfft(z - z.mean())) / len(z) * 1e9
+    amplitude = in_unit(2 * np.abs(np.fft.rfft(z - z.mean())) / len(z), "nm")
     amplitude = amplitude[: harmonics + 1]
-    return {"radius_mm": radius * 1e3, "amplitude_nm": amplitude[1:].tolist(),
+    return {"radius_mm": in_unit(radius, "mm"), "amplitude_nm": amplitude[1:].tolist(),
             "strongest_per_revolution": int(np.argmax(amplitude[1:]) + 1)}
 
 
@@ -90,8 +90,8 @@ def contact_bottoms(surface: Heightmap, feed_per_rev: float) -> np.ndarray:
     positions, z, _ = feed_profile(surface)
     spacing = float(np.median(np.diff(positions)))
     if feed_per_rev < 4 * spacing:
-        raise SurfaceError(f"contact bottoms: the feed {feed_per_rev * 1e6:.4g} µm/rev spans fewer than 4 grid "
-                           f"steps of {spacing * 1e6:.4g} µm")
+        raise SurfaceError(f"contact bottoms: the feed {in_unit(feed_per_rev, 'um'):.4g} µm/rev spans fewer than 4 grid "
+                           f"steps of {in_unit(spacing, 'um'):.4g} µm")
     z = np.asarray(z, dtype=float)
     low = np.flatnonzero((z[1:-1] < z[:-2]) & (z[1:-1] <= z[2:])) + 1
     # one bottom per feed pitch: the lowest sampled point of each pitch-long stretch

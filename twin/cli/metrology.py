@@ -9,6 +9,7 @@ import click
 from twin.cli.common import SET_HELP, load_case_options, main, number_list, out_path, report_done, reporting, warn
 from twin.core.errors import CaseError, ResultFolderError
 from twin.core.io import OutputFolder
+from twin.core.units import in_unit, to_si
 
 
 @main.command()
@@ -69,7 +70,7 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
         cut_by = load_case_options(case_name, assignments)
         process = process or cut_by.process.kind
         speed_rpm = speed_rpm or cut_by.process.speed_rpm
-        feed_um_per_rev = feed_um_per_rev or cut_by.process.feed_per_rev * 1e6
+        feed_um_per_rev = feed_um_per_rev or in_unit(cut_by.process.feed_per_rev, "um")
         modes = characteristic_marks(cut_by.with_(process__speed_rpm=speed_rpm))
     if process:
         if speed_rpm is None or feed_um_per_rev is None:
@@ -78,9 +79,9 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
         if centre is not None and len(centre) != 2:
             raise CaseError(f"--centre-mm {centre_mm!r}: expected x,y in mm")
         machining = Machining(process, speed_rpm, feed_um_per_rev,
-                              None if centre is None else (centre[0] * 1e-3, centre[1] * 1e-3),
-                              None if radius_mm is None else radius_mm * 1e-3, step_um, line_period_s)
-    surface = read_measurement(file, None if spacing_um is None else spacing_um * 1e-6, height_unit, lateral_unit)
+                              None if centre is None else (to_si(centre[0], "mm"), to_si(centre[1], "mm")),
+                              None if radius_mm is None else to_si(radius_mm, "mm"), step_um, line_period_s)
+    surface = read_measurement(file, None if spacing_um is None else to_si(spacing_um, "um"), height_unit, lateral_unit)
     check_form(form)  # an unknown --form is refused before any work
     out_dir = out_path(out_dir, f"{Path(file).stem}-analysis")
     with OutputFolder(out_dir) as folder:
@@ -126,13 +127,13 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -
     try:
         cut = summary["case"]["process"]
         speed_rpm = float(cut["speed_rpm"])
-        feed = cut.get("feed_um_per_rev") or cut["feed_mm_per_min"] * 1e3 / speed_rpm
+        feed = cut.get("feed_um_per_rev") or in_unit(to_si(cut["feed_mm_per_min"], "mm"), "um") / speed_rpm
     except (KeyError, TypeError, ValueError):
         raise ResultFolderError(f"{Path(run_dir) / 'summary.json'}: damaged (no process of the cut); run the case again") \
             from None
     drawn = simulated.meta.get("patch", {})
     machining = Machining(cut.get("kind", "turning"), speed_rpm, feed,
-                          radius_m=(drawn.get("radius_mm") or None) and drawn["radius_mm"] * 1e-3)
+                          radius_m=(drawn.get("radius_mm") or None) and to_si(drawn["radius_mm"], "mm"))
     out_dir = out_path(out_dir, f"{Path(file).stem}-compare")
     with OutputFolder(out_dir) as folder:
         names = (Path(file).name, f"simulated {name}")

@@ -26,7 +26,7 @@ import numpy as np
 from mujoco import rollout
 
 from twin.core.errors import SimulationError
-from twin.core.units import DOFS
+from twin.core.units import DOFS, in_unit
 from twin.engines.exact import steady_state
 from twin.model.case import Case
 from twin.model.forces import StepForces, step_forces
@@ -130,7 +130,7 @@ def excursion_check(case: Case, t: np.ndarray, qpos: np.ndarray, rot: np.ndarray
         raise SimulationError(f"non-finite rotor state ({dof}) at t = {t[k]:.6g} s")
     i = int(np.argmax(np.abs(gap[k])))
     raise SimulationError(
-        f"rotor excursion in {DOFS[i]}: {abs(gap[k, i]) * 1e6:.4g} um at the bearing exceeds the "
+        f"rotor excursion in {DOFS[i]}: {in_unit(abs(gap[k, i]), 'um'):.4g} um at the bearing exceeds the "
         f"bearing clearance {case.spindle.bearing_clearance_um:g} um at t = {t[k]:.6g} s "
         "(spindle.bearing_clearance_um)"
     )

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from twin.core.errors import CaseError
+from twin.core.units import to_si
 from twin.model.case import Case
 from twin.model.kinematics import nominal_com, nominal_spin_angle
 from twin.model.line_cycle import line_plan
@@ -71,7 +72,7 @@ def specific_forces_N_per_m2(case: Case) -> np.ndarray:
              case.forces.specific_feed_N_per_mm2)
     ref = owner(case).reference_chip
     default = THESIS_FORCES_N / chip_area(ref["depth"], ref["pitch"], ref["nose_radius"])
-    return np.array([d if g is None else g * 1e6 for g, d in zip(given, default)])
+    return np.array([d if g is None else to_si(g, "N_per_um") for g, d in zip(given, default)])
 
 
 def mean_magnitudes_N(case: Case) -> np.ndarray:

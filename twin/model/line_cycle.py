@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.core.units import rpm_to_Hz
 from twin.model.case import Case
 
 
@@ -95,5 +96,5 @@ def line_plan(case: Case) -> LinePlan | None:
     windows = [_windows(s, half, d1, length, up)]
     if cycle.strategy == "zigzag":
         windows.append(_windows(s, half, d1, length, not up))
-    gap = math.ceil(cycle.out_of_cut_s * p.speed_rpm / 60)
+    gap = math.ceil(rpm_to_Hz(cycle.out_of_cut_s * p.speed_rpm))
     return LinePlan(contacts=contacts, gap=gap, first_bottom=s0, windows_s=np.array(windows) / case.omega)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from twin.core.units import rpm_to_Hz
 from twin.model.case import Case
 from twin.model.kinematics import nominal_spin_angle, tool_tip
 from twin.model.sections import RasterMilling, Turning
@@ -99,7 +100,7 @@ class TurningProcess(Process):
     def contact_point(self, t):
         p = self.p
         point = np.zeros((len(t), 3))
-        np.maximum(p.tool_radius - p.feed_per_rev * p.speed_rpm / 60 * t, 0.0, out=point[:, 1])
+        np.maximum(p.tool_radius - rpm_to_Hz(p.feed_per_rev * p.speed_rpm) * t, 0.0, out=point[:, 1])
         point[:, 2] = self.case.face_z
         return point
 
@@ -138,7 +139,7 @@ class RasterProcess(Process):
         up-cutting moves the workpiece +y so that the tool, seen from the workpiece,
         advances along its own cutting motion (−y at contact). Vertical: feed along +z."""
         p = self.p
-        travel = p.feed_per_rev * p.speed_rpm / 60 * t
+        travel = rpm_to_Hz(p.feed_per_rev * p.speed_rpm) * t
         slide = np.zeros((len(t), 3))
         if p.strategy == "horizontal":
             slide[:, 1] = travel if p.direction == "up" else -travel

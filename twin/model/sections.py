@@ -13,7 +13,7 @@ from typing import Annotated, Literal, Union
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from twin.core.units import rpm_to_rad_per_s, si_view
+from twin.core.units import in_unit, rpm_to_rad_per_s, si_view, to_si
 
 # The stiffness of an aerostatic film is speed-independent only below ~10 000 rpm
 # (thesis assumption 1); beyond that the linear model this twin is validated against
@@ -162,7 +162,7 @@ class Spindle(Section):
         """Total radial stiffness (both bearings)."""
         if self.bearings is not None:
             return self.plane_stiffness[0]
-        return self.radial_stiffness_N_per_um * 1e6
+        return to_si(self.radial_stiffness_N_per_um, "N_per_um")
 
     k_axial = si_view("axial_stiffness_N_per_um")
     l1 = si_view("bearing_l1_mm")
@@ -187,8 +187,8 @@ class Spindle(Section):
         """(stiffness N/m, damping N·s/m, axial position from the CoM) of the explicit
         layout's front and rear bearings."""
         b = self.bearings
-        return [(b.front_radial_stiffness_N_per_um * 1e6, b.front_radial_damping_N_s_per_m, self.l2),
-                (b.rear_radial_stiffness_N_per_um * 1e6, b.rear_radial_damping_N_s_per_m, -self.l1)]
+        return [(to_si(b.front_radial_stiffness_N_per_um, "N_per_um"), b.front_radial_damping_N_s_per_m, self.l2),
+                (to_si(b.rear_radial_stiffness_N_per_um, "N_per_um"), b.rear_radial_damping_N_s_per_m, -self.l1)]
 
     def _plane(self, index: int, thrust: float) -> tuple[float, float, float]:
         moments = [sum(b[index] * b[2] ** p for b in self._radial_bearings()) for p in range(3)]
@@ -305,12 +305,12 @@ def _nose_chord(nose_radius: float, depth: float) -> float:
 def _check_nose_cut(depth_um: float, nose_radius_mm: float, pitch_key: str, pitch_um: float,
                     leaves: str) -> None:
     """The cut stays on the nose arc, and neighbouring cuts across it overlap."""
-    if depth_um * 1e-3 >= nose_radius_mm:
+    if to_si(depth_um, "um") >= to_si(nose_radius_mm, "mm"):
         raise ValueError(
             f"process.depth_um = {depth_um}: must be < nose_radius_mm x 1000 = "
-            f"{nose_radius_mm * 1e3} (the cut must stay on the nose arc)"
+            f"{in_unit(to_si(nose_radius_mm, 'mm'), 'um'):g} (the cut must stay on the nose arc)"
         )
-    chord_um = _nose_chord(nose_radius_mm * 1e-3, depth_um * 1e-6) * 1e6
+    chord_um = in_unit(_nose_chord(to_si(nose_radius_mm, "mm"), to_si(depth_um, "um")), "um")
     if pitch_um >= chord_um:
         raise ValueError(
             f"process.{pitch_key} = {pitch_um}: must be < the nose chord at this depth, "
@@ -339,16 +339,12 @@ class Turning(Section):
 
     @property
     def feed_per_rev(self) -> float:
-        return self.feed_um_per_rev * 1e-6
+        return to_si(self.feed_um_per_rev, "um")
 
     depth = si_view("depth_um")
     nose_radius = si_view("nose_radius_mm")
 
-    @property
-    def tool_radius(self) -> float:
-        """d1 of the thesis: where the tool starts on the face."""
-        return self.tool_radius_mm * 1e-3
-
+    tool_radius = si_view("tool_radius_mm", "d1 of the thesis: where the tool starts on the face.")
     d2 = si_view("tool_axial_offset_mm")
 
     @property
@@ -413,17 +409,17 @@ class RasterMilling(Section):
                 f"(got feed_um_per_rev = {self.feed_um_per_rev}, "
                 f"feed_mm_per_min = {self.feed_mm_per_min})"
             )
-        if self.depth_um * 1e-3 >= self.swing_radius_mm:
+        if self.depth >= self.swing_radius:
             raise ValueError(
                 f"process.depth_um = {self.depth_um}: must be < swing_radius_mm x 1000 = "
-                f"{self.swing_radius_mm * 1e3} (depth of cut below the swing radius)"
+                f"{in_unit(self.swing_radius, 'um'):g} (depth of cut below the swing radius)"
             )
         _check_nose_cut(self.depth_um, self.nose_radius_mm, "step_um", self.step_um,
                         "the raster lines leave uncut ridges")
-        arc_um = _nose_chord(self.swing_radius_mm * 1e-3, self.depth_um * 1e-6) * 1e6
-        if self.feed_per_rev * 1e6 >= arc_um:
+        arc_um = in_unit(_nose_chord(self.swing_radius, self.depth), "um")
+        if in_unit(self.feed_per_rev, "um") >= arc_um:
             raise ValueError(
-                f"process feed = {self.feed_per_rev * 1e6:.4g} um/rev: must be < the swing-arc "
+                f"process feed = {in_unit(self.feed_per_rev, 'um'):.4g} um/rev: must be < the swing-arc "
                 f"chord at this depth, {arc_um:.4g} um"
             )
         return self
@@ -431,18 +427,16 @@ class RasterMilling(Section):
     @property
     def feed_per_rev(self) -> float:
         if self.feed_um_per_rev is not None:
-            return self.feed_um_per_rev * 1e-6
-        return self.feed_mm_per_min * 1e-3 / self.speed_rpm
+            return to_si(self.feed_um_per_rev, "um")
+        return to_si(self.feed_mm_per_min, "mm") / self.speed_rpm
 
     depth = si_view("depth_um")
 
-    @property
-    def swing_radius(self) -> float:
-        """d1 of the thesis: the fly-cutter tip's distance from the spin axis."""
-        return self.swing_radius_mm * 1e-3
+    swing_radius = si_view("swing_radius_mm", "d1 of the thesis: the fly-cutter tip's distance from the spin axis.")
 
     d2 = si_view("tool_axial_offset_mm")
     step = si_view("step_um")
+    shift = si_view("shift_um")
     nose_radius = si_view("nose_radius_mm")
 
     @property
@@ -523,6 +517,12 @@ class Patch(Section):
     lead_in_mm: Span(0, 1e3) = 0.0
     cross_lead_in_mm: Span(0, 1e3) = 0.0
 
+    radius = si_view("radius_mm")
+    feed = si_view("feed_mm")
+    cross = si_view("cross_mm")
+    lead_in = si_view("lead_in_mm")
+    cross_lead_in = si_view("cross_lead_in_mm")
+
 
 class SurfaceSettings(Section):
     spacing_um: Annotated[float, Field(ge=0.05, le=50)] = 0.5
@@ -533,6 +533,9 @@ class SurfaceSettings(Section):
     # The patch predict, sweep and optimize evaluate (a name from `patches`, or `--patch`);
     # unset: their built-in window at the start of the cut (twin.studies.prediction.PREDICTION_PATCH).
     evaluate_patch: str | None = None
+
+    spacing = si_view("spacing_um")
+    nose_margin = si_view("nose_margin_nm")
 
     @model_validator(mode="after")
     def _unique(self) -> "SurfaceSettings":

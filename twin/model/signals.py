@@ -32,8 +32,9 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from twin.core.errors import RecordError
+from twin.core.units import SI_PER
 
-UNIT_SI = {"m": 1.0, "mm": 1e-3, "um": 1e-6, "nm": 1e-9, "N": 1.0, "rad": 1.0, "deg": math.pi / 180, "V": 1.0}
+UNIT_SI = {**{u: SI_PER[u] for u in ("m", "mm", "um", "nm", "rad")}, "N": 1.0, "deg": math.pi / 180, "V": 1.0}
 UNITS_OF = {"displacement": ("m", "mm", "um", "nm"), "force": ("N",), "angle": ("rad", "deg"),
             "once_per_revolution": ("V",)}
 

@@ -9,7 +9,7 @@ from scipy.fft import prev_fast_len
 
 from surface.metrology.psd import psd
 from twin.core.rendering import figure, mark_frequencies, subplots
-from twin.core.units import DOF_TABLE, DOFS
+from twin.core.units import DOF_TABLE, DOFS, in_unit, rpm_to_Hz
 from twin.model.trajectory import Trajectory
 
 _UNITS = {d.name: (d.symbol, d.label, d.scale) for d in DOF_TABLE}
@@ -102,8 +102,8 @@ def orbits(runs: dict[str, Trajectory], title: str, fraction: float = 0.5) -> "F
     for name, traj in runs.items():
         part = traj.window(min(fraction, DRAWN_POINTS / len(traj.t_s)))
         longest = max(longest, float(part.t_s[-1] - part.t_s[0]))
-        left.plot(part.position_m[:, 0] * 1e9, part.position_m[:, 1] * 1e9, label=name, **_STYLES.get(name, {}))
-        right.plot(part.tilt_rad[:, 1] * 1e6, -part.tilt_rad[:, 0] * 1e6, label=name, **_STYLES.get(name, {}))
+        left.plot(in_unit(part.position_m[:, 0], "nm"), in_unit(part.position_m[:, 1], "nm"), label=name, **_STYLES.get(name, {}))
+        right.plot(in_unit(part.tilt_rad[:, 1], "urad"), in_unit(-part.tilt_rad[:, 0], "urad"), label=name, **_STYLES.get(name, {}))
     left.set(xlabel="x (nm)", ylabel="y (nm)", title="rotor-centre orbit")
     right.set(xlabel="β (µrad)", ylabel="−α (µrad)", title="spin-axis tilt orbit")
     for ax in (left, right):
@@ -134,9 +134,9 @@ def campbell(rows: list[dict], table_points: list[tuple[float, float]], critical
             ax.plot(x, [r["exact_Hz"] for r in series], lw=1.2, color=colour, label=mode)
             ax.plot(x, [r["twin_Hz"] for r in series], "o", ms=4, mfc="none", color=colour)
             ax.plot(x, [r["thesis_Hz"] for r in series], ":", lw=1.2, color=colour)
-        ax.plot(speeds, [v / 60 for v in speeds], "k-", lw=0.8, label="1× SRF")
+        ax.plot(speeds, [rpm_to_Hz(v) for v in speeds], "k-", lw=0.8, label="1× SRF")
         for order in sorted({c["order"] for c in critical} - {1}):
-            ax.plot(speeds, [order * v / 60 for v in speeds], color="0.75", lw=0.5,
+            ax.plot(speeds, [rpm_to_Hz(order * v) for v in speeds], color="0.75", lw=0.5,
                     label="k× SRF, crossing orders" if order == min({c["order"] for c in critical} - {1}) else None)
         for excited, style in ((True, dict(mfc="red")), (False, dict(mfc="none"))):
             points = [(c["speed_rpm"], c["frequency_Hz"]) for c in critical if c["excited"] is excited]
@@ -181,7 +181,7 @@ def frf(curves: list[dict], title: str) -> "Figure":
         f = np.asarray(c["frequency_Hz"])
         near = (f > min(tilt) - 4) & (f < max(tilt) + 4)
         for key, style in (("exact", "-"), ("twin", "--")):
-            h = np.asarray(c[key]) * 1e9
+            h = in_unit(np.asarray(c[key]), "nm_per_N")
             label = f"{key}, {c['speed_rpm']:g} rpm"
             magnitude.semilogy(f, np.abs(h), style, color=colour, lw=1.0, label=label)
             phase.plot(f, np.degrees(np.angle(h)), style, color=colour, lw=1.0)
@@ -217,14 +217,14 @@ def error_motion_polar(motions: list[tuple[str, np.ndarray, dict]], title: str) 
         ax.set_visible(False)
     for ax, (name, table, values) in zip(axes.ravel(), motions):
         phi = 2 * np.pi * np.arange(table.shape[1] + 1) / table.shape[1]
-        nm = table * 1e9
+        nm = in_unit(table, "nm")
         base = 2 * np.ptp(nm) + 1e-12
         for row in nm:
             ax.plot(phi, base + np.append(row, row[0]) - nm.min(), color="0.6", lw=0.4)
         sync = nm.mean(axis=0)
         ax.plot(phi, base + np.append(sync, sync[0]) - nm.min(), color="C3", lw=1.4)
-        ax.set_title(f"{name}\ntotal {values['total'] * 1e9:.3g} nm, sync {values['synchronous'] * 1e9:.3g}, "
-                     f"async {values['asynchronous'] * 1e9:.3g}", fontsize=8)
+        ax.set_title(f"{name}\ntotal {in_unit(values['total'], 'nm'):.3g} nm, sync {in_unit(values['synchronous'], 'nm'):.3g}, "
+                     f"async {in_unit(values['asynchronous'], 'nm'):.3g}", fontsize=8)
         ax.set_yticklabels([])
     fig.suptitle(f"ISO 230-7 error motion polar plots, {title} (grey: each revolution, red: synchronous; "
                  "base circle arbitrary)", fontsize=10)
@@ -238,7 +238,7 @@ def error_motion_spectrum(spectra: list[tuple[str, np.ndarray, np.ndarray]], srf
     fig, axes = subplots(len(spectra), 1, figsize=(10, 2.6 * len(spectra)), squeeze=False)
     for ax, (name, orders, amplitude) in zip(axes[:, 0], spectra):
         keep = (orders > 0) & (orders <= 60)
-        nm = amplitude[keep] * 1e9
+        nm = in_unit(amplitude[keep], "nm")
         top = max(nm.max(), 1e-9)
         ax.semilogy(orders[keep] * srf_Hz, nm + 1e-12, lw=0.8)
         ax.set_ylim(top * 1e-4, top * 2)

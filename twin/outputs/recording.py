@@ -18,13 +18,14 @@ from scipy.spatial.transform import Rotation
 
 from surface.metrology.export import mesh as surface_mesh
 from surface.metrology.heightmap import Heightmap
-from twin.core.units import DOF_TABLE
+from twin.core.units import DOF_TABLE, in_unit, rad_per_s_to_rpm
 from twin.model.case import Case
 from twin.model.process import Part, owner
 from twin.model.trajectory import Trajectory
 
 MAX_FRAMES = 4000  # pose and path samples: enough to scrub, small enough to open fast
 DEFAULT_MAGNIFICATION = 1e5  # nm-scale motion made visible on a mm-scale rotor
+SURFACE_RELIEF = 1000  # nm heights drawn beside µm lateral sizes: the mesh's heights × 1000
 
 
 def _every(n: int) -> int:
@@ -67,20 +68,20 @@ def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
     t = traj.t_s
     for i, dof in enumerate(DOF_TABLE):
         _series(rec, f"dof/{dof.name}_{dof.unit}", t, traj.dofs[:, i] * dof.scale)
-    _series(rec, "spin/rate_rpm", t, traj.spin_rate_rad_per_s * 60 / (2 * np.pi))
+    _series(rec, "spin/rate_rpm", t, rad_per_s_to_rpm(traj.spin_rate_rad_per_s))
     for i, axis in enumerate("xyz"):
         _series(rec, f"force/F{axis}_N", t, traj.force_N[:, i])
 
     k = _every(len(t))
     ts = t[::k]
     rec.send_columns("orbit/centre_nm", indexes=[rr.TimeColumn("sim_time", duration=ts)],
-                     columns=rr.Points2D.columns(positions=traj.position_m[::k, :2] * 1e9))
-    tilt = np.column_stack([traj.tilt_rad[::k, 1], -traj.tilt_rad[::k, 0]]) * 1e6
+                     columns=rr.Points2D.columns(positions=in_unit(traj.position_m[::k, :2], "nm")))
+    tilt = in_unit(np.column_stack([traj.tilt_rad[::k, 1], -traj.tilt_rad[::k, 0]]), "urad")
     rec.send_columns("orbit/tilt_urad", indexes=[rr.TimeColumn("sim_time", duration=ts)],
                      columns=rr.Points2D.columns(positions=tilt))
-    rec.log("orbit/centre_nm/path", rr.LineStrips2D([traj.position_m[::k, :2] * 1e9]), static=True)
+    rec.log("orbit/centre_nm/path", rr.LineStrips2D([in_unit(traj.position_m[::k, :2], "nm")]), static=True)
     rec.log("orbit/tilt_urad/path", rr.LineStrips2D([tilt]), static=True)
-    rec.log("workpiece/tool_tip_um", rr.LineStrips3D([traj.tool_tip_wp_m[::k] * 1e6]), static=True)
+    rec.log("workpiece/tool_tip_um", rr.LineStrips3D([in_unit(traj.tool_tip_wp_m[::k], "um")]), static=True)
 
     # The rotor: translation and tilt magnified, spin as it is.
     # R = R_x(α)·R_y(β)·R_z(φ): intrinsic x, y, z; quaternions x, y, z, w as Rerun takes them.
@@ -97,11 +98,11 @@ def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
     for name, surface in surfaces.items():
         mesh = surface_mesh(surface)
         shown = mesh.copy()
-        shown.vertices[:, 2] = (shown.vertices[:, 2] - shown.vertices[:, 2].mean()) * 1e3  # heights × 1000
-        _log_mesh(rec, f"surface/{name}/mesh_um_x1000", trimesh.Trimesh(shown.vertices * 1e6, shown.faces,
+        shown.vertices[:, 2] = (shown.vertices[:, 2] - shown.vertices[:, 2].mean()) * SURFACE_RELIEF
+        _log_mesh(rec, f"surface/{name}/mesh_um_x{SURFACE_RELIEF}", trimesh.Trimesh(in_unit(shown.vertices, "um"), shown.faces,
                                                                         process=False),
                   _colours(mesh.vertices[:, 2]))
-        rec.log(f"surface/{name}/height_nm", rr.DepthImage((surface.z_m * 1e9).astype(np.float32),
+        rec.log(f"surface/{name}/height_nm", rr.DepthImage(in_unit(surface.z_m, "nm").astype(np.float32),
                                                            meter=1.0), static=True)
 
 

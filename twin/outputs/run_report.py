@@ -7,7 +7,7 @@ from surface.metrology.metrics import feed_profile
 from surface.metrology.psd import psd
 from twin.core.markup import Figure, Heading, Paragraph, Table
 from twin.core.rendering import figure_png, psd_axes
-from twin.core.units import rpm_to_Hz
+from twin.core.units import in_unit, rpm_to_Hz
 from twin.engines import thesis
 from twin.model.case import Case
 from twin.model.trajectory import Trajectory
@@ -41,7 +41,7 @@ def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
     fig, ax = psd_axes("feed-direction profile PSD")
     for name, surface in surfaces.items():
         x, z, _ = feed_profile(surface)
-        f, p = psd(z * 1e9, (x[1] - x[0]) * 1e3)  # nm over mm: frequencies in mm⁻¹
+        f, p = psd(in_unit(z, "nm"), in_unit(x[1] - x[0], "mm"))  # nm over mm: frequencies in mm⁻¹
         ax.plot(f[1:], p[1:], label=name)
     ax.legend()
     return figure_png(fig)

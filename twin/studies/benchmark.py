@@ -28,6 +28,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 from surface.generate import heightmap, patch_case
 from twin.core.results import Result
+from twin.core.units import in_unit
 from twin.engines.exact import exact_rotor, simulate_exact, unbalance, wrench_to_dof
 from twin.engines.mujoco_twin import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
                                       set_rotor_state, simulate, stage_timers_off)
@@ -153,9 +154,9 @@ def engine_figures(preset: str, duration: float) -> dict:
                            "exact": lambda: simulate_exact(case, forces)})
     loop, batch, exact = runs["loop"], runs["rollout"], runs["exact"]
     figures = {
-        "twin": {"us_per_step": loop.best_s / case.n_steps * 1e6, "rtf": simulated / loop.best_s,
+        "twin": {"us_per_step": in_unit(loop.best_s / case.n_steps, "us"), "rtf": simulated / loop.best_s,
                  "rtf_median": simulated / loop.median_s, "wall_s": loop.best_s,
-                 "rollout_us_per_step": batch.best_s / case.n_steps * 1e6, "rollout_rtf": simulated / batch.best_s,
+                 "rollout_us_per_step": in_unit(batch.best_s / case.n_steps, "us"), "rollout_rtf": simulated / batch.best_s,
                  "rollout_rtf_median": simulated / batch.median_s, "rollout_wall_s": batch.best_s,
                  "max_rel_error": max_rel_error(loop.result.dofs, exact.result.dofs)},
         "exact": {"rtf": simulated / exact.best_s, "rtf_median": simulated / exact.median_s, "wall_s": exact.best_s},
@@ -386,7 +387,7 @@ def mujoco_stages(case: Case, steps: int = 20000) -> dict:
         if name.startswith("mjTIMER_") and name != "mjTIMER_NTIMER":
             timer = data.timer[int(getattr(mujoco.mjtTimer, name))]
             if timer.number:
-                stages[name.removeprefix("mjTIMER_").lower()] = timer.duration / steps * 1e6
+                stages[name.removeprefix("mjTIMER_").lower()] = in_unit(timer.duration / steps, "us")
     return stages
 
 
@@ -405,7 +406,7 @@ def tendon_cost(case: Case, steps: int = 20000) -> dict:
 
     with stage_timers_off():
         runs = timed_together({name: functools.partial(steps_of, model) for name, model in models.items()})
-    us = {name: run.best_s / steps * 1e6 for name, run in runs.items()}
+    us = {name: in_unit(run.best_s / steps, "us") for name, run in runs.items()}
     tendons = models["twin"].ntendon
     return {**{f"{name}_us_per_step": value for name, value in us.items()}, "tendons": tendons,
             "per_tendon_us": (us["twin"] - us["free_body_and_motor"]) / tendons}
@@ -554,8 +555,8 @@ def table(result: dict) -> str:
     lines.append(f"main job peak memory: {result['memory']['main_job_peak_mb']:.0f} MB")
     if "peers" in result:
         ross = result["peers"]["ross"]
-        lines.append(f"ROSS {ross['version']} time response (0.05 s, unbalance, 5000 rpm): {ross['lsim_s'] * 1e3:.1f} ms, "
-                     f"twin {ross['twin_s'] * 1e3:.1f} ms, exact {ross['exact_s'] * 1e3:.2f} ms; ROSS vs exact "
+        lines.append(f"ROSS {ross['version']} time response (0.05 s, unbalance, 5000 rpm): {in_unit(ross['lsim_s'], 'ms'):.1f} ms, "
+                     f"twin {in_unit(ross['twin_s'], 'ms'):.1f} ms, exact {in_unit(ross['exact_s'], 'ms'):.2f} ms; ROSS vs exact "
                      f"{ross['max_rel_error_vs_exact']:.1e} of the peak-to-peak")
     else:
         lines.append("peers: ROSS not installed (pip install 'spindle-twin[peers]')")

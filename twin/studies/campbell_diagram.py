@@ -13,6 +13,7 @@ from scipy.optimize import brentq
 
 from twin.core.rendering import figure_png
 from twin.core.results import Result, rows_dataframe
+from twin.core.units import rpm_to_Hz
 from twin.engines import thesis
 from twin.engines.exact import MODES, exact_rotor, rotor_modes
 from twin.engines.pencil import twin_modes_Hz
@@ -71,17 +72,17 @@ def critical_speeds(case: Case, speeds: list[float]) -> list[dict]:
     found = []
     for mode in names:
         for k, source in orders.items():
-            gap = [f - k * n / 60 for f, n in zip(table[mode], grid)]
+            gap = [f - rpm_to_Hz(k * n) for f, n in zip(table[mode], grid)]
             for i in range(len(grid) - 1):
                 if gap[i] * gap[i + 1] > 0 or gap[i] == gap[i + 1]:
                     continue
-                speed = brentq(lambda n: frequency(n, mode) - k * n / 60, grid[i], grid[i + 1], xtol=1e-6)
+                speed = brentq(lambda n: frequency(n, mode) - rpm_to_Hz(k * n), grid[i], grid[i + 1], xtol=1e-6)
                 if any(c["order"] == k and abs(c["speed_rpm"] - speed) <= 1e-6 * speed for c in found):
                     continue  # the other member of a degenerate pair
                 whirl = rotor_modes(exact_rotor(case, speed))[mode].whirl
                 excited = source != "unbalance" or whirl != "backward"
                 found.append({"mode": mode, "whirl": whirl, "order": k, "speed_rpm": speed,
-                              "frequency_Hz": k * speed / 60, "excitation": source, "excited": excited})
+                              "frequency_Hz": rpm_to_Hz(k * speed), "excitation": source, "excited": excited})
     return sorted(found, key=lambda c: c["speed_rpm"])
 
 

@@ -31,6 +31,7 @@ from twin.core.errors import CaseError
 from twin.core.io import npz_bytes
 from twin.core.rendering import figure_png
 from twin.core.results import Result
+from twin.core.units import in_unit, rad_per_s_to_rpm, rpm_to_Hz, rpm_to_rad_per_s, to_si
 from twin.model.kinematics import axis_point
 from twin.model.process import owner
 from twin.outputs import plots
@@ -95,15 +96,15 @@ def axis_motions(angle: np.ndarray, radial: dict[float, tuple[np.ndarray, np.nda
     target there; axial: z on the axis; face: (radius, z at that radius on the face)."""
     found = []
     for h, (x, y) in sorted(radial.items(), reverse=True):
-        found.append(motion(f"radial_fixed_x_at_{h * 1e3:g}mm", "m", angle, x))
-        found.append(motion(f"radial_rotating_at_{h * 1e3:g}mm", "m", angle, x * np.cos(angle) + y * np.sin(angle)))
+        found.append(motion(f"radial_fixed_x_at_{in_unit(h, 'mm'):g}mm", "m", angle, x))
+        found.append(motion(f"radial_rotating_at_{in_unit(h, 'mm'):g}mm", "m", angle, x * np.cos(angle) + y * np.sin(angle)))
     if len(radial) >= 2:
         (h1, (x1, _)), (h2, (x2, _)) = sorted(radial.items(), reverse=True)[:2]
         found.append(motion("tilt_fixed_x", "rad", angle, (x1 - x2) / (h1 - h2)))
     if axial is not None:
         found.append(motion("axial", "m", angle, axial, remove_1x=False))
     if face is not None:
-        found.append(motion(f"face_at_{face[0] * 1e3:g}mm", "m", angle, face[1]))
+        found.append(motion(f"face_at_{in_unit(face[0], 'mm'):g}mm", "m", angle, face[1]))
     return found
 
 
@@ -136,7 +137,7 @@ class ErrorMotionResult(Result):
                 "spindle_angle": self.spindle_angle,
                 "revolutions": int(self.motions[0].table.shape[0]),
                 "motions": {m.name: {"fundamental_removed": m.fundamental_removed,
-                                     **{f"{k}_{REPORT_UNITS[m.unit][0]}": v * REPORT_UNITS[m.unit][1]
+                                     **{f"{k}_{REPORT_UNITS[m.unit]}": in_unit(v, REPORT_UNITS[m.unit])
                                         for k, v in m.values.items()}}
                             for m in self.motions}}
 
@@ -147,7 +148,7 @@ class ErrorMotionResult(Result):
 
     def plot_spectrum(self):
         return plots.error_motion_spectrum([(m.name, *harmonic_spectrum(m)) for m in self.motions if m.unit == "m"][:3],
-                                           self.speed_rpm / 60)
+                                           rpm_to_Hz(self.speed_rpm))
 
     @classmethod
     def load(cls, directory) -> "ErrorMotionResult":
@@ -176,7 +177,7 @@ def from_trajectory(case, trajectory, second_mm: float | None = None) -> ErrorMo
     z_c = s.com_axial_offset
     _, tool = owner(case).tool_site()
     h_tool = tool[2] - z_c
-    h_second = h_tool - 0.1 if second_mm is None else second_mm * 1e-3
+    h_second = h_tool - 0.1 if second_mm is None else to_si(second_mm, "mm")
     z, beta = trajectory.position_m[:, 2], trajectory.tilt_rad[:, 1]
     angle = trajectory.spin_angle_rad
 
@@ -198,7 +199,7 @@ def from_signals(signals, source: str) -> ErrorMotionResult:
     record = signals.record
     if record.speed_rpm <= 0:
         raise CaseError(f"speed_rpm = {record.speed_rpm}: error motions need the spindle turning")
-    probes = {(c.direction, c.axial_position_mm * 1e-3, c.radial_position_mm * 1e-3): signals.data[name]
+    probes = {(c.direction, to_si(c.axial_position_mm, "mm"), to_si(c.radial_position_mm, "mm")): signals.data[name]
               for name, c in record.channels.items() if c.quantity == "displacement"}
     radial = {h: (v, probes[("y", h, 0.0)]) for (d, h, r), v in probes.items() if d == "x" and ("y", h, 0.0) in probes}
     axial = next((v for (d, _, r), v in probes.items() if d == "z" and r == 0), None)
@@ -208,14 +209,14 @@ def from_signals(signals, source: str) -> ErrorMotionResult:
     angle, found = spindle_angle(signals)
     motions = axis_motions(angle, radial, axial, face)
     if found["source"] == ESTIMATED:
-        declared = 2 * math.pi * record.speed_rpm / 60 * (signals.t - signals.t[0])
+        declared = rpm_to_rad_per_s(record.speed_rpm) * (signals.t - signals.t[0])
         found["asynchronous_with_declared_speed"] = {
-            f"{m.name}_{REPORT_UNITS[m.unit][0]}": m.values["asynchronous"] * REPORT_UNITS[m.unit][1]
+            f"{m.name}_{REPORT_UNITS[m.unit]}": in_unit(m.values["asynchronous"], REPORT_UNITS[m.unit])
             for m in axis_motions(declared, radial, axial, face)}
     return ErrorMotionResult(source, found["speed_rpm"], motions, found)
 
 
-REPORT_UNITS = {"m": ("nm", 1e9), "rad": ("urad", 1e6)}  # error_motion.json's units
+REPORT_UNITS = {"m": "nm", "rad": "urad"}  # error_motion.json's units
 ESTIMATED = "estimated from the record's fundamental"
 # The fundamental is sought within this share of the declared speed: a spindle's speed
 # servo holds it far closer (the Optoform's to 1e-5), a record's 1× resolution is 1/T.
@@ -240,7 +241,7 @@ def spindle_angle(signals) -> tuple[np.ndarray, dict]:
     if "angle" in by_kind:
         angle = np.unwrap(signals.data[by_kind["angle"]])
         angle = angle - angle[0]
-        speed = float(np.polyfit(t, angle, 1)[0]) * 60 / (2 * math.pi)
+        speed = rad_per_s_to_rpm(float(np.polyfit(t, angle, 1)[0]))
         return np.abs(angle), {"source": f"encoder channel {by_kind['angle']!r}", "speed_rpm": abs(speed),
                                "declared_speed_rpm": declared}
     if "once_per_revolution" in by_kind:
@@ -251,9 +252,9 @@ def spindle_angle(signals) -> tuple[np.ndarray, dict]:
              "relative_speed_error": (declared - speed) / speed}
     if abs(speed - declared) <= CONSISTENT_SIGMAS * std:
         # the record agrees with its declared speed: nothing to correct
-        return 2 * math.pi * declared / 60 * t, {**found, "source": "declared (the record's fundamental agrees)",
+        return rpm_to_rad_per_s(declared) * t, {**found, "source": "declared (the record's fundamental agrees)",
                                                   "speed_rpm": declared, "estimated_speed_rpm": speed}
-    return 2 * math.pi * speed / 60 * t, {**found, "source": ESTIMATED}
+    return rpm_to_rad_per_s(speed) * t, {**found, "source": ESTIMATED}
 
 
 def _from_trigger(t: np.ndarray, pulse: np.ndarray, name: str, declared: float) -> tuple[np.ndarray, dict]:
@@ -287,7 +288,7 @@ def fundamental_speed(t: np.ndarray, signals: list[np.ndarray], declared_rpm: fl
     (the asynchronous motion and the noise)."""
     from scipy.optimize import minimize_scalar
 
-    omega0 = 2 * math.pi * declared_rpm / 60
+    omega0 = rpm_to_rad_per_s(declared_rpm)
     steps = int(2 * SPEED_SEARCH * omega0 * t[-1] / (2 * math.pi) * GRID_PER_RESOLUTION) + 3
     grid = omega0 * (1 + np.linspace(-SPEED_SEARCH, SPEED_SEARCH, steps))
     harmonics = np.arange(1, HARMONICS + 1)
@@ -324,5 +325,5 @@ def fundamental_speed(t: np.ndarray, signals: list[np.ndarray], declared_rpm: fl
     residual = columns @ coef - y
     cov = (residual @ residual / max(len(t) - jac.shape[1], 1)
            * np.linalg.pinv((jac / scale).T @ (jac / scale)) / np.outer(scale, scale))
-    to_rpm = 60 / (2 * math.pi)
+    to_rpm = rad_per_s_to_rpm(1.0)
     return float(w * to_rpm), float(math.sqrt(max(cov[0, 0], 0.0)) * to_rpm)

@@ -28,6 +28,7 @@ import numpy as np
 from twin.core.errors import CaseError
 from twin.core.rendering import figure_png
 from twin.core.results import Result
+from twin.core.units import in_unit, to_si
 from twin.engines.exact import RotorMode, exact_rotor, rotor_modes
 from twin.engines.pencil import free_response, pencil_poles
 from twin.model.case import Case, nice_floor
@@ -65,7 +66,7 @@ def site(case: Case, where: str = "tool", direction: str | None = None) -> tuple
         _, position = owner(case).tool_site()
         point = np.array(position) - np.array([0.0, 0.0, s.com_axial_offset])
     else:
-        point = np.array([0.0, 0.0, height * 1e-3])
+        point = np.array([0.0, 0.0, to_si(height, "mm")])
     return point, np.array(AXES[axis])
 
 
@@ -165,8 +166,8 @@ class FRFResult(Result):
         rows = [("case", self.case_name), ("site", self.site)]
         for c in self.curves:
             peak = int(np.argmax(np.abs(c["exact"])))
-            rows.append((f"{c['speed_rpm']:g} rpm", f"static {c['static_compliance_m_per_N'] * 1e9:.4g} nm/N, "
-                         f"peak {abs(c['exact'][peak]) * 1e9:.4g} nm/N at {c['frequency_Hz'][peak]:.2f} Hz"))
+            rows.append((f"{c['speed_rpm']:g} rpm", f"static {in_unit(c['static_compliance_m_per_N'], 'nm_per_N'):.4g} nm/N, "
+                         f"peak {in_unit(abs(c['exact'][peak]), 'nm_per_N'):.4g} nm/N at {c['frequency_Hz'][peak]:.2f} Hz"))
         return rows
 
 

@@ -34,7 +34,7 @@ from scipy.optimize import least_squares
 from twin.core.errors import CaseError, RecordError
 from twin.core.io import strict_json
 from twin.core.results import Result, rows_dataframe
-from twin.core.units import rpm_to_rad_per_s
+from twin.core.units import rpm_to_Hz, rpm_to_rad_per_s
 from twin.engines.exact import classify_modes, exact_rotor
 from twin.engines.pencil import matrix_pencil
 from twin.model.case import Case
@@ -297,7 +297,7 @@ def identify_surface(surface, feed_per_rev: float, speed_rpm: float) -> dict:
     from surface.metrology.spectra import contact_bottoms
 
     heights = contact_bottoms(surface, feed_per_rev)
-    srf = speed_rpm / 60
+    srf = rpm_to_Hz(speed_rpm)
     if len(heights) < 12:
         raise CaseError(f"surface: {len(heights)} contacts along the feed; the surface route needs >= 12")
     found, backwards = _surface_aliases(heights, srf)
@@ -343,7 +343,7 @@ def unalias(surfaces: list[dict], model_Hz, window: float = PLAUSIBLE) -> list[d
     model = {s["speed_rpm"]: model_Hz(s["speed_rpm"]) for s in surfaces}
 
     def candidates(alias: dict, speed: float):
-        srf = speed / 60
+        srf = rpm_to_Hz(speed)
         for name, mode in model[speed].items():
             for n in range(math.floor(mode * (1 - window) / srf), math.ceil(mode * (1 + window) / srf) + 1):
                 for f in (n * srf + alias["frequency_Hz"], n * srf - alias["frequency_Hz"]):
@@ -385,7 +385,7 @@ def third_speed_rpm(candidates_Hz: list[list[float]], speeds_rpm: list[float], c
     image), beyond the 2/T a record of `contacts` resolves, is largest."""
     rpm = np.arange(math.floor(0.9 * min(speeds_rpm)), math.ceil(1.1 * max(speeds_rpm)) + 1, dtype=float)
     rpm = rpm[~np.isin(rpm, speeds_rpm)]
-    srf = rpm[:, None] / 60
+    srf = rpm_to_Hz(rpm[:, None])
     worst = np.full(len(rpm), np.inf)
     for candidates in candidates_Hz:
         c = np.asarray(candidates)[None, :]

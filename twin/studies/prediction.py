@@ -24,7 +24,7 @@ from surface.generate import heightmap, patch_case
 from surface.metrology.metrics import roughness_nm
 from surface.raster import contact_times, contact_vibration, layout, patch_contacts, raster_surface
 from twin.core.results import Result
-from twin.core.units import DOF, DOF_TABLE
+from twin.core.units import DOF, DOF_TABLE, in_unit, to_si
 from twin.engines import thesis
 from twin.engines.exact import exact_rotor
 from twin.engines.linear import LinearRotor
@@ -255,8 +255,8 @@ def _turning_prediction(case: Case, engine: Engine, patch: Patch):
     surface = heightmap(cut, traj, patch)
     normal = traj.tool_tip_wp_m[:, 2:3] - np.median(traj.tool_tip_wp_m[:, 2])
     radius = owner(cut).contact_point(traj.t_s)[:, 1]  # the tool's, feeding inward
-    inside = np.abs(radius - patch.radius_mm * 1e-3) <= patch.feed_mm * 5e-4
-    when = float(np.interp(-patch.radius_mm * 1e-3, -radius, traj.t_s))
+    inside = np.abs(radius - to_si(patch.radius_mm, "mm")) <= to_si(patch.feed_mm, "mm") / 2
+    when = float(np.interp(-to_si(patch.radius_mm, "mm"), -radius, traj.t_s))
     return roughness_nm(surface), traj.dofs - np.median(traj.dofs, axis=0), normal, normal[inside, 0], when
 
 
@@ -317,8 +317,8 @@ def predict(case: Case, engine: Engine = "exact", speed_rpm: float | None = None
                                              engine, patch)[0]["St_nm"])
     return Prediction(speed_rpm=point.process.speed_rpm, depth_um=point.process.depth_um, engine=engine,
                       start=point.simulation.start, roughness=roughness, vibration_at_contact=peaks,
-                      normal_at_contact_nm=float(np.abs(normal[:, 0]).max() * 1e9), patch=patch.name,
-                      patch_time_s=when, normal_at_patch_nm={"mean": float(at_patch.mean() * 1e9),
-                                                             "min": float(at_patch.min() * 1e9),
-                                                             "max": float(at_patch.max() * 1e9)},
+                      normal_at_contact_nm=float(in_unit(np.abs(normal[:, 0]).max(), "nm")), patch=patch.name,
+                      patch_time_s=when, normal_at_patch_nm={"mean": float(in_unit(at_patch.mean(), "nm")),
+                                                             "min": float(in_unit(at_patch.min(), "nm")),
+                                                             "max": float(in_unit(at_patch.max(), "nm"))},
                       steady_St_nm=steady)

@@ -14,6 +14,7 @@ import numpy as np
 
 from surface.generate import patch_case
 from twin.core.errors import CaseError, OutputError
+from twin.core.units import to_si
 from twin.model.case import Case
 from twin.model.forces import recorded_force
 from twin.model.line_cycle import line_plan
@@ -50,8 +51,8 @@ class RunPlan:
 
 
 def _grid_points(case: Case) -> int:
-    spacing = case.surface.spacing_um * 1e-3
-    return sum((math.floor(p.feed_mm / spacing) + 1) * (math.floor(p.cross_mm / spacing) + 1)
+    spacing = to_si(case.surface.spacing_um, "um")
+    return sum((math.floor(to_si(p.feed_mm, "mm") / spacing) + 1) * (math.floor(to_si(p.cross_mm, "mm") / spacing) + 1)
                for p in case.surface.patches)
 
 
