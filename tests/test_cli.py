@@ -116,3 +116,24 @@ def test_a_twin_run_with_its_surfaces_never_loads_the_compiler(tmp_path):
     found = subprocess.run([sys.executable, "-c", script, str(tmp_path / "run")], capture_output=True, text=True,
                            check=True)
     assert found.stdout.strip() == "[]", found.stdout
+
+
+def test_a_phase_bar_names_the_phase_running_not_the_one_just_done():
+    from twin.cli.common import phase_progress
+
+    class Bar:
+        def __init__(self):
+            self.shown, self.count = [], 0
+
+        def set_postfix_str(self, text):
+            self.shown.append((self.count, text))
+
+        def update(self, n):
+            self.count += n
+
+    bar = Bar()
+    done = phase_progress(bar, ("modes", "histories"), "writing")
+    assert bar.shown == [(0, "modes")]  # at once, before any phase completes
+    done("modes")
+    done("histories")
+    assert bar.shown == [(0, "modes"), (1, "histories"), (2, "writing")]

@@ -1,6 +1,7 @@
 """The MJCF twin: committed presets are current, load in plain MuJoCo, and carry the
 bearing stiffness and damping the case asks for (measured on the compiled model)."""
 
+import math
 from pathlib import Path
 
 import mujoco
@@ -145,3 +146,71 @@ def test_plain_mujoco_shows_the_rotor_spinning_and_framed(preset, tmp_path):
     for camera in (None, "spindle"):
         share, centre = _rotor_in_frame(model, data, camera)
         assert 0.03 < share < 0.8 and np.abs(centre).max() < 0.5, (camera, share, centre)
+
+
+def _geoms_at_rest(case) -> dict[str, tuple[str, np.ndarray, np.ndarray]]:
+    """name -> (shape, half extents, centre) of every visual geom of the compiled file,
+    in the rotor frame at rest (the rotor body's frame sits on the CoM offset)."""
+    model = mujoco.MjModel.from_xml_string(to_xml(case))
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)  # qpos0: the rotor at rest, its frame on the world's
+    found = {}
+    for g in range(model.ngeom):
+        kind, size = model.geom_type[g], model.geom_size[g]
+        half = (np.full(3, size[0]) if kind == mujoco.mjtGeom.mjGEOM_SPHERE else
+                np.array([size[0], size[0], size[1]]) if kind == mujoco.mjtGeom.mjGEOM_CYLINDER else size.copy())
+        found[model.geom(g).name] = (int(kind), half, data.geom_xpos[g].copy())
+    return found
+
+
+def _span(geom, axis: int) -> tuple[float, float]:
+    _, half, centre = geom
+    return centre[axis] - half[axis], centre[axis] + half[axis]
+
+
+GAP_M = 1e-4  # the issue's bound on a gap or overlap between parts that touch
+
+
+def test_the_turning_machine_is_drawn_to_the_cases_dimensions():
+    """UPDT: the shaft ends at the nose, the chuck sits on it, the workpiece on the chuck
+    with its face on the tool tip, d2 from the CoM; the tool tip d1 from the axis."""
+    case = load_case("updt")
+    geoms = _geoms_at_rest(case)
+    model = build_model(case)
+    d1, d2, z_c = case.process.tool_radius, case.process.d2, case.spindle.com_axial_offset
+    tip = model.site("tool_tip").pos
+    assert math.hypot(tip[0], tip[1]) == pytest.approx(d1, abs=1e-9) and tip[2] - z_c == pytest.approx(d2, abs=1e-9)
+    shaft, chuck, workpiece = (_span(geoms[n], 2) for n in ("shaft", "chuck", "workpiece"))
+    assert abs(chuck[0] - shaft[1]) <= GAP_M and abs(workpiece[0] - chuck[1]) <= GAP_M
+    assert abs(workpiece[1] - tip[2]) <= GAP_M  # the face under the tool
+    tool_lo = _span(geoms["tool_tip"], 2)[0]
+    assert abs(tool_lo - tip[2]) <= GAP_M  # the diamond touches the face, no deeper
+    assert _span(geoms["tool_shank"], 2)[1] == pytest.approx(_span(geoms["tool_post"], 2)[0], abs=GAP_M)
+    assert _span(geoms["tool_post"], 2)[1] == pytest.approx(_span(geoms["cross_slide"], 2)[0], abs=GAP_M)
+    # the workpiece reaches the tool radially; the housing stops short of the chuck
+    assert geoms["workpiece"][1][0] > d1 and _span(geoms["housing"], 2)[1] < chuck[0]
+    for name, plane in (("rear_journal", -(case.spindle.l1 + case.spindle.l2) / 2),
+                        ("front_journal", (case.spindle.l1 + case.spindle.l2) / 2)):
+        assert geoms[name][2][2] == pytest.approx(plane, abs=1e-12)  # the bearing planes
+
+
+def test_the_fly_cutter_rides_on_the_nose_and_meets_the_workpiece_at_the_swing_radius():
+    """UPRM: hub on the shaft's end, arm on the hub, tool on the arm, its tip at d1 in the
+    plane d2 from the CoM; the workpiece's surface d1 − d0 from the axis, on its slide."""
+    case = load_case("uprm")
+    geoms = _geoms_at_rest(case)
+    model = build_model(case)
+    p, z_c = case.process, case.spindle.com_axial_offset
+    tip = model.site("tool_tip").pos
+    assert math.hypot(tip[0], tip[1]) == pytest.approx(p.swing_radius, abs=1e-9)
+    assert tip[2] - z_c == pytest.approx(p.d2, abs=1e-9)
+    shaft, hub, arm = _span(geoms["shaft"], 2), _span(geoms["flycutter_hub"], 2), _span(geoms["flycutter_arm"], 2)
+    assert abs(hub[0] - shaft[1]) <= GAP_M and abs(arm[0] - hub[1]) <= GAP_M  # attached, no gap
+    tool_x = _span(geoms["flycutter_tool"], 0)
+    assert abs(tool_x[0] - _span(geoms["flycutter_arm"], 0)[1]) <= GAP_M
+    assert abs(_span(geoms["flycutter_tip"], 0)[1] - p.swing_radius) <= GAP_M
+    surface = _span(geoms["workpiece"], 0)[1]
+    assert surface == pytest.approx(-(p.swing_radius - p.depth), abs=1e-9)
+    assert abs(_span(geoms["slide"], 0)[1] - _span(geoms["workpiece"], 0)[0]) <= GAP_M
+    # the shaft ends before the workpiece's axial span, so its radius (25 mm > d1) clears it
+    assert shaft[1] < _span(geoms["workpiece"], 2)[0]

@@ -50,24 +50,70 @@ def test_the_readme_table_names_every_file_the_main_job_writes(main_job):
 
 def test_recording_holds_every_entity_over_the_simulated_interval(main_job):
     summary = json.loads((main_job / "summary.json").read_text())
-    spans, static = {}, set()
+    spans, static, timelines = {}, set(), set()
     for chunk in RrdReader(main_job / "recording.rrd").stream():
         batch = chunk.to_record_batch()
+        timelines |= set(chunk.timeline_names)
         if "sim_time" in batch.schema.names:
             times = batch.column("sim_time").cast("int64").to_numpy() / 1e9
             lo, hi = spans.get(chunk.entity_path, (float("inf"), float("-inf")))
             spans[chunk.entity_path] = (min(lo, times.min()), max(hi, times.max()))
         else:
             static.add(chunk.entity_path)
-    timed = ["/dof/radial_x_nm", "/dof/radial_y_nm", "/dof/axial_nm", "/dof/tilt_alpha_urad",
-             "/dof/tilt_beta_urad", "/spin/rate_rpm", "/force/Fx_N", "/force/Fz_N", "/rotor",
-             "/orbit/centre_nm", "/orbit/tilt_urad"]
+    assert {"sim_time", "revolution"} <= timelines
+    timed = ["/dof/translation/radial_x_nm", "/dof/translation/radial_y_nm", "/dof/translation/axial_nm",
+             "/dof/tilt/tilt_alpha_urad", "/dof/tilt/tilt_beta_urad", "/spin/rate_rpm", "/force/Fx_N", "/force/Fz_N",
+             "/machine/rotor", "/orbit/centre_nm", "/orbit/tilt_urad"]
     for entity in timed:
         lo, hi = spans[entity]
         assert lo == 0.0 and hi == pytest.approx(summary["duration_s"], abs=2e-4), entity
-    for entity in ("/rotor/geometry/shaft", "/rotor/geometry/workpiece", "/workpiece/tool_tip_um",
-                   "/surface/r3mm/mesh_um_x1000", "/surface/r3mm/height_nm", "/surface/centre/height_nm"):
+    for entity in ("/machine/rotor/shaft", "/machine/rotor/workpiece", "/machine/frame/housing", "/machine/frame/tool_tip",
+                   "/machine/magnification", "/workpiece/tool_tip_um", "/surface/r3mm/mesh/um_x1000",
+                   "/surface/r3mm/height_nm", "/surface/centre/height_nm"):
         assert entity in static, entity
+
+
+def _series_of(path: Path, entity: str) -> tuple[np.ndarray, np.ndarray]:
+    """(sim_time in s, values) of a scalar entity, read back through the pinned SDK."""
+    times, values = [], []
+    for chunk in RrdReader(path).stream():
+        if chunk.entity_path == entity:
+            batch = chunk.to_record_batch()
+            column = next(n for n in batch.schema.names if n.endswith(":scalars"))
+            times.append(batch.column("sim_time").cast("int64").to_numpy())
+            values.append(np.concatenate(batch.column(column).to_pylist()))
+    return np.concatenate(times) / 1e9, np.concatenate(values)
+
+
+def test_the_recording_reads_back_with_its_layout_and_the_trajectorys_own_bits(main_job):
+    """Through rerun.chunk.RrdReader: the run's recording with its blueprint beside it, the
+    application id every run shares, and the radial x series equal, bit for bit, to
+    trajectory.npz's position_m[:, 0] in nm."""
+    reader = RrdReader(main_job / "recording.rrd")
+    (recording,), (layout,) = reader.recordings(), reader.blueprints()
+    assert recording.application_id == layout.application_id == "spindle_twin"
+    assert recording.recording_id == main_job.name  # the run's own name
+    chunks = list(reader.stream(store=layout))
+    views = {c.entity_path for c in chunks if c.entity_path.startswith("/view/") and c.entity_path.count("/") == 2}
+    # machine, 2 orbits, 4 series, the tool path, and per patch its height image and mesh
+    assert len(views) == 8 + 2 * 2
+    names = " ".join(str(c.to_record_batch().to_pydict()) for c in chunks)
+    assert "machine (mm), vibration × 100000" in names and "rotor-centre orbit (nm)" in names
+    t, radial_x = _series_of(main_job / "recording.rrd", "/dof/translation/radial_x_nm")
+    trajectory = np.load(main_job / "trajectory.npz")
+    assert np.array_equal(radial_x, trajectory["position_m"][:, 0] * 1e9)
+    assert np.array_equal(t, np.round(trajectory["t_s"] * 1e9) / 1e9)
+
+
+def test_two_runs_of_one_case_are_two_recordings(tmp_path):
+    ids = []
+    for name in ("first", "second"):
+        result = CliRunner().invoke(main, ["run", "updt", "--duration", "0.002", "--no-surface", "--quiet",
+                                           "--out", str(tmp_path / name)], catch_exceptions=False)
+        assert result.exit_code == 0, result.output
+        (recording,) = RrdReader(tmp_path / name / "recording.rrd").recordings()
+        ids.append(recording.recording_id)
+    assert ids[0] != ids[1]
 
 
 def test_report_embeds_every_image_and_the_summary_frequencies(main_job):
@@ -109,38 +155,77 @@ def test_view_without_a_display_says_to_use_the_web_viewer(tmp_path, monkeypatch
     assert result.exit_code == 2 and "--web" in result.output and "DISPLAY" in result.output
 
 
-def test_view_web_serves_the_viewer_on_localhost(tmp_path):
+def _free_port_pair() -> int:
+    import socket
+
+    while True:
+        with socket.socket() as probe:
+            probe.bind(("127.0.0.1", 0))
+            port = probe.getsockname()[1]
+        if port < 65534 and _port_free(port + 1):  # its data port is the next one
+            return port
+
+
+def _port_free(port: int) -> bool:
+    import socket
+
+    with socket.socket() as probe:
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def test_view_web_prints_the_recordings_address_and_sigterm_stops_every_server(tmp_path):
     """`view --web` started as a user would (the interpreter's own rerun, no activated
-    venv), the page fetched from 127.0.0.1, then stopped."""
+    venv) on two runs: the URL it prints names the data server that holds them (the bare
+    port is Rerun's welcome page), the page and the data server answer on 127.0.0.1, and
+    a SIGTERM to the command alone (not its group) leaves no viewer process and both ports
+    free."""
     import os
     import signal
     import socket
-    import subprocess
     import sys
     import time
+    import urllib.parse
     import urllib.request
 
-    _tiny_recording(tmp_path)
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        port = min(probe.getsockname()[1], 65533)  # its data port is the next one
+    for run in ("a", "b"):
+        (tmp_path / run).mkdir()
+        _tiny_recording(tmp_path / run)
+    port = _free_port_pair()
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     env["PATH"] = "/usr/bin:/bin"  # not the venv's bin: the viewer is found next to the interpreter
-    server = subprocess.Popen([sys.executable, "-m", "twin.cli", "view", str(tmp_path), "--web", "--port", str(port)],
-                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    server = subprocess.Popen([sys.executable, "-m", "twin.cli", "view", str(tmp_path / "a"), str(tmp_path / "b"),
+                               "--web", "--port", str(port)],
+                              env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
+        line = server.stderr.readline()
+        url = re.search(r"open (\S+)", line).group(1)
+        data = urllib.parse.parse_qs(urllib.parse.urlparse(url).query)["url"][0]
+        assert data == f"rerun+http://127.0.0.1:{port + 1}/relay", line
         page = ""
         for _ in range(60):
             try:
-                page = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=1).read().decode()
+                page = urllib.request.urlopen(url, timeout=1).read().decode()
                 break
             except OSError:
                 time.sleep(0.25)
         assert "<html" in page.lower() and "rerun" in page.lower()
+        with socket.create_connection(("127.0.0.1", port + 1), timeout=5):
+            pass  # the data server the URL names is listening
+        viewers = subprocess.run(["pgrep", "-f", "--", f"--web-viewer-port {port}"], capture_output=True, text=True)
+        assert viewers.stdout.split(), "no viewer process to stop"
     finally:
-        # the whole group, as Ctrl-C in a terminal stops the viewer with the command
-        os.killpg(server.pid, signal.SIGTERM)
-        server.wait(timeout=10)
+        server.send_signal(signal.SIGTERM)
+        server.wait(timeout=20)
+    assert server.returncode == 0, server.stderr.read()
+    left = subprocess.run(["pgrep", "-f", "--", f"--web-viewer-port {port}"], capture_output=True, text=True)
+    assert not left.stdout.split(), f"viewer processes left: {left.stdout}"
+    for taken in (port, port + 1):  # nothing listens there any more (the fetch's own TIME_WAIT aside)
+        with pytest.raises(ConnectionRefusedError):
+            socket.create_connection(("127.0.0.1", taken), timeout=5).close()
 
 
 def test_run_report_is_self_contained_headline_first(main_job, tmp_path):
@@ -220,8 +305,13 @@ def test_the_printed_run_time_is_what_the_user_waited(tmp_path):
                            str(tmp_path / "r")], capture_output=True, text=True, timeout=120)
     waited = time.perf_counter() - began
     printed = float(re.search(r" in ([\d.]+) s;", done.stdout).group(1))
-    simulated = json.loads((tmp_path / "r" / "summary.json").read_text())["wall_time_s"]
-    assert simulated < printed <= waited + 0.05  # the message rounds to 0.01 s
+    summary = json.loads((tmp_path / "r" / "summary.json").read_text())
+    assert summary["wall_time_s"] < printed <= waited + 0.05  # the message rounds to 0.01 s
+    # the real-time factor is the engine's own: the simulated time over the case's simulation
+    assert summary["simulation_wall_time_s"] < summary["wall_time_s"]
+    assert summary["real_time_factor"] == summary["duration_s"] / summary["simulation_wall_time_s"]
+    report = (tmp_path / "r" / "report.md").read_text()
+    assert "engine's wall time" in report and "surfaces included" not in report and "cuts" not in report
 
 
 def test_compressed_trajectory_reads_back_the_same_arrays(tmp_path):

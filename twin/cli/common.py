@@ -172,6 +172,20 @@ def progress(total: int, quiet: bool, **options):
     return tqdm(total=total, disable=quiet, file=sys.stderr, **options)
 
 
+def phase_progress(bar, phases: tuple[str, ...], then: str):
+    """The on_phase of a study that reports each of its phases as it completes: the bar
+    advances one phase and names the phase now running (the first one at once, `then`
+    after the last)."""
+    upcoming = iter([*phases[1:], then])
+    bar.set_postfix_str(phases[0])
+
+    def done(_finished: str) -> None:
+        bar.update(1)
+        bar.set_postfix_str(next(upcoming, then))
+
+    return done
+
+
 SET_HELP = "Override a case field: section.key=value, or section.table.key=value (repeatable)."
 
 

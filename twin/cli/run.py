@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from twin.cli.common import (EXIT_BAD_INPUT, EXIT_CHECK_FAILED, EXIT_VIEWER, SET_HELP, fail, load_case_options, main,
-                             out_path, progress, report_done, reporting, waited_s, warn)
+                             out_path, phase_progress, progress, report_done, reporting, waited_s, warn)
 from twin.core.io import OutputFolder
 
 CHECK_DIGITS = 12  # what a derived SI parameter carries of its inputs (3-6 figures) with room
@@ -58,7 +58,7 @@ def run(case_name, out_dir, duration_s, dt_s, start, method, assignments, no_sur
     with OutputFolder(out_dir) as folder:
         with progress(plan.steps, quiet, unit="step", desc=case.name) as bar:
             result = run_job(case, with_surfaces, not no_rrd, on_chunk=bar.update, plan=plan,
-                             on_phase=bar.set_postfix_str, compress=compress)
+                             on_phase=bar.set_postfix_str, compress=compress, run_name=out_dir.name)
             bar.set_postfix_str("writing")
             folder.commit(result.files())
     if as_json:
@@ -91,8 +91,7 @@ def validate(case_name, out_dir, assignments, quiet, as_json) -> None:
     out_dir = out_path(out_dir, f"{case.name}-validate")
     with OutputFolder(out_dir) as folder:
         with progress(len(VALIDATION_PHASES) + 1, quiet, unit="phase", desc="validate") as bar:
-            result = run_validation(case, on_phase=lambda name: (bar.set_postfix_str(name), bar.update(1)))
-            bar.set_postfix_str("report and figures")
+            result = run_validation(case, on_phase=phase_progress(bar, VALIDATION_PHASES, "report and figures"))
             folder.commit(result.files())
             bar.update(1)
     failed = [c.name for c in result.checks if not c.passed]
@@ -119,40 +118,40 @@ def bench(quick, out_dir, quiet, as_json) -> None:
 
     out_dir = out_path(out_dir, "bench")
     with OutputFolder(out_dir) as folder, progress(len(BENCH_PHASES), quiet, unit="phase", desc="bench") as bar:
-        result = run_bench(quick, on_phase=lambda name: (bar.set_postfix_str(name), bar.update(1)))
+        result = run_bench(quick, on_phase=phase_progress(bar, BENCH_PHASES, "writing"))
         folder.commit(result.files())
     click.echo(result.table(), err=as_json)
     report_done(f"wrote {out_dir}/bench.json", out_dir, "bench.json", as_json)
 
 
 @main.command()
-@click.argument("run_dir", type=click.Path(path_type=Path))
+@click.argument("run_dirs", metavar="RUN_DIR...", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--web", is_flag=True, help="Serve the web viewer on localhost instead of opening a window.")
 @click.option("--port", type=click.IntRange(1024, 65534), default=9090, show_default=True,
               help="With --web: the web viewer's HTTP port (its data port is the next one).")
-def view(run_dir, web, port) -> None:
-    """Open RUN_DIR/recording.rrd in the Rerun viewer (a window, or with --web a browser tab).
+def view(run_dirs, web, port) -> None:
+    """Open each RUN_DIR/recording.rrd in the Rerun viewer (a window, or with --web a
+    browser tab), side by side: each run is a recording of its own, with its layout.
 
     \b
     Examples:
       spindle-twin view runs/updt-20261214T120000
-      spindle-twin view runs/updt-20261214T120000 --web      (then open http://127.0.0.1:9090)
+      spindle-twin view runs/u3000 runs/u5000 --web      (then open the URL it prints)
     """
-    import subprocess
-
-    recording = Path(run_dir) / "recording.rrd"
-    if not recording.is_file():
-        fail(f"RUN_DIR {str(run_dir)!r}: no recording.rrd there (was the run made with --no-rrd?)",
-              EXIT_BAD_INPUT)
+    recordings = [Path(run_dir) / "recording.rrd" for run_dir in run_dirs]
+    for run_dir, recording in zip(run_dirs, recordings):
+        if not recording.is_file():
+            fail(f"RUN_DIR {str(run_dir)!r}: no recording.rrd there (was the run made with --no-rrd?)",
+                 EXIT_BAD_INPUT)
     if not web and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and sys.platform == "linux":
         fail("no display here (neither DISPLAY nor WAYLAND_DISPLAY is set): use `spindle-twin view RUN_DIR --web` "
-              "and open http://127.0.0.1:9090 in a browser (over ssh: ssh -L 9090:127.0.0.1:9090 -L 9091:127.0.0.1:9091)",
+              "and open the URL it prints in a browser (over ssh: ssh -L 9090:127.0.0.1:9090 -L 9091:127.0.0.1:9091)",
               EXIT_BAD_INPUT)
     viewer = _rerun_viewer()
     if viewer is None:
         fail(f"no Rerun viewer next to {sys.executable} or on PATH; open {recording} in one "
               "(pip install rerun-sdk provides `rerun`)", EXIT_BAD_INPUT)
-    command = [viewer, str(recording)]
+    command = [viewer, *map(str, recordings)]
     if web:
         for taken in (port, port + 1):
             if not _port_free(taken):
@@ -160,10 +159,50 @@ def view(run_dir, web, port) -> None:
                       "choose another --port in 1024..65534", EXIT_BAD_INPUT)
         # Bound to localhost: a recording is not for the whole network.
         command += ["--web-viewer", "--bind", "127.0.0.1", "--web-viewer-port", str(port), "--port", str(port + 1)]
-        click.echo(f"serving {recording} at http://127.0.0.1:{port} (Ctrl-C stops)", err=True)
-    code = subprocess.call(command)
-    if code not in (0, -2, 130):  # Ctrl-C ends a served viewer
+        click.echo(f"serving {', '.join(map(str, recordings))}: open {web_viewer_url(port)} (Ctrl-C stops)", err=True)
+    code = run_until_signalled(command)
+    if code not in (0, -2, -15, 130, 143):  # Ctrl-C or SIGTERM ends a served viewer
         fail(f"the Rerun viewer stopped with exit status {code}", EXIT_VIEWER)
+
+
+def web_viewer_url(port: int) -> str:
+    """The address that opens the served recordings (the bare port shows Rerun's welcome
+    page): the web viewer, told where its data server relays them."""
+    from urllib.parse import quote
+
+    return f"http://127.0.0.1:{port}/?url={quote(f'rerun+http://127.0.0.1:{port + 1}/relay', safe='')}"
+
+
+def run_until_signalled(command: list[str]) -> int:
+    """Run the viewer in a process group of its own and, on SIGINT or SIGTERM, stop that
+    whole group (the viewer, its web and data servers), so that no server is left
+    holding the ports; the viewer's exit status."""
+    import signal
+    import subprocess
+
+    child = subprocess.Popen(command, start_new_session=True)
+
+    def stop(signum, _frame):
+        try:
+            os.killpg(child.pid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+
+    previous = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        try:
+            return child.wait()
+        finally:
+            if child.poll() is None:  # an error here, not a signal: the viewer goes with us
+                stop(None, None)
+            try:
+                child.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                os.killpg(child.pid, signal.SIGKILL)
+                child.wait()
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def _port_free(port: int) -> bool:

@@ -37,6 +37,10 @@ SPIN_SITE = "spin_axis"
 MOTOR = "spindle_motor"
 
 _TENDON = (0.9, 0.3, 0.2, 0.35)
+# The bearing tendons run 1 m out to their anchors: drawn, they would frame a metre-wide
+# scene around a 0.2 m spindle. The air films they stand for are drawn as geoms (journals,
+# thrust faces); the tendons sit in a group a viewer hides by default (MuJoCo shows 0-2).
+TENDON_GROUP = 3
 
 
 @dataclass(frozen=True)
@@ -157,7 +161,7 @@ def build_spec(case: Case, presentation: bool = True) -> mujoco.MjSpec:
         world.add_site(name=f"{bearing.name}_anchor", pos=list(point - ANCHOR_ARM_M * np.array(bearing.direction)))
         tendon = spec.add_tendon(name=bearing.name, stiffness=[bearing.stiffness, 0.0, 0.0],
                                  damping=[bearing.damping, 0.0, 0.0], springlength=[ANCHOR_ARM_M, ANCHOR_ARM_M],
-                                 width=0.0005, rgba=list(_TENDON))
+                                 width=0.0005, rgba=list(_TENDON), group=TENDON_GROUP)
         tendon.wrap_site(f"{bearing.name}_anchor")
         tendon.wrap_site(end)
 
@@ -175,24 +179,40 @@ def _presentation(spec: mujoco.MjSpec, case: Case) -> None:
     """What plain MuJoCo shows when the file is opened: the rotor spinning at the case speed
     (keyframe "at_speed": load it to start there), framed by the default and a named camera
     (not the 1 m tendon anchors, which would shrink it to a corner), and lit."""
-    s = case.spindle
-    span = s.l1 + s.l2 + 0.04 + 2 * max(s.radius, 0.01)
-    centre = [0.0, 0.0, s.com_axial_offset]
+    lo, hi = parts_bounds(case)
+    centre = list((lo + hi) / 2)
+    span = float(np.max(hi - lo))
     spec.stat.center = centre
     spec.stat.extent = span
     spec.visual.global_.azimuth, spec.visual.global_.elevation = 135.0, -20.0
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    spec.visual.global_.offwidth, spec.visual.global_.offheight = 1920, 1080  # offscreen renders for docs
     # The body frame (on the CoM) circles the axis at Ω.
     offset = com_offset(case)
     spec.add_key(name="at_speed", qpos=[*offset, 1.0, 0.0, 0.0, 0.0],
                  qvel=[*np.cross([0.0, 0.0, case.omega], offset), 0.0, 0.0, case.omega], ctrl=[case.omega])
     world = spec.worldbody
-    distance = 1.6 * span
-    world.add_camera(name="spindle", mode=mujoco.mjtCamLight.mjCAMLIGHT_TARGETBODY, targetbody=ROTOR_BODY,
-                     pos=[distance * 0.6, -distance * 0.6, centre[2] + distance * 0.45])
+    distance = 1.5 * span
+    # a three-quarter view from the machining side, the spin axis across the image
+    eye = np.array(centre) + distance * np.array([0.75, -0.45, 0.5])
+    forward = np.array(centre) - eye
+    right = np.cross(forward, [1.0, 0.0, 0.0])
+    up = np.cross(right, forward)
+    world.add_camera(name="spindle", pos=list(eye),
+                     xyaxes=[*(right / np.linalg.norm(right)), *(up / np.linalg.norm(up))])
     for k, position in enumerate(([span, -span, span], [-span, span, 0.5 * span])):
         world.add_light(name=f"light_{k}", pos=position, dir=[-p for p in position], diffuse=[0.7, 0.7, 0.7],
                         type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+
+
+def parts_bounds(case: Case) -> tuple[np.ndarray, np.ndarray]:
+    """The corners of the box holding every visual part (metres, the frame at rest)."""
+    corners = []
+    for part in (p for parts in owner(case).parts().values() for p in parts):
+        half = np.array(part.size[:1] * 3 if part.shape == "sphere" else
+                        (part.size[0], part.size[0], part.size[1]) if part.shape == "cylinder" else part.size)
+        corners += [np.array(part.pos) - half, np.array(part.pos) + half]
+    return np.min(corners, axis=0), np.max(corners, axis=0)
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,9 @@ from twin.model.kinematics import nominal_spin_angle, tool_tip
 from twin.model.sections import RasterMilling, Turning
 
 STEEL = (0.62, 0.64, 0.68, 1.0)
+HOUSING = (0.35, 0.42, 0.52, 0.28)  # see-through: the rotor and its air films show inside
+AIR_FILM = (0.95, 0.55, 0.15, 0.75)
+CAST_IRON = (0.30, 0.32, 0.36, 1.0)
 BRASS = (0.78, 0.62, 0.30, 1.0)
 ALUMINIUM = (0.83, 0.85, 0.88, 1.0)
 DIAMOND = (0.30, 0.75, 0.95, 1.0)
@@ -39,8 +42,20 @@ class Part:
     rgba: tuple[float, float, float, float]
 
 
+def _cylinder(name: str, radius: float, z0: float, z1: float, rgba) -> Part:
+    """A cylinder on the spin axis from z0 to z1."""
+    return Part(name, "cylinder", (radius, (z1 - z0) / 2), (0.0, 0.0, (z0 + z1) / 2), rgba)
+
+
+def _box(name: str, lo, hi, rgba) -> Part:
+    """An axis-aligned box between two corners."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    return Part(name, "box", tuple(((hi - lo) / 2).tolist()), tuple(((hi + lo) / 2).tolist()), rgba)
+
+
 class Process:
     kind: str
+    TIP = 2e-4  # the diamond tip's drawn radius: its sphere touches the cut at the tool site
     force_axes: np.ndarray  # (3, 3): unit force on the rotor per (main, thrust, feed) component
     normal_axis: int  # the workpiece-frame axis of the surface height
     intermittent: bool  # one contact per revolution (else cutting throughout)
@@ -67,12 +82,32 @@ class Process:
         raise NotImplementedError
 
     def parts(self) -> dict[str, list[Part]]:
-        """The visual solids of the twin: "rotor" (rotor frame) and "world"."""
+        """The visual solids of the twin, from the case's own dimensions: "rotor" (rotor
+        frame) and "world" (the same frame at rest). The spindle: a see-through housing with
+        the two journal air films at the bearing planes (±(l1+l2)/2 about the frame origin)
+        and the thrust film either side of the thrust disk behind the rear journal; the rotor
+        (shaft, thrust disk) reaching forward to the process's nose, where the process puts
+        its workpiece or fly-cutter."""
         s = self.case.spindle
-        half_span = (s.l1 + s.l2) / 2
-        rotor = [Part("shaft", "cylinder", (s.radius, half_span + 0.02), (0, 0, 0), STEEL),
-                 Part("thrust_disk", "cylinder", (2 * s.radius, 0.005), (0, 0, -half_span - 0.02), STEEL)]
-        return {"rotor": rotor + self.rotor_parts(), "world": self.world_parts()}
+        R, front = s.radius, (s.l1 + s.l2) / 2
+        nose = self.nose_z()
+        journal = min(0.15 * R, max(nose - front, 2e-4) / 2)  # half length, inside the housing
+        disk_half, film = 0.2 * R, 0.02 * R
+        disk_z = -front - journal - film - disk_half
+        rear = disk_z - disk_half
+        housing_front = min(front + journal + 0.02 * R, nose - 1e-4)
+        rotor = [_cylinder("shaft", R, rear, nose, STEEL),
+                 _cylinder("thrust_disk", 2 * R, disk_z - disk_half, disk_z + disk_half, STEEL)]
+        world = [_cylinder("housing", 2.5 * R, rear - film - 0.1 * R, housing_front, HOUSING),
+                 _cylinder("thrust_bearing_rear", 2.1 * R, rear - film, rear, AIR_FILM),
+                 _cylinder("thrust_bearing_front", 2.1 * R, disk_z + disk_half, disk_z + disk_half + film, AIR_FILM),
+                 *(_cylinder(f"{name}_journal", R + film, z - journal, z + journal, AIR_FILM)
+                   for name, z in (("rear", -front), ("front", front)))]
+        return {"rotor": rotor + self.rotor_parts(), "world": world + self.world_parts()}
+
+    def nose_z(self) -> float:
+        """Where the rotor's shaft ends at the front, rotor frame."""
+        raise NotImplementedError
 
     def rotor_parts(self) -> list[Part]:
         raise NotImplementedError
@@ -112,12 +147,33 @@ class TurningProcess(Process):
     def tool_site(self):
         return "world", (0.0, self.p.tool_radius, self.case.face_z)
 
+    def _stack(self) -> tuple[float, float]:
+        """(workpiece, chuck) thickness: the workpiece's face is the machining plane."""
+        return 0.12 * self.case.spindle.radius, 0.12 * self.case.spindle.radius
+
+    def nose_z(self):
+        workpiece, chuck = self._stack()
+        return self.case.face_z - workpiece - chuck
+
     def rotor_parts(self):
-        return [Part("workpiece", "cylinder", (max(1.5 * self.p.tool_radius, 0.01), 0.005), (0, 0, self.case.face_z - 0.005),
-                     ALUMINIUM)]
+        """The vacuum chuck on the nose and the workpiece on it, its face at d2 from the CoM."""
+        R, face = self.case.spindle.radius, self.case.face_z
+        workpiece, chuck = self._stack()
+        return [_cylinder("chuck", R, face - workpiece - chuck, face - workpiece, CAST_IRON),
+                _cylinder("workpiece", max(1.5 * self.p.tool_radius, 0.8 * R), face - workpiece, face, ALUMINIUM)]
 
     def world_parts(self):
-        return [Part("tool", "box", (0.001, 0.004, 0.004), (0, self.p.tool_radius + 0.0035, self.case.face_z + 0.003), DIAMOND)]
+        """The tool facing the workpiece: its tip on the face at d1 from the axis, the shank
+        along the axis away from the face, clamped in the tool post on the cross slide."""
+        d1, face, R = self.p.tool_radius, self.case.face_z, self.case.spindle.radius
+        shank, half = 0.6 * R, 0.06 * R
+        post = (0.5 * R, 0.5 * R, 0.4 * R)  # half sizes
+        post_z = face + shank + post[2]
+        return [Part("tool_tip", "sphere", (self.TIP,), (0, d1, face + self.TIP), DIAMOND),
+                _box("tool_shank", (-half, d1 - half, face + 2 * self.TIP), (half, d1 + half, face + shank), STEEL),
+                Part("tool_post", "box", post, (0, d1, post_z), CAST_IRON),
+                _box("cross_slide", (-0.8 * R, d1 - 2 * R, post_z + post[2]), (0.8 * R, d1 + 2 * R, post_z + post[2] + 0.2 * R),
+                     CAST_IRON)]
 
 
 class RasterProcess(Process):
@@ -158,14 +214,38 @@ class RasterProcess(Process):
     def tool_site(self):
         return "rotor", (self.p.swing_radius, 0.0, self.case.face_z)
 
+    def _sizes(self) -> tuple[float, float, float]:
+        """(arm half thickness, tool length, workpiece half height along the axis)."""
+        d1 = self.p.swing_radius
+        return 0.1 * d1, 0.12 * d1, 0.25 * d1
+
+    def nose_z(self):
+        arm, _, height = self._sizes()
+        # the shaft (radius R, possibly > d1) stops short of the workpiece's axial span
+        return self.case.face_z - height - arm
+
     def rotor_parts(self):
+        """The fly-cutter on the nose: a hub on the shaft's end, the arm across it in the
+        machining plane (d2 from the CoM) and the tool at its end, tip at the swing radius d1."""
         d1, z = self.p.swing_radius, self.case.face_z
-        return [Part("flycutter_arm", "box", (d1 / 2, 0.004, 0.004), (d1 / 2, 0, z), BRASS),
-                Part("flycutter_tool", "sphere", (0.0015,), (d1, 0, z), DIAMOND)]
+        arm, tool, _ = self._sizes()
+        return [_cylinder("flycutter_hub", 0.35 * d1, self.nose_z(), z - arm, BRASS),
+                _box("flycutter_arm", (-0.35 * d1, -arm, z - arm), (d1 - tool, arm, z + arm), BRASS),
+                _box("flycutter_tool", (d1 - tool, -0.3 * arm, z - 0.3 * arm), (d1 - self.TIP, 0.3 * arm, z + 0.3 * arm),
+                     STEEL),
+                Part("flycutter_tip", "sphere", (self.TIP,), (d1 - self.TIP, 0, z), DIAMOND)]
 
     def world_parts(self):
-        surface_x = -(self.p.swing_radius - self.p.depth)
-        return [Part("workpiece", "box", (0.01, 0.02, 0.02), (surface_x - 0.01, 0, self.case.face_z), ALUMINIUM)]
+        """The workpiece on its slide where the tool's swing meets it: its surface d1 − d0
+        from the axis, across the bottom of the swing."""
+        d1, z = self.p.swing_radius, self.case.face_z
+        _, _, height = self._sizes()
+        surface_x = -(d1 - self.p.depth)
+        thick = 0.3 * d1
+        return [_box("workpiece", (surface_x - thick, -1.5 * height, z - height), (surface_x, 1.5 * height, z + height),
+                     ALUMINIUM),
+                _box("slide", (surface_x - thick - 0.4 * d1, -4 * height, z - 2 * height),
+                     (surface_x - thick, 4 * height, z + 2 * height), CAST_IRON)]
 
     def extra_strategies(self):
         # τ ∝ arccos(1 − d0/d1) ≈ √(2 d0/d1): 0.64 d0 shortens every contact by 20 %.

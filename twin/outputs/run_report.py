@@ -73,8 +73,11 @@ def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surfac
     (motion: motion_figures of the run), the frequencies, and the whole case last."""
     blocks = [
         Paragraph(f"{case.description or case.name}. Simulated {summary['duration_s']:.4g} s at dt = "
-                  f"{summary['dt_s']:g} s ({summary['steps']} RK4 steps) in {summary['wall_time_s']:.2f} s "
-                  f"of wall time (real-time factor {summary['real_time_factor']:.3g}, surfaces included)."),
+                  f"{summary['dt_s']:g} s ({summary['steps']} RK4 steps) in {summary['simulation_wall_time_s']:.2f} s "
+                  f"of the engine's wall time (real-time factor {summary['real_time_factor']:.3g}); the whole run "
+                  f"took {summary['wall_time_s']:.2f} s"
+                  + (", the patches' cuts, the figures and the files included." if surfaces else
+                     ", the figures and the files included.")),
     ]
     if surfaces:
         blocks += [Heading("Roughness"),

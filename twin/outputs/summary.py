@@ -15,7 +15,9 @@ from twin.model.process import owner
 from twin.model.trajectory import Trajectory
 
 
-def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
+def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float, simulation_wall_time_s: float) -> dict:
+    """wall_time_s: the whole job so far; simulation_wall_time_s: the engine's run of the
+    case alone, which the real-time factor divides."""
     meta = trajectory.meta
     simulated = meta["steps"] * meta["dt_s"]
     forces = {"model": case.forces.model}
@@ -42,7 +44,8 @@ def run_summary(case: Case, trajectory: Trajectory, wall_time_s: float) -> dict:
         "dt_s": meta["dt_s"],
         "steps": meta["steps"],
         "wall_time_s": wall_time_s,
-        "real_time_factor": simulated / max(wall_time_s, 1e-12),
+        "simulation_wall_time_s": simulation_wall_time_s,
+        "real_time_factor": simulated / max(simulation_wall_time_s, 1e-12),
         "natural_frequencies_Hz": frequencies,
         "surface_patterns": patterns,
         "forces": forces,

@@ -147,10 +147,12 @@ def _cancelled_on_error(pool: ThreadPoolExecutor):
 
 def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             on_chunk: Callable[[int], None] | None = None, plan: RunPlan | None = None,
-            on_phase: Callable[[str], None] | None = None, compress: bool = False) -> RunResult:
+            on_phase: Callable[[str], None] | None = None, compress: bool = False,
+            run_name: str | None = None) -> RunResult:
     """on_chunk(steps) as the simulations advance (from several threads); on_phase(name) as
     each phase starts (the simulations, each patch's files, the report, the recording), for
-    progress; compress: trajectory.npz deflated."""
+    progress; compress: trajectory.npz deflated; run_name: the recording's id (the output
+    folder's name; default the case's)."""
     began = time.perf_counter()
     phase = on_phase or (lambda name: None)
     plan = plan or plan_run(case, with_surfaces)
@@ -169,7 +171,9 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
     phase("simulating the case and cutting the patches" if patches else "simulating the case")
     with ThreadPoolExecutor(max(1, min(os.cpu_count() or 1, len(patches)))) as pool, _cancelled_on_error(pool):
         cuts = {patch.name: pool.submit(cut, patch) for patch in patches}
+        simulation_began = time.perf_counter()
         trajectory = simulate(case, on_chunk=on_chunk)
+        simulation_s = time.perf_counter() - simulation_began
         from surface.metrology.export import png_bytes
         from surface.metrology.metrics import roughness_nm
         from twin.core.markup import report_files
@@ -192,8 +196,8 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             surfaces[patch.name], data_files, exaggeration[patch.name] = cuts[patch.name].result()
             files.update(data_files)
             files[f"surface_{patch.name}.png"] = pngs[patch.name]
-        recording = pool.submit(recording_bytes, case, trajectory, surfaces) if with_recording else None
-        summary = run_summary(case, trajectory, time.perf_counter() - began)
+        recording = pool.submit(recording_bytes, case, trajectory, surfaces, run_name) if with_recording else None
+        summary = run_summary(case, trajectory, time.perf_counter() - began, simulation_s)
         if surfaces:
             by_patch = {name: {"roughness": roughness_nm(s), "run": _patch_run(plan.patch_cases[name]),
                                "grid_points": int(s.z_m.size),
