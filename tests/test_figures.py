@@ -127,3 +127,18 @@ def test_a_plot_drawn_into_the_users_axes_draws_there_and_nowhere_else():
     best = twin.optimize(twin.Case.preset("uprm"), 4000.0, 4040.0, 20.0, confirm_with_twin=False)
     assert best.plot(ax=left) is fig and [len(line.get_xdata()) for line in left.lines][0] == 3
     assert fig.axes == [left, right]
+
+
+def test_error_motion_polar_plots_carry_a_radial_scale_in_nm_and_the_iso_values():
+    from twin.outputs.plots import error_motion_polar
+
+    phi = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    table = 2e-9 * np.cos(3 * phi)[None, :].repeat(4, axis=0)  # 4 nm peak to valley
+    values = {"total": 4e-9, "synchronous": 4e-9, "asynchronous": 0.0}
+    fig = error_motion_polar([("radial", table, values)], "a test")
+    ax = fig.axes[0]
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    assert labels == ["0 nm", "2 nm", "4 nm"]  # the range, from the base circle
+    assert ax.get_yticks()[-1] - ax.get_yticks()[0] == pytest.approx(4.0)  # labels at their radii
+    texts = [t.get_text() for t in ax.texts]
+    assert any("total 4 nm" in t and "asynchronous 0 nm" in t for t in texts)

@@ -208,7 +208,9 @@ def frf(curves: list[dict], title: str) -> "Figure":
 
 def error_motion_polar(motions: list[tuple[str, np.ndarray, dict]], title: str) -> "Figure":
     """Polar plots of (name, table (revolutions, samples) in m, values): every revolution in
-    grey and the synchronous average in red, on a base circle twice the motion's range."""
+    grey and the synchronous average in red, on a base circle twice the motion's range; the
+    radial scale is labelled in nm from the lowest point (the base circle), and the ISO 230-7
+    values are written in the plot."""
     cols = min(3, len(motions))
     rows = -(-len(motions) // cols)
     fig, axes = subplots(rows, cols, subplot_kw={"projection": "polar"}, figsize=(4.2 * cols, 4.4 * rows),
@@ -223,11 +225,18 @@ def error_motion_polar(motions: list[tuple[str, np.ndarray, dict]], title: str) 
             ax.plot(phi, base + np.append(row, row[0]) - nm.min(), color="0.6", lw=0.4)
         sync = nm.mean(axis=0)
         ax.plot(phi, base + np.append(sync, sync[0]) - nm.min(), color="C3", lw=1.4)
-        ax.set_title(f"{name}\ntotal {in_unit(values['total'], 'nm'):.3g} nm, sync {in_unit(values['synchronous'], 'nm'):.3g}, "
-                     f"async {in_unit(values['asynchronous'], 'nm'):.3g}", fontsize=8)
-        ax.set_yticklabels([])
+        ax.set_title(name, fontsize=8)
+        span = float(np.ptp(nm))
+        ticks = np.linspace(0.0, span, 3)
+        ax.set_rticks(base + ticks)
+        ax.set_yticklabels([f"{v:.3g} nm" for v in ticks], fontsize=6)
+        ax.set_rlim(0.0, base + 1.1 * span)
+        ax.set_rlabel_position(22.5)
+        ax.text(0.5, -0.12, f"ISO 230-7: total {in_unit(values['total'], 'nm'):.3g} nm, synchronous "
+                f"{in_unit(values['synchronous'], 'nm'):.3g} nm, asynchronous {in_unit(values['asynchronous'], 'nm'):.3g} nm",
+                transform=ax.transAxes, ha="center", va="top", fontsize=7)
     fig.suptitle(f"ISO 230-7 error motion polar plots, {title} (grey: each revolution, red: synchronous; "
-                 "base circle arbitrary)", fontsize=10)
+                 "radial scale from the base circle, 2× the range)", fontsize=10)
     fig.tight_layout()
     return fig
 
