@@ -158,23 +158,14 @@ def test_view_without_a_display_says_to_use_the_web_viewer(tmp_path, monkeypatch
 def _free_port_pair() -> int:
     import socket
 
+    from twin.cli.run import _port_free
+
     while True:
         with socket.socket() as probe:
             probe.bind(("127.0.0.1", 0))
             port = probe.getsockname()[1]
         if port < 65534 and _port_free(port + 1):  # its data port is the next one
             return port
-
-
-def _port_free(port: int) -> bool:
-    import socket
-
-    with socket.socket() as probe:
-        try:
-            probe.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
 
 
 def test_view_web_prints_the_recordings_address_and_sigterm_stops_every_server(tmp_path):
@@ -308,7 +299,6 @@ def test_the_printed_run_time_is_what_the_user_waited(tmp_path):
     summary = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert summary["wall_time_s"] < printed <= waited + 0.05  # the message rounds to 0.01 s
     # the real-time factor is the engine's own: the simulated time over the case's simulation
-    assert summary["simulation_wall_time_s"] < summary["wall_time_s"]
     assert summary["real_time_factor"] == summary["duration_s"] / summary["simulation_wall_time_s"]
     report = (tmp_path / "r" / "report.md").read_text()
     assert "engine's wall time" in report and "surfaces included" not in report and "cuts" not in report

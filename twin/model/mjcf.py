@@ -209,9 +209,7 @@ def parts_bounds(case: Case) -> tuple[np.ndarray, np.ndarray]:
     """The corners of the box holding every visual part (metres, the frame at rest)."""
     corners = []
     for part in (p for parts in owner(case).parts().values() for p in parts):
-        half = np.array(part.size[:1] * 3 if part.shape == "sphere" else
-                        (part.size[0], part.size[0], part.size[1]) if part.shape == "cylinder" else part.size)
-        corners += [np.array(part.pos) - half, np.array(part.pos) + half]
+        corners += [np.array(part.pos) - part.half_extents, np.array(part.pos) + part.half_extents]
     return np.min(corners, axis=0), np.max(corners, axis=0)
 
 

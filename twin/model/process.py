@@ -41,6 +41,15 @@ class Part:
     pos: tuple[float, float, float]
     rgba: tuple[float, float, float, float]
 
+    @property
+    def half_extents(self) -> np.ndarray:
+        """Half the size of the box that holds the solid, along x, y, z of its body."""
+        if self.shape == "sphere":
+            return np.full(3, self.size[0])
+        if self.shape == "cylinder":
+            return np.array([self.size[0], self.size[0], self.size[1]])
+        return np.array(self.size)
+
 
 def _cylinder(name: str, radius: float, z0: float, z1: float, rgba) -> Part:
     """A cylinder on the spin axis from z0 to z1."""
