@@ -1,4 +1,6 @@
-"""PNG output of the figures: drawn once and cropped, it matches matplotlib's own tight box."""
+"""Figure files: a PNG drawn once and cropped matches matplotlib's own tight box; SVG and
+PDF of the same figure have its size; every figure-writing command honours
+--figure-format and --dpi."""
 
 import io
 
@@ -6,7 +8,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from twin.core.rendering import figure_png, subplots
+from twin.core.rendering import FigureStyle, figure_bytes, figure_png, figure_style, subplots
+
+DPI = 110  # any resolution: the crop and savefig's tight box are compared at the same one
 
 
 def _ink_margins(png: bytes) -> tuple[tuple[int, int], list[int]]:
@@ -31,29 +35,104 @@ def _figure(layout=None, outside=False):
 
 def _savefig_tight(fig) -> bytes:
     buffer = io.BytesIO()
-    fig.savefig(buffer, format="png", dpi=110, bbox_inches="tight", metadata={"Software": None})
+    fig.savefig(buffer, format="png", dpi=DPI, bbox_inches="tight", metadata={"Software": None})
     return buffer.getvalue()
 
 
 def test_the_cropped_drawing_has_matplotlibs_tight_size_and_margins_to_a_pixel():
     for layout in (None, "constrained"):
-        (size, margins), (reference_size, reference_margins) = (_ink_margins(figure_png(_figure(layout))),
+        (size, margins), (reference_size, reference_margins) = (_ink_margins(figure_png(_figure(layout), DPI)),
                                                                 _ink_margins(_savefig_tight(_figure(layout))))
         assert np.abs(np.subtract(size, reference_size)).max() <= 2, (layout, size, reference_size)
         assert np.abs(np.subtract(margins, reference_margins)).max() <= 2, (layout, margins, reference_margins)
-        assert min(margins) >= 0.1 * 110 - 3  # the 0.1-inch pad, face colour where the canvas ended
+        assert min(margins) >= 0.1 * DPI - 3  # the 0.1-inch pad, face colour where the canvas ended
 
 
 def test_ink_past_the_canvas_is_kept_not_cut():
     """A crop cannot show what the canvas never held: such a figure grows as savefig grows it."""
-    canvas_width = 6 * 110
-    (width, _), margins = _ink_margins(figure_png(_figure(outside=True)))
+    canvas_width = 6 * DPI
+    (width, _), margins = _ink_margins(figure_png(_figure(outside=True), DPI))
     # Wider than the canvas, and inked out to the pad: the text is there, not a blank strip.
-    assert width > canvas_width + 50 and abs(margins[2] - 0.1 * 110) <= 3, (width, margins)
+    assert width > canvas_width + 50 and abs(margins[2] - 0.1 * DPI) <= 3, (width, margins)
 
 
-def test_equal_figures_give_equal_bytes():
-    assert figure_png(_figure()) == figure_png(_figure())
+def test_equal_figures_give_equal_bytes_in_every_format():
+    for fmt in ("png", "svg", "pdf"):
+        with figure_style(fmt):
+            assert figure_bytes(_figure()) == figure_bytes(_figure()), fmt
+
+
+def test_png_svg_and_pdf_of_one_figure_have_one_size_and_the_png_its_dpi():
+    """The tight box in inches, read three ways: the PNG's pixels over its dpi tag, the
+    SVG's width/height in pt, the PDF's MediaBox in pt (1 pt = 1/72 in). A PNG at twice the
+    dpi has twice the pixels. PIL, ElementTree and a regex read the files, not our writer."""
+    import re
+    import xml.etree.ElementTree as ET
+
+    sizes = {}
+    for dpi in (100, 200):
+        with figure_style("png", dpi):
+            image = Image.open(io.BytesIO(figure_bytes(_figure())))
+        assert image.info["dpi"] == pytest.approx((dpi, dpi), abs=0.01)
+        sizes[dpi] = np.array(image.size) / dpi
+    assert sizes[100] == pytest.approx(sizes[200], abs=2 / 100)
+    with figure_style("svg"):
+        root = ET.fromstring(figure_bytes(_figure()))
+    assert root.tag.endswith("svg")
+    svg_in = np.array([float(root.get(k).removesuffix("pt")) for k in ("width", "height")]) / 72
+    with figure_style("pdf"):
+        pdf = figure_bytes(_figure())
+    assert pdf.startswith(b"%PDF-")
+    box = [float(v) for v in re.search(rb"/MediaBox \[\s*([\d. ]+)\]", pdf).group(1).split()]
+    pdf_in = np.array([box[2] - box[0], box[3] - box[1]]) / 72
+    # savefig's tight box for vectors and our crop for PNG: the same box to 2 px at 100 dpi
+    assert svg_in == pytest.approx(pdf_in, abs=0.01)
+    assert svg_in == pytest.approx(sizes[200], abs=0.02)
+
+
+def test_a_figure_style_outside_the_formats_or_dpi_range_is_refused():
+    from twin.core.errors import InputError
+
+    for fmt, dpi in (("jpeg", 150), ("png", 10), ("svg", 5000)):
+        with pytest.raises(InputError, match="figure format|dpi"):
+            with figure_style(fmt, dpi):
+                pass
+    assert FigureStyle().dpi >= 150 and FigureStyle().format == "png"
+
+
+def test_every_figure_of_a_command_goes_out_in_the_asked_format(tmp_path):
+    """campbell as SVG, a run (its report's five figures) as PDF at 200 dpi: no PNG left
+    in either folder, every figure the report names is there, the HTML shows each PDF
+    figure as a PNG drawing of it (a browser shows no PDF in a page) at the asked dpi,
+    and a --dpi below 72 exits 2 naming the option."""
+    import base64
+    import re
+
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    runner = CliRunner()
+    result = runner.invoke(main, ["campbell", "updt", "--speeds", "0:2000:2000", "--figure-format", "svg",
+                                  "--out", str(tmp_path / "c"), "--quiet"])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in (tmp_path / "c").iterdir() if p.suffix in (".png", ".svg", ".pdf")) == ["campbell.svg"]
+    patch = 'surface.patches=[{name="p", radius_mm=1.0, feed_mm=0.02, cross_mm=0.02}]'
+    result = runner.invoke(main, ["run", "updt", "--duration", "0.01", "--no-rrd", "--quiet", "--set", patch,
+                                  "--figure-format", "pdf", "--dpi", "200", "--out", str(tmp_path / "r")])
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "r"
+    assert not list(out.glob("*.png")) and not list(out.glob("*.svg"))
+    named = re.findall(r"\]\(([\w.]+\.pdf)\)", (out / "report.md").read_text())
+    assert set(named) == {p.name for p in out.glob("*.pdf")} and len(named) == 5
+    for name in named:
+        assert (out / name).read_bytes().startswith(b"%PDF-")
+    previews = re.findall(r"data:image/png;base64,([A-Za-z0-9+/=]+)", (out / "report.html").read_text())
+    assert len(previews) == 5
+    assert Image.open(io.BytesIO(base64.b64decode(previews[0]))).info["dpi"] == pytest.approx((200, 200), abs=0.01)
+    result = runner.invoke(main, ["frf", "updt", "--dpi", "50", "--out", str(tmp_path / "f")])
+    assert result.exit_code == 2 and "--dpi" in result.output and "72" in result.output
+    assert not (tmp_path / "f").exists()
 
 
 def test_figures_need_no_pyplot_and_show_themselves_in_a_notebook():

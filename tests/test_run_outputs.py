@@ -95,14 +95,46 @@ def test_the_recording_reads_back_with_its_layout_and_the_trajectorys_own_bits(m
     assert recording.recording_id == main_job.name  # the run's own name
     chunks = list(reader.stream(store=layout))
     views = {c.entity_path for c in chunks if c.entity_path.startswith("/view/") and c.entity_path.count("/") == 2}
-    # machine, 2 orbits, 4 series, the tool path, and per patch its height image and mesh
-    assert len(views) == 8 + 2 * 2
+    # machine, 2 orbits, 4 series, the tool path, the MJCF model, and per patch its height image and mesh
+    assert len(views) == 9 + 2 * 2
     names = " ".join(str(c.to_record_batch().to_pydict()) for c in chunks)
     assert "machine (mm), vibration × 100000" in names and "rotor-centre orbit (nm)" in names
     t, radial_x = _series_of(main_job / "recording.rrd", "/dof/translation/radial_x_nm")
     trajectory = np.load(main_job / "trajectory.npz")
     assert np.array_equal(radial_x, trajectory["position_m"][:, 0] * 1e9)
     assert np.array_equal(t, np.round(trajectory["t_s"] * 1e9) / 1e9)
+
+
+def test_the_recordings_mjcf_is_the_models_own_and_its_rotor_follows_the_trajectory(main_job):
+    """rerun.mjcf's reading of the run's MJCF (the file `spindle-twin mjcf` writes): the
+    rotor's shaft radius and the frames as MuJoCo compiles them, and the free joint's
+    translation at each frame equal (float32) to the rotor's rest position plus the
+    trajectory's displacement × the stated magnification."""
+    import mujoco
+
+    from twin.model.case import load_case
+    from twin.model.mjcf import to_xml
+    from twin.outputs.recording import DEFAULT_MAGNIFICATION
+
+    model = mujoco.MjModel.from_xml_string(to_xml(load_case("updt")))
+    rest = model.body("rotor").pos
+    shaft = model.geom("shaft")
+    assert shaft.type[0] == mujoco.mjtGeom.mjGEOM_CYLINDER
+    geometry, joint = {}, None
+    for chunk in RrdReader(main_job / "recording.rrd").stream():
+        if chunk.entity_path.startswith("/mjcf/spindle_twin_updt/visual_geometries/rotor/"):
+            geometry[chunk.entity_path.rsplit("/", 1)[1]] = chunk.to_record_batch().to_pydict()
+        elif chunk.entity_path == "/mjcf/joints/rotor_free":
+            joint = chunk.to_record_batch().to_pydict()
+    assert {"shaft", "thrust_disk", "chuck", "workpiece"} <= set(geometry)
+    (radius,) = [r[0] for r in geometry["shaft"]["Cylinders3D:radii"] if r]
+    assert radius == pytest.approx(shaft.size[0], rel=1e-6)
+    translations = np.array([row[0] for row in joint["Transform3D:translation"]])
+    trajectory = np.load(main_job / "trajectory.npz")
+    k = int(np.ceil(len(trajectory["t_s"]) / 4000))
+    expected = rest + trajectory["position_m"][::k] * DEFAULT_MAGNIFICATION
+    assert np.allclose(translations, expected, rtol=0, atol=1e-7 * np.abs(expected).max())
+    assert set(joint["Transform3D:child_frame"][0]) == {"rotor"}
 
 
 def test_two_runs_of_one_case_are_two_recordings(tmp_path):

@@ -5,6 +5,7 @@ import base64
 import json
 import re
 
+import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -113,3 +114,44 @@ def test_every_command_that_writes_a_folder_can_print_its_json(tmp_path):
     loud = CliRunner().invoke(main, ["campbell", "updt", "--speeds", "0,4000", "--json", "--out", str(tmp_path / "d")])
     assert json.loads(loud.stdout) == json.loads((tmp_path / "d" / "campbell.json").read_text())
     assert "wrote" in loud.stderr
+
+
+def test_campbell_rrd_animates_each_mode_over_one_period_turning_as_its_whirl_says(tmp_path):
+    """`campbell --rrd --mode-speed 6000`: a tab per mode; each rotor moves through 72
+    frames of one damped period 1/f (f the exact frequency in campbell.json at that speed);
+    the orbit its motion traces (rotor centre for a radial mode, the spin axis's (β, −α)
+    for a tilt mode, read back from the logged quaternions) turns counter-clockwise (with
+    the spin) for a forward whirl and clockwise for a backward one."""
+    from rerun.chunk import RrdReader
+    from scipy.spatial.transform import Rotation
+
+    out = tmp_path / "m"
+    result = CliRunner().invoke(main, ["campbell", "updt", "--speeds", "0:6000:3000", "--rrd", "--mode-speed", "6000",
+                                       "--out", str(out), "--quiet"], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    rows = {r["mode"]: r for r in json.loads((out / "campbell.json").read_text())["rows"] if r["speed_rpm"] == 6000}
+    reader = RrdReader(out / "modes.rrd")
+    (layout,) = reader.blueprints()
+    views = {c.entity_path for c in reader.stream(store=layout)
+             if c.entity_path.startswith("/view/") and c.entity_path.count("/") == 2}
+    assert len(views) == 5
+    motions = {}
+    for chunk in reader.stream():
+        if chunk.entity_path.startswith("/modes/") and chunk.entity_path.endswith("/rotor"):
+            motions[chunk.entity_path.split("/")[2]] = chunk.to_record_batch()
+    assert set(motions) == set(rows)
+    senses = {}
+    for mode, batch in motions.items():
+        period = batch.column("mode_time").cast("int64").to_numpy() / 1e9
+        data = batch.to_pydict()
+        assert len(period) == 72
+        assert period[-1] == pytest.approx(71 / 72 / rows[mode]["exact_Hz"], rel=1e-6)
+        translation = np.array([t[0] for t in data["Transform3D:translation"]])
+        alpha, beta, _ = Rotation.from_quat([q[0] for q in data["Transform3D:quaternion"]]).as_euler("XYZ").T
+        orbit = np.column_stack([beta, -alpha]) if mode.startswith("tilt") else translation[:, :2]
+        area = 0.5 * np.sum(orbit[:, 0] * np.roll(orbit[:, 1], -1) - np.roll(orbit[:, 0], -1) * orbit[:, 1])
+        if rows[mode]["whirl"]:
+            assert abs(area) > 1e-3 * np.ptp(orbit) ** 2, mode  # an orbit, not a line
+            senses[mode] = "forward" if area > 0 else "backward"
+    assert senses == {m: r["whirl"] for m, r in rows.items() if r["whirl"]}
+    assert {"tilt_forward", "tilt_backward"} <= set(senses)

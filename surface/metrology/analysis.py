@@ -415,10 +415,9 @@ def psd_figure(analysis: Analysis, title: str, marks: dict[str, float] | None = 
 def analysis_files(surface: Heightmap, analysis: Analysis, name: str,
                    marks: dict[str, float] | None = None) -> dict[str, bytes]:
     """analysis.json, surface.png, psd.png and report.{md,html}."""
-    from surface.metrology.export import png_bytes
+    from surface.metrology.export import surface_figure
     from twin.core.io import json_bytes
-    from twin.core.markup import Figure, Heading, Paragraph, Table, report_files
-    from twin.core.rendering import figure_png
+    from twin.core.markup import Heading, Paragraph, Table, figure_block, report_files
 
     f = analysis.filter
     lc = f"{f['lc_mm']:g} mm" if f["lc_mm"] else "off"
@@ -453,14 +452,12 @@ def analysis_files(surface: Heightmap, analysis: Analysis, name: str,
         shown = ", ".join(f"{v:.1f}" for v in w["candidate_vibrations_Hz"][:10])
         blocks.append(Paragraph(f"Along the feed: a {w['wavelength_um']:.4g} µm pattern, left by a vibration at one of "
                                 f"{shown}, … Hz (aliased once per revolution)."))
-    files = {}
     if len(surface.y_m) > 1:
-        files["surface.png"] = png_bytes(surface, name)
-        blocks.append(Figure("surface.png", f"{name} (levelled, nm)", files["surface.png"]))
-    blocks.append(Figure("psd.png", "Feed-direction profile PSD" + (" with the feed and the spindle's modes" if marks
-                                                                     else ""),
-                         figure_png(psd_figure(analysis, name, marks))))
-    files.update(report_files(f"spindle-twin analysis: {name}", blocks))
+        blocks.append(figure_block("surface", f"{name} (levelled, nm)", surface_figure(surface, name)))
+    blocks.append(figure_block("psd", "Feed-direction profile PSD" + (" with the feed and the spindle's modes" if marks
+                                                                      else ""),
+                               psd_figure(analysis, name, marks)))
+    files = report_files(f"spindle-twin analysis: {name}", blocks)
     files["analysis.json"] = json_bytes(analysis.to_dict())
     return files
 
@@ -538,33 +535,38 @@ def mark_axis(ax, marks: dict[str, float]) -> None:
 
 def comparison_files(simulated: Heightmap, measured: Heightmap, result: Comparison, names: tuple[str, str],
                      marks: dict[str, float] | None = None) -> dict[str, bytes]:
-    """compare.json, compare.png (both surfaces on one colour scale, PSDs overlaid with the
-    feed and the modes marked) and report."""
+    """compare.json, compare.png (both surfaces on one colour scale at equal aspect, or
+    stretched in y where a patch is too thin to read and the title says by how much; PSDs
+    overlaid with the feed and the modes marked) and report."""
+    from surface.metrology.export import stretch_note, y_stretch
     from twin.core.io import json_bytes
-    from twin.core.markup import Figure, Heading, Paragraph, Table, report_files
-    from twin.core.rendering import figure_png, subplots
+    from twin.core.markup import Heading, Paragraph, Table, figure_block, report_files
+    from twin.core.rendering import figure
 
     meas_name, sim_name = names
     pair = ((measured, meas_name), (simulated, sim_name))
-    aspects = [max(np.ptp(s.y_m), s.spacing[1]) / max(np.ptp(s.x_m), s.spacing[0]) for s, _ in pair]
-    heights = [min(max(a, 0.15), 1.0) for a in aspects]
-    fig, axes = subplots(3, 1, figsize=(10, 3.2 + 8 * sum(heights) * 0.55),
-                         gridspec_kw={"height_ratios": [*heights, 0.8]}, layout="constrained")
+    stretches = [y_stretch(s) for s, _ in pair]
+    # Side by side over the PSD: each image as tall as its (stretched) aspect asks, at most square.
+    shown = max(min(max(np.ptp(s.y_m), s.spacing[1]) / max(np.ptp(s.x_m), s.spacing[0]) * k, 1.0)
+                for (s, _), k in zip(pair, stretches))
+    fig = figure(figsize=(12, 2.2 + 5.2 * shown + 3.6), layout="constrained")
+    axes = fig.subplot_mosaic([["measured", "simulated"], ["psd", "psd"]], height_ratios=[5.2 * shown + 0.8, 3.4])
     levelled = [in_unit(s.levelled().z_m, "nm") for s, _ in pair]
     lo, hi = np.nanpercentile(np.concatenate([z.ravel() for z in levelled]), [1, 99])
-    for ax, (surface, name), z in zip(axes, pair, levelled):
-        image = ax.imshow(z, origin="lower", cmap="viridis", vmin=lo, vmax=hi, aspect="auto",
+    for ax, (surface, name), z, stretch in zip((axes["measured"], axes["simulated"]), pair, levelled, stretches):
+        image = ax.imshow(z, origin="lower", cmap="viridis", vmin=lo, vmax=hi, aspect=stretch,
                           interpolation="antialiased",
                           extent=(0, in_unit(np.ptp(surface.x_m), "um"), 0, in_unit(max(np.ptp(surface.y_m), surface.spacing[1]), "um")))
-        ax.set(title=name, xlabel="x (µm)", ylabel="y (µm)")
-    fig.colorbar(image, ax=axes[:2], shrink=0.9, label="height (nm); one scale, 1–99 % of both")
+        ax.set(title=name + stretch_note(stretch), xlabel="x (µm)", ylabel="y (µm)")
+    fig.colorbar(image, ax=[axes["measured"], axes["simulated"]], shrink=0.9, label="height (nm); one scale, 1–99 % of both")
+    psd_ax = axes["psd"]
     for name, analysis in result.analyses.items():
-        axes[2].loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9, label=name)
-    mark_axis(axes[2], marks or {})
-    axes[2].set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction PSDs")
-    axes[2].grid(alpha=0.3, which="both")
-    axes[2].legend()
-    png = figure_png(fig)
+        psd_ax.loglog(analysis.psd["spatial_frequency_per_mm"], analysis.psd["psd_nm2_mm"], lw=0.9, label=name)
+    mark_axis(psd_ax, marks or {})
+    psd_ax.set(xlabel="spatial frequency (mm⁻¹)", ylabel="PSD (nm²·mm)", title="feed-direction PSDs")
+    psd_ax.grid(alpha=0.3, which="both")
+    psd_ax.legend()
+    compare_figure = figure_block("compare", "Surfaces at one colour scale and their PSDs", fig)
 
     def rows(entries):
         return [[r["parameter"], r[meas_name], r[sim_name], r["difference"], r["relative_difference"]] for r in entries]
@@ -577,11 +579,11 @@ def comparison_files(simulated: Heightmap, measured: Heightmap, result: Comparis
              for name, found in result.patterns.items() for w in found["dominant_wavelengths"][:3]]
     blocks = [Paragraph(f"Both surfaces through λc = {lc}, λs = {ls}, form {f['form']} ({f['standard']})."),
               *[Paragraph(f"Warning: {w}") for w in f["warnings"]],
-              Figure("compare.png", "Surfaces at one colour scale and their PSDs", png),
+              compare_figure,
               Heading("ISO parameters"), Table(header, rows(result.roughness)),
               Heading("Unfiltered (thesis) values"), Table(header, rows(result.unfiltered)),
               Heading("Patterns found in each"),
               Table(["surface", "wavelength (µm)", "spatial frequency (mm⁻¹)", "PSD (nm²·mm)"], waves)]
     files = report_files(f"spindle-twin comparison: {sim_name} vs {meas_name}", blocks)
-    files.update({"compare.json": json_bytes(result.to_dict()), "compare.png": png})
+    files["compare.json"] = json_bytes(result.to_dict())
     return files

@@ -12,7 +12,7 @@ import numpy as np
 import x3pio
 
 from surface.metrology.heightmap import Heightmap
-from twin.core.rendering import figure_png, subplots
+from twin.core.rendering import subplots
 from twin.core.units import SCALES, in_unit
 
 if TYPE_CHECKING:
@@ -21,40 +21,46 @@ if TYPE_CHECKING:
 MESH_MAX_SIDE = 400  # points per side: a mesh is for looking at, the npz/x3p keep every point
 
 
-def png_bytes(surface: Heightmap, title: str) -> bytes:
-    return figure_png(surface_figure(surface, title))
-
-
 CLIP_PERCENT = 0.5  # colour scale from this percentile to 100 minus it: one spike does not take it
 MIN_ASPECT = 0.25  # a patch narrower than this (height / width) is drawn stretched, and says so
 
 
+def y_stretch(surface: Heightmap) -> float:
+    """How much a drawing stretches the patch's y over its x: 1 (equal aspect) unless the
+    patch is narrower than MIN_ASPECT, then so much that it is drawn MIN_ASPECT tall."""
+    ratio = max(np.ptp(surface.y_m), surface.spacing[1]) / max(np.ptp(surface.x_m), surface.spacing[0])
+    return max(1.0, MIN_ASPECT / ratio)
+
+
+def stretch_note(stretch: float) -> str:
+    return f" (y stretched {stretch:.2g}×)" if stretch > 1.0 else ""
+
+
 def surface_figure(surface: Heightmap, title: str):
     """Heights in nm over the patch in µm: the colour scale clipped to the 0.5–99.5 %
-    percentiles (stated on the bar), a long thin patch stretched to stay readable (stated in
+    percentiles (stated in the title), a long thin patch stretched to stay readable (stated in
     the title) and drawn antialiased (no moiré from a grid finer than the pixels), a colour
     bar as tall as the image and a scale bar along x."""
-    from mpl_toolkits.axes_grid1 import make_axes_locatable
-
     z = in_unit(surface.levelled().z_m, "nm")
     x, y = in_unit(surface.x_m, "um"), in_unit(surface.y_m, "um")
     ratio = np.ptp(y) / max(np.ptp(x), 1e-12)
-    stretched = ratio < MIN_ASPECT
-    fig, ax = subplots(figsize=(9, 1.6 + 7.5 * max(ratio, MIN_ASPECT)))
+    stretch = y_stretch(surface)
+    # "compressed": the layout for fixed-aspect images, the colour bar kept beside the image.
+    fig, ax = subplots(figsize=(9, 1.6 + 7.5 * max(ratio, MIN_ASPECT)), layout="compressed")
     low, high = np.percentile(z, [CLIP_PERCENT, 100 - CLIP_PERCENT])
     image = ax.imshow(z, origin="lower", extent=(x[0], x[-1], y[0], y[-1]), cmap="viridis", vmin=low, vmax=high,
-                      aspect="auto" if stretched else "equal", interpolation="antialiased")
+                      aspect=stretch, interpolation="antialiased")
     clipped = (z < low).mean() + (z > high).mean()
-    bar_axes = make_axes_locatable(ax).append_axes("right", size="2.5%", pad=0.1)
-    fig.colorbar(image, cax=bar_axes, label="height (nm)" + (f", {clipped:.1%} clipped" if clipped else ""))
+    # The clipped share goes in the title: a colour-bar label taller than a thin patch would
+    # make the layout shrink the image.
+    fig.colorbar(image, ax=ax, fraction=0.025, pad=0.015, label="height (nm)")
     bar = 10 ** np.floor(np.log10(np.ptp(x) / 4))
     ax.plot([x[0] + 0.05 * np.ptp(x), x[0] + 0.05 * np.ptp(x) + bar], [y[0] + 0.15 * np.ptp(y)] * 2,
             color="white", lw=3)
-    ax.text(x[0] + 0.05 * np.ptp(x) + bar / 2, y[0] + 0.22 * np.ptp(y), f"{bar:g} µm", color="white",
-            ha="center", va="bottom", fontsize=8)
+    ax.annotate(f"{bar:g} µm", (x[0] + 0.05 * np.ptp(x) + bar / 2, y[0] + 0.15 * np.ptp(y)), xytext=(0, 3),
+                textcoords="offset points", color="white", ha="center", va="bottom", fontsize=8)
     ax.set(xlabel=f"{surface.meta.get('x_axis', 'x')} (µm)", ylabel=f"{surface.meta.get('y_axis', 'y')} (µm)",
-           title=title + (f" (y stretched {MIN_ASPECT / ratio:.2g}×)" if stretched else ""))
-    fig.tight_layout()
+           title=title + stretch_note(stretch) + (f"; colours clip {clipped:.1%} of the points" if clipped else ""))
     return fig
 
 

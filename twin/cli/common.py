@@ -9,6 +9,7 @@ here, the traceback in a log file).
 
 from __future__ import annotations
 
+import functools
 import gc
 import math
 import os
@@ -68,6 +69,22 @@ def reporting(command):
     command = click.option("--json", "as_json", is_flag=True,
                            help="Print the result's JSON to stdout; the message goes to stderr.")(command)
     return click.option("--quiet", is_flag=True, help="No progress bar and no closing message.")(command)
+
+
+def figures(command):
+    """--figure-format and --dpi for a command that writes figures: every figure it writes
+    (and every figure of its report) goes out in that format and resolution."""
+    from twin.core.rendering import DPI_RANGE, FIGURE_FORMATS, FigureStyle, figure_style
+
+    @functools.wraps(command)
+    def styled(*args, figure_format, dpi, **kwargs):
+        with figure_style(figure_format, dpi):
+            return command(*args, **kwargs)
+
+    styled = click.option("--dpi", type=click.IntRange(*DPI_RANGE), default=FigureStyle.dpi, show_default=True,
+                          help="Resolution of PNG figures (and of the images inside SVG/PDF ones).")(styled)
+    return click.option("--figure-format", type=click.Choice(FIGURE_FORMATS), default=FigureStyle.format,
+                        show_default=True, help="File format of the figures: png, or svg/pdf for a paper.")(styled)
 
 
 def warn(warnings) -> None:

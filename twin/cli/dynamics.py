@@ -7,10 +7,13 @@ from pathlib import Path
 
 import click
 
-from twin.cli.common import SET_HELP, load_case_options, main, out_path, parse_speeds, progress, report_done, reporting
+from twin.cli.common import (SET_HELP, figures, load_case_options, main, out_path, parse_speeds, progress, report_done,
+                             reporting)
 from twin.core.errors import CaseError
 from twin.core.io import OutputFolder
+from twin.core.rendering import figure_name
 from twin.model.case import safe_name
+from twin.model.sections import MAX_SPEED_RPM
 
 
 @main.command("error-motion")
@@ -20,6 +23,7 @@ from twin.model.case import safe_name
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<source>-error-motion-<UTC time>).")
 @reporting
+@figures
 def error_motion(source, second_mm, out_dir, as_json, quiet) -> None:
     """ISO 230-7 error motions of a run folder (its trajectory) or a probe record (.toml).
 
@@ -45,7 +49,8 @@ def error_motion(source, second_mm, out_dir, as_json, quiet) -> None:
     out_dir = out_path(out_dir, f"{safe_name(source.stem or source.name)}-error-motion")
     with OutputFolder(out_dir) as folder:
         folder.commit(result.files())
-    report_done(f"wrote {out_dir}/ (error_motion.json, error_motion_polar.png, error_motion_spectrum.png)", out_dir,
+    report_done(f"wrote {out_dir}/ (error_motion.json, {figure_name('error_motion_polar')}, "
+                f"{figure_name('error_motion_spectrum')})", out_dir,
           "error_motion.json", as_json)
 
 
@@ -60,6 +65,7 @@ def error_motion(source, second_mm, out_dir, as_json, quiet) -> None:
               help="Output folder (default runs/<case>-frf-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 @reporting
+@figures
 def frf(case_name, speeds, where, direction, out_dir, assignments, quiet, as_json) -> None:
     """Dynamic compliance FRF of CASE at a site: exact (analytic) and twin (impulse + matrix
     pencil), magnitude/phase and real/imaginary, at rest and at speed.
@@ -79,7 +85,7 @@ def frf(case_name, speeds, where, direction, out_dir, assignments, quiet, as_jso
     out_dir = out_path(out_dir, f"{case.name}-frf")
     with OutputFolder(out_dir) as folder, progress(len(speed_list), quiet, unit="speed", desc="FRF") as bar:
         folder.commit(run_frf(case, speed_list, where, direction, on_speed=lambda: bar.update(1)).files())
-    report_done(f"wrote {out_dir}/ (frf.json, frf.csv, frf.png)", out_dir, "frf.json", as_json)
+    report_done(f"wrote {out_dir}/ (frf.json, frf.csv, {figure_name('frf')})", out_dir, "frf.json", as_json)
 
 
 @main.command()
@@ -88,19 +94,32 @@ def frf(case_name, speeds, where, direction, out_dir, assignments, quiet, as_jso
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<case>-campbell-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
+@click.option("--rrd", "with_modes", is_flag=True,
+              help="Also write modes.rrd: each mode shape animated over one period (spindle-twin view DIR opens it).")
+@click.option("--mode-speed", "mode_speed_rpm", type=click.FloatRange(0, MAX_SPEED_RPM), default=None,
+              help="Speed of the mode shapes, rpm (default the case's process.speed_rpm).")
 @reporting
-def campbell(case_name, speeds, out_dir, assignments, quiet, as_json) -> None:
+@figures
+def campbell(case_name, speeds, out_dir, assignments, with_modes, mode_speed_rpm, quiet, as_json) -> None:
     """Campbell diagram of CASE: twin (identified), exact and thesis frequencies vs speed.
 
     \b
     Example:
       spindle-twin campbell updt --speeds 0:8000:500 --out runs/campbell
+      spindle-twin campbell updt --rrd --mode-speed 6000 --out runs/modes
     """
+    from twin.engines.exact import exact_rotor, rotor_modes
     from twin.studies.campbell_diagram import campbell as run_campbell
 
     case = load_case_options(case_name, assignments)
     speed_list = parse_speeds(speeds)
     out_dir = out_path(out_dir, f"{case.name}-campbell")
     with OutputFolder(out_dir) as folder, progress(len(speed_list), quiet, unit="speed", desc="campbell") as bar:
-        folder.commit(run_campbell(case, speed_list, on_speed=lambda: bar.update(1)).files())
-    report_done(f"wrote {out_dir}/ (campbell.json, campbell.csv, campbell.png)", out_dir, "campbell.json", as_json)
+        files = run_campbell(case, speed_list, on_speed=lambda: bar.update(1)).files()
+        if with_modes:
+            from twin.outputs.recording import mode_shapes_bytes
+
+            speed = case.process.speed_rpm if mode_speed_rpm is None else mode_speed_rpm
+            files["modes.rrd"] = mode_shapes_bytes(case, speed, rotor_modes(exact_rotor(case, speed)), out_dir.name)
+        folder.commit(files)
+    report_done(f"wrote {out_dir}/ (campbell.json, campbell.csv, {figure_name('campbell')})", out_dir, "campbell.json", as_json)

@@ -6,7 +6,8 @@ from pathlib import Path
 
 import click
 
-from twin.cli.common import SET_HELP, load_case_options, main, number_list, out_path, report_done, reporting, warn
+from twin.cli.common import (SET_HELP, figures, load_case_options, main, number_list, out_path, report_done, reporting,
+                             warn)
 from twin.core.errors import CaseError, ResultFolderError
 from twin.core.io import OutputFolder
 from twin.core.units import in_unit, to_si
@@ -44,6 +45,7 @@ from twin.core.units import in_unit, to_si
               help="Output folder (default runs/<file>-analysis-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help="With --case: " + SET_HELP)
 @reporting
+@figures
 def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
             radius_mm, step_um, line_period_s, case_name, out_dir, assignments, as_json, quiet) -> None:
     """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
@@ -101,6 +103,7 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
 @click.option("--form", default="plane", show_default=True, help="Form removal for both.")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
 @reporting
+@figures
 def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -> None:
     """A simulated patch of RUN_DIR beside the measured surface FILE: compare.{json,png}, report.
 

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from twin.cli.common import SET_HELP, load_case_options, main, out_path, report_done, reporting
+from twin.cli.common import SET_HELP, figures, load_case_options, main, out_path, report_done, reporting
 from twin.core.io import OutputFolder, json_bytes
 
 
@@ -50,6 +50,7 @@ def identify(record, case_name, out_dir, assignments, as_json, quiet) -> None:
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None, help="Output folder.")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 @reporting
+@figures
 def calibrate(case_name, signals, surfaces, surface_speeds, out_dir, assignments, as_json, quiet) -> None:
     """Fit CASE's spindle to the features identified from measured records: calibrated.toml
     (a case every command accepts) and calibration.json (prior, fitted, standard

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import click
 
-from twin.cli.common import (EXIT_BAD_INPUT, EXIT_CHECK_FAILED, EXIT_VIEWER, SET_HELP, fail, load_case_options, main,
-                             out_path, phase_progress, progress, report_done, reporting, waited_s, warn)
+from twin.cli.common import (EXIT_BAD_INPUT, EXIT_CHECK_FAILED, EXIT_VIEWER, SET_HELP, fail, figures, load_case_options,
+                             main, out_path, phase_progress, progress, report_done, reporting, waited_s, warn)
 from twin.core.io import OutputFolder
 
 CHECK_DIGITS = 12  # what a derived SI parameter carries of its inputs (3-6 figures) with room
@@ -34,6 +34,7 @@ CHECK_DIGITS = 12  # what a derived SI parameter carries of its inputs (3-6 figu
               help="Refuse a run whose estimated memory exceeds this.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--json", "as_json", is_flag=True, help="Print summary.json to stdout.")
+@figures
 def run(case_name, out_dir, duration_s, dt_s, start, method, assignments, no_surface, no_rrd, compress,
         max_memory_gb, quiet, as_json) -> None:
     """Simulate CASE; write trajectory.npz, summary.json, report.{html,md}, recording.rrd
@@ -74,6 +75,7 @@ def run(case_name, out_dir, duration_s, dt_s, start, method, assignments, no_sur
               help="Output folder (default runs/<case>-validate-<UTC time>).")
 @click.option("--set", "assignments", multiple=True, help=SET_HELP)
 @reporting
+@figures
 def validate(case_name, out_dir, assignments, quiet, as_json) -> None:
     """Run twin, exact and thesis models on CASE; write validate.json and report.{md,html}.
 
@@ -130,26 +132,29 @@ def bench(quick, out_dir, quiet, as_json) -> None:
 @click.option("--port", type=click.IntRange(1024, 65534), default=9090, show_default=True,
               help="With --web: the web viewer's HTTP port (its data port is the next one).")
 def view(run_dirs, web, port) -> None:
-    """Open each RUN_DIR/recording.rrd in the Rerun viewer (a window, or with --web a
-    browser tab), side by side: each run is a recording of its own, with its layout.
+    """Open the recordings of each RUN_DIR (its recording.rrd, and the modes.rrd of
+    `campbell --rrd`; or an .rrd file named directly) in the Rerun viewer (a window, or with
+    --web a browser tab), side by side: each run is a recording of its own, with its layout.
 
     \b
     Examples:
       spindle-twin view runs/updt-20261214T120000
       spindle-twin view runs/u3000 runs/u5000 --web      (then open the URL it prints)
     """
-    recordings = [Path(run_dir) / "recording.rrd" for run_dir in run_dirs]
-    for run_dir, recording in zip(run_dirs, recordings):
-        if not recording.is_file():
-            fail(f"RUN_DIR {str(run_dir)!r}: no recording.rrd there (was the run made with --no-rrd?)",
-                 EXIT_BAD_INPUT)
+    recordings = []
+    for run_dir in map(Path, run_dirs):
+        found = [run_dir] if run_dir.suffix == ".rrd" and run_dir.is_file() else sorted(run_dir.glob("*.rrd"))
+        if not found:
+            fail(f"RUN_DIR {str(run_dir)!r}: no recording.rrd there (was the run made with --no-rrd?) and no "
+                 "modes.rrd (campbell --rrd)", EXIT_BAD_INPUT)
+        recordings += found
     if not web and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")) and sys.platform == "linux":
         fail("no display here (neither DISPLAY nor WAYLAND_DISPLAY is set): use `spindle-twin view RUN_DIR --web` "
               "and open the URL it prints in a browser (over ssh: ssh -L 9090:127.0.0.1:9090 -L 9091:127.0.0.1:9091)",
               EXIT_BAD_INPUT)
     viewer = _rerun_viewer()
     if viewer is None:
-        fail(f"no Rerun viewer next to {sys.executable} or on PATH; open {recording} in one "
+        fail(f"no Rerun viewer next to {sys.executable} or on PATH; open {recordings[0]} in one "
               "(pip install rerun-sdk provides `rerun`)", EXIT_BAD_INPUT)
     command = [viewer, *map(str, recordings)]
     if web:

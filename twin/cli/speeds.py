@@ -7,8 +7,8 @@ from pathlib import Path
 
 import click
 
-from twin.cli.common import (MAX_SPEEDS, SET_HELP, load_case_options, main, number_list, out_path, parse_speeds,
-                             progress, report_done, reporting, warn)
+from twin.cli.common import (MAX_SPEEDS, SET_HELP, figures, load_case_options, main, number_list, out_path,
+                             parse_speeds, progress, report_done, reporting, warn)
 from twin.core.errors import CaseError
 from twin.core.io import OutputFolder
 from twin.engines.registry import ENGINES, require_supported
@@ -56,6 +56,7 @@ def _client(scheduler: str | None):
 @REFINE_OPTION
 @FRESH_OPTION
 @reporting
+@figures
 def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, assignments, pile_up_feed_nm,
           pile_up_raster_nm, swelling_nm, patch_name, refine, fresh, quiet, as_json) -> None:
     """Predict roughness over spindle speeds × depths of cut: sweep.{csv,json,png}.
@@ -114,6 +115,7 @@ def sweep(case_name, speeds, depths_um, engine, workers, scheduler, out_dir, ass
 @REFINE_OPTION
 @FRESH_OPTION
 @reporting
+@figures
 def optimize(case_name, speed_range, step_rpm, engine, workers, scheduler, no_twin, out_dir, assignments,
              calibration_file, patch_name, refine, fresh, quiet, as_json) -> None:
     """Recommend spindle speeds (lowest predicted St), bands to avoid, strategies: optimize.json.

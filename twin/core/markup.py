@@ -1,11 +1,15 @@
-"""Reports in Markdown (PNG files beside it) and self-contained HTML (images embedded),
-rendered from one list of blocks so the two never disagree."""
+"""Reports in Markdown (figure files beside it) and self-contained HTML (images embedded),
+rendered from one list of blocks so the two never disagree. A figure goes out in the
+command's figure style (PNG, SVG or PDF); a browser shows no PDF inside a page, so the
+HTML of a PDF figure embeds a PNG drawing of it."""
 
 from __future__ import annotations
 
 import base64
 import html
 from dataclasses import dataclass
+
+from twin.core.rendering import figure_bytes, figure_name, figure_png
 
 
 @dataclass(frozen=True)
@@ -30,7 +34,14 @@ class Table:
 class Figure:
     filename: str
     caption: str
-    png: bytes
+    data: bytes  # the file, in the format its name ends with
+    preview: bytes | None = None  # a PNG of it where a browser cannot show the file (PDF)
+
+
+def figure_block(stem: str, caption: str, fig) -> Figure:
+    """A report figure drawn in the current figure style."""
+    name = figure_name(stem)
+    return Figure(name, caption, figure_bytes(fig), figure_png(fig) if name.endswith(".pdf") else None)
 
 
 Block = Heading | Paragraph | Table | Figure
@@ -56,7 +67,8 @@ def markdown(title: str, blocks: list[Block]) -> str:
                       for row in block.rows]
             lines.append("")
         else:
-            lines += [f"![{block.caption}]({block.filename})", "", f"*{block.caption}*", ""]
+            shown = f"[{block.caption} (PDF)]" if block.preview is not None else f"![{block.caption}]"
+            lines += [f"{shown}({block.filename})", "", f"*{block.caption}*", ""]
     return "\n".join(lines)
 
 
@@ -77,15 +89,17 @@ def html_page(title: str, blocks: list[Block]) -> str:
                            for row in block.rows)
             parts.append(f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
         else:
-            data = base64.b64encode(block.png).decode()
-            parts.append(f"<figure><img alt='{html.escape(block.caption)}' src='data:image/png;base64,{data}'>"
+            kind, image = (("svg+xml", block.data) if block.filename.endswith(".svg") else
+                           ("png", block.data if block.preview is None else block.preview))
+            data = base64.b64encode(image).decode()
+            parts.append(f"<figure><img alt='{html.escape(block.caption)}' src='data:image/{kind};base64,{data}'>"
                          f"<figcaption>{html.escape(block.caption)}</figcaption></figure>")
     parts.append("</body></html>")
     return "\n".join(parts)
 
 
 def report_files(title: str, blocks: list[Block], stem: str = "report") -> dict[str, bytes]:
-    """report.md, report.html and every figure's PNG, ready for write_run_dir."""
+    """report.md, report.html and every figure's file, ready for write_run_dir."""
     files = {f"{stem}.md": markdown(title, blocks).encode(), f"{stem}.html": html_page(title, blocks).encode()}
-    files.update({b.filename: b.png for b in blocks if isinstance(b, Figure)})
+    files.update({b.filename: b.data for b in blocks if isinstance(b, Figure)})
     return files

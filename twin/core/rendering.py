@@ -1,20 +1,77 @@
 """Matplotlib without pyplot for every figure of the package: figures are `Figure` objects
 on their own Agg canvas (no backend chosen, no pyplot figure manager: nothing to close,
 nothing that leaks, notebooks and threads alike) until the edge (a report, a CLI file) turns
-them into PNG bytes here. In a notebook a figure shows itself inline (`_repr_png_`)."""
+them into bytes here, in the format and resolution the caller chose (`figure_style`: PNG at
+150 dpi unless told, SVG or PDF for a paper). In a notebook a figure shows itself inline
+(`_repr_png_`)."""
 
 from __future__ import annotations
 
 import io
 import math
 import warnings
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass
 
+import matplotlib
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from PIL import Image
 
+from twin.core.errors import InputError
+
 _FIGURE_KEYS = ("figsize", "dpi", "layout", "facecolor")
+FIGURE_FORMATS = ("png", "svg", "pdf")
+DPI_RANGE = (72, 1200)
+
+
+@dataclass(frozen=True)
+class FigureStyle:
+    """How figures leave the package: the file format and the resolution of a PNG (and of
+    the images, such as a height map, inside an SVG or PDF)."""
+    format: str = "png"
+    dpi: int = 150
+
+
+# The style of the command (or `with figure_style(...)` block) running: every figure of one
+# command goes out alike without each result's files() carrying it. A context variable, so
+# that two threads (or notebooks' tasks) each keep their own; a figure is drawn on the thread
+# that asked for it.
+_STYLE: ContextVar[FigureStyle] = ContextVar("figure_style", default=FigureStyle())
+
+
+@contextmanager
+def figure_style(format: str = "png", dpi: int = FigureStyle.dpi):
+    if format not in FIGURE_FORMATS:
+        raise InputError(f"figure format {format!r}: one of {', '.join(FIGURE_FORMATS)}")
+    if not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise InputError(f"dpi {dpi}: from {DPI_RANGE[0]} to {DPI_RANGE[1]}")
+    token = _STYLE.set(FigureStyle(format, int(dpi)))
+    try:
+        yield _STYLE.get()
+    finally:
+        _STYLE.reset(token)
+
+
+def figure_name(stem: str) -> str:
+    """The file name a figure called `stem` gets in the current style."""
+    return f"{stem}.{_STYLE.get().format}"
+
+
+def figure_bytes(fig) -> bytes:
+    """The figure as the current style's file: PNG (figure_png), or SVG/PDF with the same
+    tight box and no date or random ids (equal figures, equal bytes)."""
+    style = _STYLE.get()
+    if style.format == "png":
+        return figure_png(fig, style.dpi)
+    buffer = io.BytesIO()
+    fixed = {"svg": {"Date": None}, "pdf": {"CreationDate": None, "ModDate": None}}[style.format]
+    with matplotlib.rc_context({"svg.hashsalt": "spindle-twin", "svg.fonttype": "path"}):
+        fig.savefig(buffer, format=style.format, dpi=style.dpi, bbox_inches="tight", pad_inches=0.1,
+                    metadata=fixed)
+    return buffer.getvalue()
 
 
 class PlotFigure(Figure):
@@ -43,13 +100,14 @@ def on_axes(ax=None, **options):
     return (ax.figure, ax) if ax is not None else subplots(**options)
 
 
-def figure_png(fig, dpi: int = 110, pad_inches: float = 0.1) -> bytes:
-    """The figure as PNG bytes cropped to its ink and a pad (savefig's "tight" box), no
+def figure_png(fig, dpi: int | None = None, pad_inches: float = 0.1) -> bytes:
+    """The figure as PNG bytes at `dpi` (the current style's unless given) cropped to its ink and a pad (savefig's "tight" box), no
     timestamp or software tag (equal figures, equal bytes). It is
     drawn once and the drawing cropped, the pad filled with the face colour where it
     reaches past the canvas: savefig's tight box lays every text out twice, which took a
     fifth of the main job. Ink past the canvas, which a crop would cut, goes to savefig,
     which grows the canvas instead."""
+    dpi = _STYLE.get().dpi if dpi is None else dpi
     fig.set_dpi(dpi)
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()

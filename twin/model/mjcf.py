@@ -32,6 +32,7 @@ from twin.model.process import Part, owner
 
 ANCHOR_ARM_M = 1.0
 ROTOR_BODY = "rotor"
+ROTOR_JOINT = "rotor_free"
 TOOL_SITE = "tool_tip"
 SPIN_SITE = "spin_axis"
 MOTOR = "spindle_motor"
@@ -140,7 +141,7 @@ def build_spec(case: Case, presentation: bool = True) -> mujoco.MjSpec:
     rotor = world.add_body(name=ROTOR_BODY, pos=list(offset), explicitinertial=True, mass=s.m,
                            ipos=[0.0, 0.0, 0.0], iquat=[math.cos(tilt / 2), 0.0, math.sin(tilt / 2), 0.0],
                            inertia=[s.J_t, s.J_t, s.J_p])
-    joint = rotor.add_freejoint(name="rotor_free")
+    joint = rotor.add_freejoint(name=ROTOR_JOINT)
     process = owner(case)
     bodies = {"rotor": rotor, "world": world}
     shifts = {"rotor": offset, "world": np.zeros(3)}

@@ -17,16 +17,28 @@ _STYLES = {"twin": dict(lw=1.2, color="#1f5fa8"), "exact": dict(lw=0.9, ls="--",
            "thesis": dict(lw=0.8, ls=":", color="#2e8b57")}
 
 
-def _per_dof(title: str, xlabel: str, draw) -> "Figure":
-    """One panel per DOF; draw(ax, i, symbol, unit, scale) plots it and returns its y label."""
-    fig, axes = subplots(len(DOFS), 1, figsize=(9, 11), sharex=True)
-    for ax, (i, dof) in zip(axes, enumerate(DOFS)):
-        ax.set_ylabel(draw(ax, i, *_UNITS[dof]))
-        ax.grid(alpha=0.3)
-    if axes[0].get_legend_handles_labels()[0]:
-        axes[0].legend(loc="upper right")
-    axes[0].set_title(title)
-    axes[-1].set_xlabel(xlabel)
+def _per_dof(title: str, xlabel: str, draw, columns: tuple[str, ...] | None = None) -> "Figure":
+    """One row of panels per DOF; draw(ax, i, symbol, unit, scale) plots a panel and returns
+    its y label. With `columns`, a column of panels per entry (each at its own y scale,
+    titled by it) and draw takes the column as a sixth argument."""
+    named = columns is not None
+    columns = columns or ("",)
+    fig, axes = subplots(len(DOFS), len(columns), figsize=(max(9, 6 * len(columns)), 11), sharex=True, squeeze=False,
+                         **({"layout": "constrained"} if named else {}))
+    for row, (i, dof) in zip(axes, enumerate(DOFS)):
+        for ax, column in zip(row, columns):
+            ax.set_ylabel(draw(ax, i, *_UNITS[dof], *((column,) if named else ())))
+            ax.grid(alpha=0.3)
+    if axes[0, 0].get_legend_handles_labels()[0]:
+        axes[0, 0].legend(loc="upper right")
+    if not named:
+        axes[0, 0].set_title(title)
+    else:
+        fig.suptitle(title)
+        for ax, column in zip(axes[0], columns):
+            ax.set_title(column)
+    for ax in axes[-1]:
+        ax.set_xlabel(xlabel)
     return fig
 
 
@@ -58,13 +70,19 @@ def time_histories(runs: dict[str, Trajectory], title: str) -> "Figure":
     return _per_dof(title, "t (s)", draw)
 
 
-def differences(reference: Trajectory, others: dict[str, Trajectory], title: str) -> "Figure":
-    def draw(ax, i, label, unit, scale):
-        for name, traj in others.items():
-            ax.plot(*envelope(reference.t_s, (traj.dof(i) - reference.dof(i)) * scale), label=name, lw=0.8)
+def differences(reference: Trajectory, others: dict[str, Trajectory], title: str,
+                reference_name: str = "exact") -> "Figure":
+    """Each engine's difference from the reference in a column of its own, at its own
+    scale: the twin's (1e-6 of the motion) would be a flat line beside the thesis's."""
+    names = {f"{name} − {reference_name}": name for name in others}
+
+    def draw(ax, i, label, unit, scale, column):
+        traj = others[names[column]]
+        ax.plot(*envelope(reference.t_s, (traj.dof(i) - reference.dof(i)) * scale), lw=0.8,
+                **{k: v for k, v in _STYLES.get(names[column], {}).items() if k == "color"})
         return f"Δ{label} ({unit})"
 
-    return _per_dof(title, "t (s)", draw)
+    return _per_dof(title, "t (s)", draw, tuple(names))
 
 
 def fast_length(n: int) -> int:

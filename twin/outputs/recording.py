@@ -9,11 +9,16 @@ timelines: `sim_time` and the `revolution` sequence (whole turns of the spindle)
   orbit/centre_nm        rotor-centre orbit (x, y); orbit/tilt_urad the spin axis (β, −α)
   dof/translation/<dof>_nm, dof/tilt/<dof>_urad   the five DOF; spin/rate_rpm; force/F<axis>_N
   workpiece/tool_tip_um  the tool-tip path in the workpiece frame
+  mjcf                   the case's MJCF as MuJoCo reads it, drawn by rerun.mjcf in the file's
+                         metres, its rotor's free joint posed as machine/rotor (same magnification)
   surface/<patch>        height_nm (height image, viridis, its range in the entity) and
                          mesh_um_x<relief> (µm, heights × the relief), each in a view of its own
 """
 
 from __future__ import annotations
+
+import tempfile
+from pathlib import Path
 
 import matplotlib
 import numpy as np
@@ -26,6 +31,7 @@ from surface.metrology.export import mesh as surface_mesh
 from surface.metrology.heightmap import Heightmap
 from twin.core.units import DOF_TABLE, in_unit, rad_per_s_to_rpm
 from twin.model.case import Case
+from twin.model.mjcf import ROTOR_BODY, ROTOR_JOINT, to_xml
 from twin.model.process import Part, owner
 from twin.model.trajectory import Trajectory
 
@@ -92,7 +98,8 @@ def blueprint(surfaces, magnification: float) -> rrb.Blueprint:
     patches = [rrb.Vertical(rrb.Spatial2DView(origin=f"surface/{name}/height_nm", name=f"{name}: height (nm)"),
                             rrb.Spatial3DView(origin=f"surface/{name}/mesh", name=f"{name}: mesh (µm, heights × {SURFACE_RELIEF})"),
                             name=name) for name in surfaces]
-    right = rrb.Tabs(series, *patches, rrb.Spatial3DView(origin="workpiece", name="tool-tip path (µm)"))
+    right = rrb.Tabs(series, *patches, rrb.Spatial3DView(origin="workpiece", name="tool-tip path (µm)"),
+                     rrb.Spatial3DView(origin="mjcf", name=f"MJCF model (m, rerun.mjcf), vibration × {magnification:g}"))
     return rrb.Blueprint(rrb.Horizontal(rrb.Vertical(machine, orbits, row_shares=[3, 2]), right, column_shares=[3, 2]),
                          collapse_panels=True)
 
@@ -123,6 +130,7 @@ def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
     # R = R_x(α)·R_y(β)·R_z(φ): intrinsic x, y, z; quaternions x, y, z, w as Rerun takes them.
     quats = Rotation.from_euler("XYZ", np.column_stack([traj.tilt_rad[::k] * magnification,
                                                         traj.spin_angle_rad[::k]])).as_quat()
+    log_mjcf(rec, case, traj.position_m[::k] * magnification, quats, thinned)
     rec.send_columns("machine/rotor", indexes=thinned,
                      columns=rr.Transform3D.columns(translation=in_unit(traj.position_m[::k] * magnification, "mm"),
                                                     quaternion=quats))
@@ -150,6 +158,65 @@ def log_run(rec, case: Case, traj: Trajectory, surfaces: dict[str, Heightmap],
             f"{surface.z_m.shape[0]} points"), static=True)
 
 
+MODE_FRAMES = 72  # a period in 5° steps
+MODE_PEAK_MM = 5.0  # each mode drawn with its largest displacement (of the rotor's ends) this big
+
+
+def mode_shapes_bytes(case: Case, speed_rpm: float, modes: dict, run_name: str) -> bytes:
+    """A .rrd of each mode (name -> RotorMode of twin.engines.exact) at speed_rpm: the rotor
+    in mm, displaced by the mode over one damped period, inertial frame and no spin (the
+    whirl is the rotor's own motion; the spin would hide it), normalised so its ends move
+    MODE_PEAK_MM at most; the ends' paths show the whirl's sense."""
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=run_name)
+    stream = rec.binary_stream()
+    tabs = []
+    for name, mode in modes.items():
+        tabs.append(rrb.Spatial3DView(origin=f"modes/{name}", name=f"{name}: {mode.frequency_Hz:.2f} Hz"
+                                      f"{', ' + mode.whirl if mode.whirl else ''}, ζ = {mode.damping_ratio:.3g}"))
+    rec.send_blueprint(rrb.Blueprint(rrb.Tabs(*tabs), collapse_panels=True))
+    solids = machine_meshes(case)
+    ends = np.array([[v.vertices[:, 2].min(), v.vertices[:, 2].max()] for v, _ in solids["rotor"].values()])
+    z_ends = np.array([ends[:, 0].min(), ends[:, 1].max()])  # mm
+    phase = np.arange(MODE_FRAMES) * 2 * np.pi / MODE_FRAMES
+    for name, mode in modes.items():
+        q = np.real(np.outer(np.exp(1j * phase), mode.shape))  # (frames, 5): x y z α β
+        # small-angle R_x(α)·R_y(β) takes the axis point (0, 0, z) to (β·z, −α·z, z)
+        paths = [in_unit(np.column_stack([q[:, 0], q[:, 1], q[:, 2]]), "mm")
+                 + np.column_stack([q[:, 4] * z, -q[:, 3] * z, np.zeros(len(q))]) for z in z_ends]
+        scale = MODE_PEAK_MM / max(np.linalg.norm(np.concatenate(paths), axis=1).max(), 1e-300)
+        indexes = [rr.TimeColumn("phase_deg", sequence=np.round(np.degrees(phase)).astype(np.int64)),
+                   rr.TimeColumn("mode_time", duration=phase / (2 * np.pi * mode.frequency_Hz))]
+        quats = Rotation.from_euler("XYZ", np.column_stack([q[:, 3:5] * scale, np.zeros(len(q))])).as_quat()
+        rec.send_columns(f"modes/{name}/rotor", indexes=indexes,
+                         columns=rr.Transform3D.columns(translation=in_unit(q[:, :3], "mm") * scale, quaternion=quats))
+        for part, (mesh, rgba) in solids["rotor"].items():
+            _log_mesh(rec, f"modes/{name}/rotor/{part}", mesh, albedo=rgba)
+        housing, rgba = solids["world"]["housing"]
+        _log_mesh(rec, f"modes/{name}/housing", housing, albedo=(*rgba[:3], 0.25))
+        rec.log(f"modes/{name}/ends", rr.LineStrips3D([np.vstack([p, p[:1]]) * scale + [0, 0, z]
+                                                       for p, z in zip(paths, z_ends)], radii=0.3), static=True)
+        rec.log(f"modes/{name}/about", rr.TextDocument(
+            f"{name} at {speed_rpm:g} rpm: {mode.frequency_Hz:.4g} Hz, whirl {mode.whirl or 'none'}, damping ratio "
+            f"{mode.damping_ratio:.3g}, log decrement {mode.log_decrement:.3g}; rotor in mm, the mode scaled so its ends "
+            f"move {MODE_PEAK_MM:g} mm at most (× {scale:.3g} on the eigenvector)"), static=True)
+    return _stream_bytes(rec, stream)
+
+
+def log_mjcf(rec, case: Case, displacement_m: np.ndarray, quats_xyzw: np.ndarray, indexes: list) -> None:
+    """The case's MJCF through rerun.mjcf under mjcf/ (its geometry and static frames as
+    the file has them), and the rotor's free joint at each frame: its rest position plus
+    the (magnified) displacement, the rotation as MuJoCo's qpos (w, x, y, z) has it."""
+    with tempfile.TemporaryDirectory() as folder:  # rerun.mjcf reads a model from a file only
+        path = Path(folder) / f"{case.name}.xml"
+        path.write_text(to_xml(case))
+        tree = rr.mjcf.MjcfTree.from_file_path(path, "mjcf", static_transform_entity_path="mjcf/tf_static")
+    tree.log_to_recording(rec)
+    rest = np.array(tree.get_body_by_name(ROTOR_BODY).translation)
+    qpos = np.column_stack([rest + displacement_m, quats_xyzw[:, [3, 0, 1, 2]]])
+    rec.send_columns(f"mjcf/joints/{ROTOR_JOINT}", indexes=indexes,
+                     columns=tree.get_joint_by_name(ROTOR_JOINT).compute_transform_columns(qpos))
+
+
 def recording_bytes(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap], run_name: str | None = None,
                     magnification: float = DEFAULT_MAGNIFICATION) -> bytes:
     """A .rrd of the run with its blueprint, built in memory (Rerun's binary stream): the
@@ -160,6 +227,10 @@ def recording_bytes(case: Case, traj: Trajectory, surfaces: dict[str, Heightmap]
     stream = rec.binary_stream()
     rec.send_blueprint(blueprint(surfaces, magnification))
     log_run(rec, case, traj, surfaces, magnification)
+    return _stream_bytes(rec, stream)
+
+
+def _stream_bytes(rec, stream) -> bytes:
     rec.flush()
     data = stream.read(flush=True) or b""
     rec.disconnect()

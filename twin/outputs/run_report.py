@@ -5,8 +5,8 @@ from __future__ import annotations
 from surface.metrology.heightmap import Heightmap
 from surface.metrology.metrics import feed_profile
 from surface.metrology.psd import psd
-from twin.core.markup import Figure, Heading, Paragraph, Table
-from twin.core.rendering import figure_png, psd_axes
+from twin.core.markup import Figure, Heading, Paragraph, Table, figure_block
+from twin.core.rendering import psd_axes
 from twin.core.units import in_unit, rpm_to_Hz
 from twin.engines import thesis
 from twin.model.case import Case
@@ -37,14 +37,14 @@ def characteristic_marks(case: Case) -> dict[str, float]:
             "CTF θ": ctf.theta_Hz, "CTF φ": ctf.phi_Hz}
 
 
-def profile_psd_png(surfaces: dict[str, Heightmap]) -> bytes:
+def profile_psd_figure(surfaces: dict[str, Heightmap]):
     fig, ax = psd_axes("feed-direction profile PSD")
     for name, surface in surfaces.items():
         x, z, _ = feed_profile(surface)
         f, p = psd(in_unit(z, "nm"), in_unit(x[1] - x[0], "mm"))  # nm over mm: frequencies in mm⁻¹
         ax.plot(f[1:], p[1:], label=name)
     ax.legend()
-    return figure_png(fig)
+    return fig
 
 
 def headline_rows(summary: dict) -> list[list]:
@@ -60,17 +60,17 @@ def motion_figures(case: Case, traj: Trajectory) -> list[Figure]:
     """The rotor-motion figures of the report: they need the run alone, not its surfaces."""
     runs = {"twin": traj}
     return [
-        Figure("time_histories.png", "Rotor DOF over the run", figure_png(plots.time_histories(runs, case.name))),
-        Figure("spectra.png", "PSD with the SRF, natural, whirl and the thesis's CTF frequencies",
-               figure_png(plots.spectra(runs, characteristic_marks(case), case.name))),
-        Figure("orbits.png", "Rotor-centre and spin-axis orbits", figure_png(plots.orbits(runs, case.name))),
+        figure_block("time_histories", "Rotor DOF over the run", plots.time_histories(runs, case.name)),
+        figure_block("spectra", "PSD with the SRF, natural, whirl and the thesis's CTF frequencies",
+                     plots.spectra(runs, characteristic_marks(case), case.name)),
+        figure_block("orbits", "Rotor-centre and spin-axis orbits", plots.orbits(runs, case.name)),
     ]
 
 
-def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surface_pngs: dict[str, bytes],
+def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surface_figures: dict[str, Figure],
                motion: list[Figure]) -> list:
     """The headline first (roughness per patch, the vibration), then the figures behind it
-    (motion: motion_figures of the run), the frequencies, and the whole case last."""
+    (motion: motion_figures of the run; surface_figures: each patch's height map), the frequencies, and the whole case last."""
     blocks = [
         Paragraph(f"{case.description or case.name}. Simulated {summary['duration_s']:.4g} s at dt = "
                   f"{summary['dt_s']:g} s ({summary['steps']} RK4 steps) in {summary['simulation_wall_time_s']:.2f} s "
@@ -99,10 +99,9 @@ def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surfac
                    Table(["parameter (nm)", *names],
                          [[key.removesuffix("_nm"), *(summary["surfaces"][n]["roughness"][key] for n in names)]
                           for key in parameters], digits=4)]
-        blocks += [Figure(f"surface_{name}.png", f"surface {name} (levelled, nm)", surface_pngs[name])
-                   for name in surfaces]
-        blocks.append(Figure("profile_psd.png", "Feed-direction profile PSD (Hamming-smoothed periodogram)",
-                             profile_psd_png(surfaces)))
+        blocks += [surface_figures[name] for name in surfaces]
+        blocks.append(figure_block("profile_psd", "Feed-direction profile PSD (Hamming-smoothed periodogram)",
+                                   profile_psd_figure(surfaces)))
     blocks += [
         Heading("Rotor motion"),
         *motion,

@@ -283,8 +283,7 @@ class CalibrationResult(Result):
 
     def files(self) -> dict[str, bytes]:
         """calibrated.toml, calibration.json, and a report with the spectra figure."""
-        from twin.core.markup import Figure, Heading, Paragraph, Table, report_files
-        from twin.core.rendering import figure_png
+        from twin.core.markup import Heading, Paragraph, Table, figure_block, report_files
 
         result = self.result
         blocks = [Paragraph(f"{self.prior.name}: {len(result['parameters'])} parameters fitted to "
@@ -300,13 +299,10 @@ class CalibrationResult(Result):
                   Table(["parameter", "prior", "fitted", "standard uncertainty", "unit"],
                         [[n, p["prior"], p["fitted"], p["standard_uncertainty"], p["unit"]]
                          for n, p in result["parameters"].items()])]
-        files = {}
         fig = self.plot()
         if fig is not None:
-            files["calibration.png"] = figure_png(fig)
-            blocks.append(Figure("calibration.png", "Measured spectra with the prior's and the calibrated modes",
-                                 files["calibration.png"]))
-        files.update(report_files(f"spindle-twin calibration: {self.prior.name}", blocks))
+            blocks.append(figure_block("calibration", "Measured spectra with the prior's and the calibrated modes", fig))
+        files = report_files(f"spindle-twin calibration: {self.prior.name}", blocks)
         files["calibrated.toml"] = to_toml(self.fitted).encode()
         files[self.FILE] = json_bytes(self.to_dict())
         return files

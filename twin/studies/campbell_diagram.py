@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 from scipy.optimize import brentq
 
-from twin.core.rendering import figure_png
+from twin.core.rendering import figure_bytes, figure_name
 from twin.core.results import Result, rows_dataframe
 from twin.core.units import rpm_to_Hz
 from twin.engines import thesis
@@ -146,7 +146,7 @@ class CampbellResult(Result):
         writer = csv.DictWriter(table, fieldnames=list(self.rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(self.rows)
-        return {**super().files(), "campbell.csv": table.getvalue().encode(), "campbell.png": figure_png(self.plot())}
+        return {**super().files(), "campbell.csv": table.getvalue().encode(), figure_name("campbell"): figure_bytes(self.plot())}
 
     def headline(self):
         speeds = sorted({r["speed_rpm"] for r in self.rows})

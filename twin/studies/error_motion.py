@@ -29,7 +29,7 @@ import numpy as np
 
 from twin.core.errors import CaseError
 from twin.core.io import npz_bytes
-from twin.core.rendering import figure_png
+from twin.core.rendering import figure_bytes, figure_name
 from twin.core.results import Result
 from twin.core.units import in_unit, rad_per_s_to_rpm, rpm_to_Hz, rpm_to_rad_per_s, to_si
 from twin.model.kinematics import axis_point
@@ -161,8 +161,8 @@ class ErrorMotionResult(Result):
 
     def files(self) -> dict[str, bytes]:
         return {**super().files(), self.TABLES: npz_bytes({m.name: m.table for m in self.motions}),
-                "error_motion_polar.png": figure_png(self.plot_polar()),
-                "error_motion_spectrum.png": figure_png(self.plot_spectrum())}
+                figure_name("error_motion_polar"): figure_bytes(self.plot_polar()),
+                figure_name("error_motion_spectrum"): figure_bytes(self.plot_spectrum())}
 
     def headline(self):
         return [(m.name, ", ".join(f"{k} {v:.4g}" for k, v in self.to_dict()["motions"][m.name].items()

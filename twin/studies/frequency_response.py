@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.core.errors import CaseError
-from twin.core.rendering import figure_png
+from twin.core.rendering import figure_bytes, figure_name
 from twin.core.results import Result
 from twin.core.units import in_unit, to_si
 from twin.engines.exact import RotorMode, exact_rotor, rotor_modes
@@ -160,7 +160,7 @@ class FRFResult(Result):
             for f, e, t in zip(c["frequency_Hz"], c["exact"], c["twin"]):
                 writer.writerow([c["speed_rpm"], f"{f:.9g}", f"{abs(e):.9g}", f"{np.degrees(np.angle(e)):.6f}",
                                  f"{abs(t):.9g}", f"{np.degrees(np.angle(t)):.6f}"])
-        return {**super().files(), "frf.csv": table.getvalue().encode(), "frf.png": figure_png(self.plot())}
+        return {**super().files(), "frf.csv": table.getvalue().encode(), figure_name("frf"): figure_bytes(self.plot())}
 
     def headline(self):
         rows = [("case", self.case_name), ("site", self.site)]

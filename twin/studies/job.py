@@ -174,9 +174,9 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
         simulation_began = time.perf_counter()
         trajectory = simulate(case, on_chunk=on_chunk)
         simulation_s = time.perf_counter() - simulation_began
-        from surface.metrology.export import png_bytes
+        from surface.metrology.export import surface_figure
         from surface.metrology.metrics import roughness_nm
-        from twin.core.markup import report_files
+        from twin.core.markup import figure_block, report_files
         from twin.outputs.run_report import motion_figures, run_blocks
         from twin.outputs.summary import run_summary
 
@@ -186,16 +186,17 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             # Rerun and the meshes load only for a recording, here while the cuts still run.
             from twin.outputs.recording import recording_bytes
         # Each surface's image is drawn as its cut finishes; the files go in patch order.
-        pngs = {}
+        images = {}
         names = {future: name for name, future in cuts.items()}
         for future in as_completed(names):
-            phase(f"surface {names[future]}")
-            pngs[names[future]] = png_bytes(future.result()[0], f"{case.name}: {names[future]}")
+            name = names[future]
+            phase(f"surface {name}")
+            images[name] = figure_block(f"surface_{name}", f"surface {name} (levelled, nm)",
+                                        surface_figure(future.result()[0], f"{case.name}: {name}"))
         surfaces, exaggeration, files = {}, {}, {"trajectory.npz": trajectory.npz_payload(compress)}
         for patch in patches:
             surfaces[patch.name], data_files, exaggeration[patch.name] = cuts[patch.name].result()
             files.update(data_files)
-            files[f"surface_{patch.name}.png"] = pngs[patch.name]
         recording = pool.submit(recording_bytes, case, trajectory, surfaces, run_name) if with_recording else None
         summary = run_summary(case, trajectory, time.perf_counter() - began, simulation_s)
         if surfaces:
@@ -207,7 +208,7 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             summary["surfaces"] = by_patch
         files["summary.json"] = json_bytes(summary)
         phase("report")
-        files.update(report_files(f"spindle-twin run: {case.name}", run_blocks(case, summary, surfaces, pngs, motion)))
+        files.update(report_files(f"spindle-twin run: {case.name}", run_blocks(case, summary, surfaces, images, motion)))
         if recording is not None:
             phase("recording")
             files["recording.rrd"] = recording.result()

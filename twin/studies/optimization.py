@@ -24,7 +24,7 @@ import numpy as np
 
 from twin.core.errors import CaseError
 from twin.core.io import json_bytes
-from twin.core.rendering import figure_png, on_axes
+from twin.core.rendering import figure_bytes, figure_name, on_axes
 from twin.core.results import Result, rows_dataframe
 from twin.core.units import Hz_to_rpm, rpm_to_Hz
 from twin.engines.exact import MODES, classify_modes, exact_rotor
@@ -202,7 +202,7 @@ class OptimizeResult(Result):
         return fig
 
     def files(self) -> dict[str, bytes]:
-        return {self.FILE: json_bytes(self.to_dict()), "optimize.png": figure_png(self.plot())}
+        return {self.FILE: json_bytes(self.to_dict()), figure_name("optimize"): figure_bytes(self.plot())}
 
     def headline(self):
         best = self.result["recommended_rpm"][0]

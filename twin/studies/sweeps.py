@@ -24,7 +24,7 @@ from typing import Callable
 
 from twin.core.errors import CaseError, TwinError
 from twin.core.io import atomic_write_bytes, json_bytes, strict_json
-from twin.core.rendering import figure_png
+from twin.core.rendering import FIGURE_FORMATS, figure_bytes, figure_name
 from twin.core.results import Result, rows_dataframe
 from twin.engines.registry import ENGINES, require_supported
 from twin.model.case import Case, parse_case
@@ -33,7 +33,7 @@ from twin.studies.prediction import MaterialOffsets, predict
 
 ROW_FILE = "sweep.jsonl"
 CASE_FILE = "sweep_case.json"
-RESULT_FILES = ("sweep.csv", "sweep.json", "sweep.png")
+RESULT_FILES = ("sweep.csv", "sweep.json", *(f"sweep.{f}" for f in FIGURE_FORMATS))
 METRICS = ("Ra_nm", "Rq_nm", "Rz_nm", "Rt_nm")
 # A line-cycle sweep shows the areal St (the thesis's "Rt" of a milled surface) as cut and
 # in the periodic line cycle, in place of the profile Rt.
@@ -259,7 +259,7 @@ class SweepResult(Result):
 
     def files(self) -> dict[str, bytes]:
         # sweep.csv last: written in this order, a folder holding it holds a finished sweep.
-        return {"sweep.png": figure_png(self.plot()), self.FILE: json_bytes(self.to_dict(), sort_keys=False),
+        return {figure_name("sweep"): figure_bytes(self.plot()), self.FILE: json_bytes(self.to_dict(), sort_keys=False),
                 "sweep.csv": csv_bytes(self.rows)}
 
     def headline(self):

@@ -6,8 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from twin.core.io import json_bytes
-from twin.core.markup import Figure, Heading, Paragraph, Table, report_files
-from twin.core.rendering import figure_png
+from twin.core.markup import Heading, Paragraph, Table, figure_block, report_files
 from twin.core.results import Result, rows_dataframe
 from twin.core.units import DOF_TABLE, rpm_to_Hz
 from twin.engines.references import is_optoform_30
@@ -195,16 +194,16 @@ def report_blocks(result: Validation) -> list:
     title = f"{case.name}: {HISTORY_S} s from rest"
     blocks += [
         Heading("Time histories"),
-        Figure("time_histories.png", f"{title}: twin, exact and thesis per DOF",
-               figure_png(plots.time_histories(result.runs, title))),
-        Figure("differences.png", f"{title}: difference from the exact solution",
-               figure_png(plots.differences(result.runs["exact"],
-                                            {k: v for k, v in result.runs.items() if k != "exact"}, title))),
+        figure_block("time_histories", f"{title}: twin, exact and thesis per DOF",
+                     plots.time_histories(result.runs, title)),
+        figure_block("differences", f"{title}: difference from the exact solution, each engine at its own scale",
+                     plots.differences(result.runs["exact"],
+                                       {k: v for k, v in result.runs.items() if k != "exact"}, title)),
         Heading("Spectra"),
-        Figure("spectra.png", "PSD (Hamming-smoothed periodogram) with SRF and exact mode frequencies",
-               figure_png(plots.spectra(result.runs, marks, title))),
+        figure_block("spectra", "PSD (Hamming-smoothed periodogram) with SRF and exact mode frequencies",
+                     plots.spectra(result.runs, marks, title)),
         Heading("Orbits"),
-        Figure("orbits.png", "Rotor-centre and spin-axis orbits, steady start",
-               figure_png(plots.orbits(result.steady, f"{case.name}: steady start, {STEADY_S} s"))),
+        figure_block("orbits", "Rotor-centre and spin-axis orbits, steady start",
+                     plots.orbits(result.steady, f"{case.name}: steady start, {STEADY_S} s")),
     ]
     return blocks

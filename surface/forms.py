@@ -1,0 +1,142 @@
+"""Part forms: the design surface z(x, y) an optic is cut to (SPEC §14), with its slope and
+curvature from the same closed forms.
+
+- Even asphere (ISO 10110-12): z(r) = c·r² / (1 + √(1 − (1+k)·c²·r²)) + Σ A_2i·r^2i,
+  c = 1/R (R = ∞: a flat), k the conic constant (0 a sphere, −1 a paraboloid). With
+  s = √(1 − (1+k)c²r²) the conic term's slope is c·r/s and its second derivative c/s³.
+  A conic has real sag only where (1+k)c²r² ≤ 1: a form whose clear aperture reaches past
+  that radius is refused, naming it.
+- Freeform: a base asphere plus Zernike terms in the ISO 24157 / ANSI Z80.28 convention
+  (single index j = (n(n+2) + m)/2, orthonormal over the unit disk: unit RMS), over a
+  normalisation radius; the polynomials and their radial/azimuthal derivatives are
+  prysm's (`prysm.polynomials`, MIT), whose ANSI ordering and normalisation the tests check.
+
+Heights are positive towards the tool (+z out of the part); x, y from the part's axis,
+which the decentre moves. SI units throughout.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from twin.core.errors import SurfaceError
+
+EVEN_ORDERS = tuple(range(4, 21, 2))  # A4 … A20
+
+
+@dataclass(frozen=True)
+class EvenAsphere:
+    """An ISO 10110-12 even asphere (a sphere with conic 0 and no coefficients, a flat
+    with radius inf) over a clear aperture (a radius), its axis at `decentre`."""
+
+    radius: float = np.inf  # vertex radius of curvature R, m (positive: centre of curvature towards +z)
+    conic: float = 0.0
+    coefficients: dict[int, float] = field(default_factory=dict)  # order 2i -> A_2i, m^(1−2i)
+    aperture: float = 6.35e-3  # clear-aperture radius, m
+    decentre: tuple[float, float] = (0.0, 0.0)
+
+    def __post_init__(self):
+        bad = sorted(set(self.coefficients) - set(EVEN_ORDERS))
+        if bad:
+            raise SurfaceError(f"part.coefficients: orders {bad} are not even asphere terms (A4 … A20)")
+        if not (np.isfinite(self.aperture) and self.aperture > 0):
+            raise SurfaceError(f"part.clear_aperture: {self.aperture!r} m must be a positive radius")
+        reach = self.real_sag_radius
+        if reach < self.aperture:
+            raise SurfaceError(f"part.conic = {self.conic:g} with radius {self.radius:g} m has real sag only out to "
+                               f"r = {reach * 1e3:.6g} mm, inside the clear aperture {self.aperture * 1e3:.6g} mm")
+
+    @property
+    def curvature(self) -> float:
+        return 0.0 if np.isinf(self.radius) else 1.0 / self.radius
+
+    @property
+    def real_sag_radius(self) -> float:
+        """Where (1+k)c²r² reaches 1 (inf where it never does)."""
+        q = (1.0 + self.conic) * self.curvature ** 2
+        return np.inf if q <= 0 else 1.0 / np.sqrt(q)
+
+    def profile(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(z, dz/dr, d²z/dr²) at radii r from the axis."""
+        r = np.asarray(r, dtype=float)
+        c = self.curvature
+        s = np.sqrt(np.maximum(1.0 - (1.0 + self.conic) * c * c * r * r, 0.0))
+        z, dz, d2z = c * r * r / (1.0 + s), np.divide(c * r, s, out=np.zeros_like(r), where=s > 0), c / s ** 3
+        for order, a in self.coefficients.items():
+            z = z + a * r ** order
+            dz = dz + order * a * r ** (order - 1)
+            d2z = d2z + order * (order - 1) * a * r ** (order - 2)
+        return z, dz, d2z
+
+    def principal_curvatures(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(meridional, sagittal) curvature of the surface of revolution at r, 1/m:
+        z''/(1+z'²)^{3/2} and z'/(r·√(1+z'²)) (on the axis both z''(0))."""
+        r = np.asarray(r, dtype=float)
+        _, dz, d2z = self.profile(r)
+        w = np.sqrt(1.0 + dz * dz)
+        sagittal = np.divide(dz, r * w, out=np.array(d2z, dtype=float), where=r > 0)
+        return d2z / w ** 3, sagittal
+
+    def sag(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return self.profile(np.hypot(np.asarray(x) - self.decentre[0], np.asarray(y) - self.decentre[1]))[0]
+
+    def gradient(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        dx, dy = np.asarray(x) - self.decentre[0], np.asarray(y) - self.decentre[1]
+        r = np.hypot(dx, dy)
+        dz = self.profile(r)[1]
+        ratio = np.divide(dz, r, out=np.zeros_like(r), where=r > 0)
+        return ratio * dx, ratio * dy
+
+
+def zernike_nm(j: int) -> tuple[int, int]:
+    """(n, m) of the ISO 24157 / ANSI single index j."""
+    from prysm.polynomials import ansi_j_to_nm
+
+    return ansi_j_to_nm(j)
+
+
+@dataclass(frozen=True)
+class ZernikeFreeform:
+    """A base asphere plus Σ c_j·Z_j(r/ρ, θ) (ANSI j, orthonormal Z_j, c_j in m) over the
+    normalisation radius ρ (default the clear aperture)."""
+
+    base: EvenAsphere
+    terms: dict[int, float]
+    normalisation_radius: float | None = None
+
+    @property
+    def rho(self) -> float:
+        return self.base.aperture if self.normalisation_radius is None else self.normalisation_radius
+
+    @property
+    def aperture(self) -> float:
+        return self.base.aperture
+
+    def _polar(self, x, y):
+        dx, dy = np.asarray(x, float) - self.base.decentre[0], np.asarray(y, float) - self.base.decentre[1]
+        return np.hypot(dx, dy) / self.rho, np.arctan2(dy, dx)
+
+    def sag(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        from prysm.polynomials import zernike_nm as prysm_zernike
+
+        rho, theta = self._polar(x, y)
+        z = self.base.sag(x, y)
+        for j, c in self.terms.items():
+            z = z + c * prysm_zernike(*zernike_nm(j), rho, theta, norm=True)
+        return z
+
+    def gradient(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """∂z/∂x, ∂z/∂y: the base's plus each term's (∂Z/∂ρ, ∂Z/∂θ) from prysm turned into x, y."""
+        from prysm.polynomials import zernike_nm_der
+
+        gx, gy = self.base.gradient(x, y)
+        rho, theta = self._polar(x, y)
+        for j, c in self.terms.items():
+            d_rho, d_theta = zernike_nm_der(*zernike_nm(j), rho, theta, norm=True)
+            d_r = d_rho / self.rho
+            d_t = np.divide(d_theta, rho * self.rho, out=np.zeros_like(rho), where=rho > 0)
+            gx = gx + c * (d_r * np.cos(theta) - d_t * np.sin(theta))
+            gy = gy + c * (d_r * np.sin(theta) + d_t * np.cos(theta))
+        return gx, gy
