@@ -4,10 +4,12 @@ power optional, stated), as PV, RMS, robust PVr, Zernike coefficients and the IS
 form tolerance 3/A(B/C).
 
 - Zernike polynomials: ISO 24157 / ANSI Z80.28 single index j = (n(n+2) + m)/2,
-  orthonormal over the unit disk (c_j is that term's RMS), evaluated by prysm
-  (`prysm.polynomials.zernike_nm_sequence`, MIT); the fit is ours: least squares on the
-  clear aperture through the normal equations, accumulated in blocks so that 5 M points
-  never hold the whole design matrix.
+  orthonormal over the unit disk (c_j is that term's RMS), with prysm's ANSI and Fringe
+  index tables (`prysm.polynomials`, MIT) and its polynomials as the tests' reference; the
+  terms here are evaluated by a compiled kernel (the factorial sum in Horner form, angles by
+  the Chebyshev recurrence) at a tenth of prysm's time, and the fit is ours: least squares
+  on the clear aperture through the normal equations, accumulated in blocks so that 5 M
+  points never hold the whole design matrix.
 - PVr (Evans 2009): PV of the 36-term Fringe Zernike fit (Fringe Z1…Z36, prysm's
   Fringe ↔ (n, m) table) plus 3 × the RMS of what the fit leaves.
 - ISO 10110-5 3/A(B/C) in fringes of λ/2 at the stated wavelength (632.8 nm unless told):
@@ -18,6 +20,7 @@ form tolerance 3/A(B/C).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +28,7 @@ import numpy as np
 from twin.core.errors import SurfaceError
 
 HE_NE_M = 632.8e-9
-BLOCK = 262_144  # points per block of the normal equations: 37 terms × 2 MB
+BLOCK = 32_768  # points per block of the normal equations: the block's terms stay in cache
 REMOVABLE = {"piston": (0,), "tilt": (1, 2), "power": (4,)}  # ANSI j
 
 
@@ -42,36 +45,91 @@ def fringe_nm(index: int) -> tuple[int, int]:
     return fringe_to_nm(index)
 
 
-def _basis(nms: list[tuple[int, int]], rho: np.ndarray, theta: np.ndarray) -> np.ndarray:
-    from prysm.polynomials import zernike_nm_sequence
+def _radial_table(nms: list[tuple[int, int]]) -> np.ndarray:
+    """Per term the coefficients of ρ^|m|, ρ^(|m|+2), …, ρ^n of its orthonormal radial
+    polynomial: √(n+1)·(√2 for m ≠ 0)·Σ_s (−1)^s (n−s)! / (s! ((n+|m|)/2 − s)! ((n−|m|)/2 − s)!) ρ^(n−2s)."""
+    table = np.zeros((len(nms), max(n for n, _ in nms) // 2 + 1))
+    for k, (n, m) in enumerate(nms):
+        a = abs(m)
+        norm = math.sqrt((n + 1) * (2 if m else 1))
+        for s in range((n - a) // 2 + 1):
+            power = n - 2 * s
+            table[k, (power - a) // 2] = norm * (-1) ** s * math.factorial(n - s) / (
+                math.factorial(s) * math.factorial((n + a) // 2 - s) * math.factorial((n - a) // 2 - s))
+    return table
 
-    return np.array(list(zernike_nm_sequence(nms, rho, theta, norm=True)))
 
+def _basis(nms: list[tuple[int, int]], u: np.ndarray, v: np.ndarray, buffers: dict | None = None) -> np.ndarray:
+    """(points, terms): each orthonormal Zernike term at the unit-disk points (u, v), by the
+    compiled kernel (prysm's recurrences give the same values, the tests check, at a tenth
+    of the time); `buffers` (a dict the caller keeps) lets blocks of one size reuse their
+    memory instead of faulting fresh pages in each time."""
+    from twin.core.kernels import zernike_values
+
+    buffers = {} if buffers is None else buffers
+    if buffers.get("out") is None or buffers["out"].shape != (u.size, len(nms)):
+        buffers["out"] = np.empty((u.size, len(nms)))
+    if "table" not in buffers:
+        n, m = np.array(nms).T
+        buffers["table"] = (np.abs(m), m < 0, (n - np.abs(m)) // 2 + 1, _radial_table(nms),
+                            np.argsort(np.abs(m), kind="stable"))
+    zernike_values(np.ascontiguousarray(u, dtype=float), np.ascontiguousarray(v, dtype=float), *buffers["table"],
+                   buffers["out"])
+    return buffers["out"]
 
 def _on_aperture(x, y, z, aperture: float, centre=(0.0, 0.0)):
-    x, y, z = (np.asarray(v, dtype=float).ravel() for v in np.broadcast_arrays(x, y, z))
-    rho = np.hypot(x - centre[0], y - centre[1]) / aperture
-    keep = (rho <= 1.0) & np.isfinite(z)
+    """The unit-disk coordinates (u, v) and heights of the finite points inside the aperture."""
+    x, y, z = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(x, y, z))
+    u, v = (x - centre[0]) / aperture, (y - centre[1]) / aperture
+    keep = (u * u + v * v <= 1.0) & np.isfinite(z)
     if keep.sum() < 3:
         raise SurfaceError(f"form: {int(keep.sum())} measured points inside the clear aperture "
                            f"({aperture * 1e3:.6g} mm radius); a fit needs more")
-    return rho[keep], np.arctan2(y[keep] - centre[1], x[keep] - centre[0]), z[keep]
+    return u[keep], v[keep], z[keep]
 
 
-def fit(rho: np.ndarray, theta: np.ndarray, z: np.ndarray, nms: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
-    """Least-squares coefficients of the orthonormal Zernike terms nms, and the residual z − fit."""
-    gram, rhs = np.zeros((len(nms), len(nms))), np.zeros(len(nms))
-    for start in range(0, len(z), BLOCK):
-        part = slice(start, start + BLOCK)
-        basis = _basis(nms, rho[part], theta[part])
-        gram += basis @ basis.T
-        rhs += basis @ z[part]
-    coefficients = np.linalg.solve(gram, rhs)
-    residual = np.empty_like(z)
-    for start in range(0, len(z), BLOCK):
-        part = slice(start, start + BLOCK)
-        residual[part] = z[part] - coefficients @ _basis(nms, rho[part], theta[part])
-    return coefficients, residual
+class NormalEquations:
+    """Gram matrix and right-hand side of the terms `nms` over the points, in blocks: any
+    subset of the terms is then fitted by least squares from them exactly (the subset's
+    rows and columns), with one pass over the points for all of them."""
+
+    def __init__(self, nms: list[tuple[int, int]], u: np.ndarray, v: np.ndarray, z: np.ndarray):
+        self.nms, self.u, self.v = list(nms), u, v
+        self.gram, self.rhs = np.zeros((len(nms), len(nms))), np.zeros(len(nms))
+        self.buffers: dict = {}
+        from scipy.linalg.blas import dsyrk
+
+        for part in self.blocks():
+            basis = _basis(self.nms, u[part], v[part], self.buffers)
+            # the upper triangle only (BLAS syrk: half gemm's work), on basis.T without a copy
+            self.gram = dsyrk(1.0, basis.T, beta=1.0, c=self.gram, trans=0, overwrite_c=True)
+            self.rhs += z[part] @ basis
+        self.gram = np.triu(self.gram) + np.triu(self.gram, 1).T
+
+    def blocks(self):
+        return (slice(start, start + BLOCK) for start in range(0, self.u.size, BLOCK))
+
+    def solve(self, subset: list[tuple[int, int]]) -> np.ndarray:
+        index = [self.nms.index(nm) for nm in subset]
+        return np.linalg.solve(self.gram[np.ix_(index, index)], self.rhs[index])
+
+    def evaluate(self, fits: list[tuple[list[tuple[int, int]], np.ndarray]]) -> np.ndarray:
+        """Each (terms, coefficients) summed at every point, in one more pass: (fits, points)."""
+        weights = np.zeros((len(self.nms), len(fits)))
+        for column, (terms, c) in enumerate(fits):
+            weights[[self.nms.index(nm) for nm in terms], column] = c
+        maps = np.empty((self.u.size, len(fits)))
+        for part in self.blocks():
+            maps[part] = _basis(self.nms, self.u[part], self.v[part], self.buffers) @ weights
+        return maps.T
+
+
+def fit(u: np.ndarray, v: np.ndarray, z: np.ndarray, nms: list[tuple[int, int]]) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares coefficients of the orthonormal Zernike terms nms at the unit-disk
+    points (u, v), and the residual z − fit."""
+    equations = NormalEquations(nms, u, v, z)
+    coefficients = equations.solve(nms)
+    return coefficients, z - equations.evaluate([(nms, coefficients)])[0]
 
 
 @dataclass(frozen=True)
@@ -80,7 +138,9 @@ class FormError:
 
     removed: tuple[str, ...]
     pv: float
-    rms: float
+    rms: float  # of the aligned map: form, mid-spatial error and roughness
+    form_rms: float  # of the fitted Zernike terms left (orthonormal: √Σc_j²): the form proper
+    residual_rms: float  # what the terms leave (mid-spatial error and roughness)
     pvr: float
     zernike: dict[int, float]  # ANSI j -> coefficient (m, RMS of the term), of the aligned map
     sagitta_fringes: float  # ISO 10110-5 A
@@ -96,6 +156,7 @@ class FormError:
 
     def to_dict(self) -> dict:
         return {"removed": list(self.removed), "PV_nm": self.pv * 1e9, "RMS_nm": self.rms * 1e9,
+                "form_RMS_nm": self.form_rms * 1e9, "residual_RMS_nm": self.residual_rms * 1e9,
                 "PVr_nm": self.pvr * 1e9, "zernike_ansi_nm": {str(j): c * 1e9 for j, c in self.zernike.items()},
                 "iso_10110_5": {"notation": self.notation, "A_sagitta_fringes": self.sagitta_fringes,
                                 "B_irregularity_fringes": self.irregularity_fringes,
@@ -117,27 +178,37 @@ def form_error(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, aperture: fl
                            f"(allowed: {', '.join(REMOVABLE)})")
     if not 4 <= terms <= 231:
         raise SurfaceError(f"form terms={terms}: from 4 to 231 (radial order 20)")
-    rho, theta, z = _on_aperture(x, y, deviation, aperture, centre)
-    js = list(range(terms))
-    coefficients, _ = fit(rho, theta, z, [ansi_nm(j) for j in js])
-    # The aligned map: the removed terms' share taken out of the data (their fitted
-    # coefficients: orthonormal terms on a well-sampled disk separate, and where the
-    # sampling leaves them coupled the joint fit is the least-squares alignment).
+    u, v, z = _on_aperture(x, y, deviation, aperture, centre)
+    ansi = [ansi_nm(j) for j in range(terms)]
+    fringe = [fringe_nm(i) for i in range(1, 37)]
+    equations = NormalEquations(list(dict.fromkeys(ansi + fringe)), u, v, z)
+    coefficients = equations.solve(ansi)
+    # The removed terms (piston and tilt, power where asked) come out of the joint fit: on
+    # a well-sampled disk the orthonormal terms separate, and where the sampling couples
+    # them the joint fit is the least-squares alignment.
     dropped = [j for name in remove for j in REMOVABLE[name]]
-    aligned = z - np.array([coefficients[j] for j in dropped]) @ _basis([ansi_nm(j) for j in dropped], rho, theta)
-    zernike = {j: (0.0 if j in dropped else float(c)) for j, c in zip(js, coefficients)}
+    symmetric = [j for j in range(terms) if ansi[j][1] == 0 and ansi[j][0] >= 4]
+    kept_power = [] if "power" in remove else [4]
+    fitted, removed_part, fringe_part, symmetric_part, power_part = equations.evaluate([
+        (ansi, coefficients), ([ansi[j] for j in dropped], coefficients[dropped]),
+        # PVr's 36 Fringe terms, fitted to the aligned map: the removed terms are among them,
+        # so their fit to the raw heights less the removed part is the aligned map's fit
+        (fringe, equations.solve(fringe)), ([ansi[j] for j in symmetric], coefficients[symmetric]),
+        ([ansi[j] for j in kept_power], coefficients[kept_power])])
+    aligned = z - removed_part
+    fringe_fit = fringe_part - removed_part
+    fringe_residual = z - fringe_part
+    residual = z - fitted
+    zernike = {j: (0.0 if j in dropped else float(c)) for j, c in enumerate(coefficients)}
     half = wavelength / 2
-    _, fringe_residual = fit(rho, theta, aligned, [fringe_nm(i) for i in range(1, 37)])
-    fringe_fit = aligned - fringe_residual
     power = float(coefficients[4])
-    irregular = aligned if "power" in remove else aligned - power * _basis([ansi_nm(4)], rho, theta)[0]
-    symmetric_js = [j for j in js if ansi_nm(j)[1] == 0 and ansi_nm(j)[0] >= 4]
-    symmetric = (np.array([coefficients[j] for j in symmetric_js]) @ _basis([ansi_nm(j) for j in symmetric_js], rho, theta)
-                 if symmetric_js else np.zeros_like(z))
+    irregular = aligned - power_part
     return FormError(
         removed=tuple(remove), pv=float(np.ptp(aligned)), rms=float(np.sqrt(np.mean((aligned - aligned.mean()) ** 2))),
+        form_rms=float(np.sqrt(sum(c * c for j, c in zernike.items() if j != 0))),
+        residual_rms=float(np.sqrt(np.mean(residual ** 2))),
         pvr=float(np.ptp(fringe_fit) + 3 * np.sqrt(np.mean(fringe_residual ** 2))), zernike=zernike,
         sagitta_fringes=float(np.sign(power) * 2 * np.sqrt(3) * abs(power) / half),
         irregularity_fringes=float(np.ptp(irregular) / half),
-        symmetric_irregularity_fringes=float(np.ptp(symmetric) / half),
+        symmetric_irregularity_fringes=float(np.ptp(symmetric_part) / half) if symmetric else 0.0,
         wavelength=wavelength, points=int(z.size))

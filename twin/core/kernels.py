@@ -175,3 +175,28 @@ def tool_tip(position, tilt, phi, rotor_point, world, tool_on_rotor, out):
             out[n, 0] = r[0] * dx + r[3] * dy + r[6] * dz - bx
             out[n, 1] = r[1] * dx + r[4] * dy + r[7] * dz - by
             out[n, 2] = r[2] * dx + r[5] * dy + r[8] * dz - bz
+
+
+@jit(parallel=True)
+def zernike_values(u, v, degree, sine, count, coefficients, order, out):
+    """out[i, k] = Z_k at the unit-disk point (u_i, v_i) = ρ·(cos θ, sin θ): the radial
+    polynomial R_n^|m|(ρ)/ρ^|m| by Horner in ρ² over its `count[k]` coefficients
+    (`coefficients[k]`: of ρ^|m|, ρ^(|m|+2), … ρ^n, normalisation included) times
+    ρ^|m|·cos |m|θ or, where `sine[k]` (m < 0), ρ^|m|·sin |m|θ: the real or imaginary part
+    of (u + iv)^|m| (`degree[k]` = |m|), so no trigonometry. The terms are visited in
+    `order` (|m| not decreasing) and the power carried in registers from one to the next.
+    Points outside (parallel), terms inside, every array point-major; the per-term integers
+    come precomputed (an integer division a term cost more than its polynomial)."""
+    for i in numba.prange(u.size):
+        re, im, a = 1.0, 0.0, 0
+        x, y = u[i], v[i]
+        r2 = x * x + y * y
+        for k in order:
+            while a < degree[k]:
+                re, im = re * x - im * y, re * y + im * x
+                a += 1
+            c = count[k]
+            radial = coefficients[k, c - 1]
+            for s in range(c - 2, -1, -1):
+                radial = radial * r2 + coefficients[k, s]
+            out[i, k] = radial * (im if sine[k] else re)

@@ -1,0 +1,128 @@
+"""Turning a surface of revolution (the Optoform's X–Z interpolation, SPEC §14): the lower
+envelope of the nose circle whose centre runs on the tool path, along the spiral.
+
+- Tool path with nose-radius compensation: for the design point at radius r the nose
+  centre sits at C(r) = P(r) + R_p·n(r), P = (r, z(r)), n = (−z', 1)/√(1 + z'²) the unit
+  normal towards the tool, R_p the programmed nose radius; so the contact point moves over
+  the nose (at angle θ = atan z' from its axis) as the slope changes. Without compensation
+  the centre is P + R_p·ẑ and the cut surface is the design's normal offset, R_p(sec θ − 1)
+  below it after piston.
+- Feed: the X slide moves the nose centre f per revolution towards the axis, so a point
+  (ρ, φ) is passed by the tool at the revolutions u = k + frac(φ) of the spiral; the pass
+  leaves Z_c − √(R² − (x − X_c)²) at the nose's true radius R = R_p − (compensation error).
+- Tool-centre height error h (the tip above the spindle axis): the nose cuts in the plane
+  y = h, so the point at machine X = x lies at radius ρ = √(x² + h²); the disc ρ < |h| is
+  never cut (the centre pip), and elsewhere the part carries z(√(ρ² − h²)) − z(ρ).
+- Vibration: each pass's circle moved by its displacement along the local normal at its
+  contact, δ_n = δ·n (the spindle's radial, axial and tilt motion projected on the surface
+  normal; to first order a tangential motion only slides the circle along the surface).
+
+Heights come back in the part's coordinates (z of the design's vertex 0, +z towards the
+tool), NaN where no pass reaches.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from surface.envelope import CHUNK_POINTS, nearby_passes
+from surface.forms import EvenAsphere
+from twin.core.errors import SurfaceError
+
+TABLE_POINTS = 20_001  # samples of the tool path over the aperture: its interpolation error ~1e-17 m
+# normal_offset(u, φ, r_contact) -> δ_n (m): pass u's displacement along the contact normal
+NormalOffset = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclass(frozen=True)
+class LensTurning:
+    """A surface of revolution turned on the spiral (all SI)."""
+
+    form: EvenAsphere
+    nose_radius: float  # the programmed nose radius R_p
+    feed: float  # per revolution, of the nose centre along X
+    compensated: bool = True
+    compensation_error: float = 0.0  # programmed − true nose radius
+    centre_height_error: float = 0.0  # tool tip above the spindle axis
+    start_angle: float = 0.0  # the workpiece angle under the tool at u = 0
+
+    @property
+    def true_radius(self) -> float:
+        return self.nose_radius - self.compensation_error
+
+    def tool_path(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Nose centre (X_c, Z_c) for the design contact radii r, and the contact normal (n_x, n_z)."""
+        z, dz, _ = self.form.profile(r)
+        w = np.sqrt(1.0 + dz * dz)
+        nx, nz = -dz / w, 1.0 / w
+        if not self.compensated:
+            return r, z + self.nose_radius, nx, nz
+        return r + self.nose_radius * nx, z + self.nose_radius * nz, nx, nz
+
+    def _radii(self) -> np.ndarray:
+        """Where the path is sampled: the aperture and a nose radius beyond (the spiral starts
+        out there), but not past where the conic's sag ends."""
+        return np.linspace(0.0, min(self.form.aperture + self.nose_radius, (1 - 1e-9) * self.form.real_sag_radius),
+                           TABLE_POINTS)
+
+    def check_reach(self) -> None:
+        """The compensated path must advance with r: where the design curves concave tighter
+        than the nose (1 + R_p·κ_m ≤ 0 with κ_m signed towards the tool) the offset path
+        folds back and the tool gouges; the message names the radius where that starts."""
+        r = self._radii()
+        x_c = self.tool_path(r)[0]
+        folds = np.flatnonzero(np.diff(x_c) <= 0)
+        if folds.size:
+            raise SurfaceError(f"part: the tool (nose radius {self.nose_radius * 1e3:.6g} mm) would gouge from "
+                               f"r = {r[folds[0]] * 1e3:.6g} mm: the surface curves tighter than the nose there")
+
+    def _table(self):
+        """The path sampled: design radius r, nose centre (X_c, Z_c), contact normal, and
+        the machine X where that pass touches (r itself when compensated; an uncompensated
+        pass touches R_p·sin θ outwards of its centre)."""
+        self.check_reach()
+        r = self._radii()
+        x_c, z_c, nx, nz = self.tool_path(r)
+        touch = r if self.compensated else r - self.nose_radius * nx
+        return r, x_c, z_c, nx, nz, touch
+
+    def heights(self, x: np.ndarray, y: np.ndarray, normal_offset: NormalOffset | None = None,
+                height_range: float = 0.0) -> np.ndarray:
+        """The cut surface at the points (x, y) of the part (m); height_range bounds the
+        passes' normal offsets (peak to peak), which sets how many neighbours can be lowest."""
+        r_tab, x_tab, z_tab, nx_tab, nz_tab, touch_tab = self._table()
+        R, f, h = self.true_radius, self.feed, self.centre_height_error
+        X0 = float(x_tab[-1])  # the spiral starts with the nose centre past the aperture
+        K = nearby_passes(R, f, height_range + 1e-10)
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        out = np.empty(x.size)
+        flat_x, flat_y = x.ravel(), y.ravel()
+        for start in range(0, x.size, CHUNK_POINTS):
+            part = slice(start, start + CHUNK_POINTS)
+            rho = np.hypot(flat_x[part], flat_y[part])
+            phi = np.arctan2(flat_y[part], flat_x[part])
+            reach = np.sqrt(np.maximum(rho * rho - h * h, 0.0))  # machine X of the point's contact
+            frac = np.mod((self.start_angle - phi) / (2 * math.pi), 1.0)
+            centre_at_contact = np.interp(reach, touch_tab, x_tab)
+            base = np.round((X0 - centre_at_contact) / f - frac)
+            best = np.full(rho.shape, np.inf)
+            for dk in range(-K, K + 1):
+                u = base + dk + frac
+                xc = X0 - f * u
+                r_c = np.interp(xc, x_tab, r_tab)
+                zc = np.interp(r_c, r_tab, z_tab)
+                if normal_offset is not None:
+                    d = normal_offset(u, phi, r_c)
+                    xc = xc + d * np.interp(r_c, r_tab, nx_tab)
+                    zc = zc + d * np.interp(r_c, r_tab, nz_tab)
+                gap = reach - xc
+                cut = zc - np.sqrt(np.maximum(R * R - gap * gap, 0.0))
+                best = np.minimum(best, np.where((np.abs(gap) < R) & (u >= 0), cut, np.inf))
+            best[(rho < abs(h)) | ~np.isfinite(best)] = np.nan
+            out[part] = best
+        return out.reshape(x.shape)
+

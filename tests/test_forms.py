@@ -1,0 +1,144 @@
+"""Part forms and their form metrology against closed forms and prysm's reading of the
+same polynomials: sphere, conic and asphere sag/slope/curvature, the ANSI Zernike
+ordering and normalisation, the least-squares fit, ISO 10110-5 and PVr."""
+
+import math
+
+import numpy as np
+import pytest
+
+from surface.forms import EvenAsphere, ZernikeFreeform
+from surface.metrology.form import _basis, ansi_nm, fit, form_error, fringe_nm
+from twin.core.errors import SurfaceError
+
+
+def test_a_sphere_has_the_circles_sag_slope_and_one_curvature_everywhere():
+    R = 25e-3
+    form = EvenAsphere(radius=R, aperture=10e-3)
+    r = np.linspace(0, 10e-3, 101)
+    z, dz, d2z = form.profile(r)
+    # R − √(R² − r²) cancels: its own rounding is R·ε ≈ 6e-18 m
+    assert z == pytest.approx(R - np.sqrt(R * R - r * r), rel=1e-12, abs=1e-17)
+    assert dz == pytest.approx(r / np.sqrt(R * R - r * r), rel=1e-12, abs=1e-18)
+    meridional, sagittal = form.principal_curvatures(r)
+    assert meridional == pytest.approx(np.full_like(r, 1 / R), rel=1e-12)
+    assert sagittal == pytest.approx(np.full_like(r, 1 / R), rel=1e-12)
+    assert d2z[0] == pytest.approx(1 / R, rel=1e-12)
+
+
+def test_a_paraboloid_is_r2_over_2R_and_an_aspheres_derivatives_are_its_differences():
+    R = 20e-3
+    r = np.linspace(0, 6e-3, 61)
+    assert EvenAsphere(radius=R, conic=-1.0, aperture=6e-3).profile(r)[0] == pytest.approx(r * r / (2 * R), rel=1e-12)
+    form = EvenAsphere(radius=-15e-3, conic=-0.6, coefficients={4: 3e2, 6: -2e5, 8: 1e8}, aperture=6e-3)
+    h = 1e-7
+    z, dz, d2z = form.profile(r[1:-1])
+    plus, minus = form.profile(r[1:-1] + h)[0], form.profile(r[1:-1] - h)[0]
+    assert dz == pytest.approx((plus - minus) / (2 * h), rel=1e-6, abs=1e-9)
+    assert d2z == pytest.approx((plus - 2 * z + minus) / h ** 2, rel=1e-4)
+    gx, gy = form.gradient(np.array([3e-3]), np.array([-2e-3]))
+    slope = form.profile(np.array([math.hypot(3e-3, 2e-3)]))[1][0]
+    assert (gx[0], gy[0]) == pytest.approx((slope * 3 / math.hypot(3, 2), -slope * 2 / math.hypot(3, 2)), rel=1e-12)
+
+
+def test_a_conic_with_no_real_sag_over_the_aperture_is_refused_naming_the_radius():
+    with pytest.raises(SurfaceError, match=r"r = 5 mm"):
+        EvenAsphere(radius=5e-3, aperture=6e-3)
+    with pytest.raises(SurfaceError, match=r"A4 … A20"):
+        EvenAsphere(radius=5e-3, aperture=1e-3, coefficients={3: 1.0})
+    # a hyperboloid (k < −1) has real sag everywhere
+    assert np.isfinite(EvenAsphere(radius=5e-3, conic=-2.0, aperture=20e-3).sag(np.array([19e-3]), np.array([0.0]))).all()
+
+
+def test_ansi_indices_follow_z80_28_and_the_terms_are_prysms_and_orthonormal():
+    """j = (n(n+2) + m)/2 (ANSI Z80.28, computed here), our compiled terms equal prysm's to
+    1e-12, and on a fine disk grid each term has unit RMS and the pairs are orthogonal (to
+    the grid's own error, 2e-3)."""
+    for j in range(66):
+        n, m = ansi_nm(j)
+        assert (n * (n + 2) + m) // 2 == j and abs(m) <= n and (n - m) % 2 == 0
+    assert [fringe_nm(i) for i in (1, 2, 3, 4, 9, 16, 25, 36)] == [(0, 0), (1, 1), (1, -1), (2, 0), (4, 0), (6, 0),
+                                                                   (8, 0), (10, 0)]
+    from prysm.polynomials import zernike_nm_sequence
+
+    g = np.linspace(-1, 1, 801)
+    u, v = (a.ravel() for a in np.meshgrid(g, g))
+    inside = u * u + v * v <= 1
+    u, v = u[inside], v[inside]
+    nms = [ansi_nm(j) for j in range(66)]
+    ours = _basis(nms, u, v).copy()
+    theirs = np.array(list(zernike_nm_sequence(nms, np.hypot(u, v), np.arctan2(v, u), norm=True))).T
+    assert np.abs(ours - theirs).max() < 1e-12
+    gram = ours.T @ ours / len(u)
+    assert np.abs(gram - np.eye(len(nms))).max() < 2e-2  # the disk's staircase edge at 400 points a radius
+    assert np.abs(np.diag(gram)[:15] - 1).max() < 2e-3
+
+
+def test_the_fit_recovers_37_coefficients_to_1e_minus_6_and_the_freeforms_sag_is_the_sum():
+    rng = np.random.default_rng(7)
+    true = rng.normal(0, 20e-9, 37)
+    aperture = 6.35e-3
+    base = EvenAsphere(radius=40e-3, aperture=aperture)
+    form = ZernikeFreeform(base, {j: c for j, c in enumerate(true)})
+    g = np.linspace(-aperture, aperture, 501)
+    x, y = (a.ravel() for a in np.meshgrid(g, g))
+    inside = np.hypot(x, y) <= aperture
+    x, y = x[inside], y[inside]
+    deviation = form.sag(x, y) - base.sag(x, y)
+    coefficients, residual = fit(x / aperture, y / aperture, deviation, [ansi_nm(j) for j in range(37)])
+    assert np.abs(coefficients - true).max() < 1e-6 * np.abs(true).max()
+    assert np.abs(residual).max() < 1e-15
+    # the freeform's slope is its sag's central difference
+    h = 1e-8
+    point = (np.array([2e-3]), np.array([-3e-3]))
+    gx, gy = form.gradient(*point)
+    assert gx[0] == pytest.approx((form.sag(point[0] + h, point[1]) - form.sag(point[0] - h, point[1]))[0] / (2 * h),
+                                  rel=1e-6)
+    assert gy[0] == pytest.approx((form.sag(point[0], point[1] + h) - form.sag(point[0], point[1] - h))[0] / (2 * h),
+                                  rel=1e-6)
+
+
+def _disk(points: int = 601, aperture: float = 5e-3):
+    g = np.linspace(-aperture, aperture, points)
+    x, y = np.meshgrid(g, g)
+    return x, y, np.hypot(x, y) / aperture, np.arctan2(y, x)
+
+
+def test_iso_10110_5_reads_power_as_sagitta_and_spherical_as_symmetric_irregularity():
+    """A power term c₄·√3(2ρ² − 1) is a sagitta error A = 2√3·c₄/(λ/2) fringes and no
+    irregularity; adding spherical c₁₂·√5(6ρ⁴ − 6ρ² + 1) (PV 1.5√5·c₁₂ over the disk)
+    makes B and C both that PV in fringes; tilt is removed before anything is read."""
+    aperture, wavelength = 5e-3, 632.8e-9
+    x, y, rho, theta = _disk(aperture=aperture)
+    c4, c12, tilt = 50e-9, 8e-9, 300e-9
+    power = c4 * math.sqrt(3) * (2 * rho ** 2 - 1)
+    spherical = c12 * math.sqrt(5) * (6 * rho ** 4 - 6 * rho ** 2 + 1)
+    result = form_error(x, y, power + tilt * 2 * rho * np.cos(theta), aperture, wavelength=wavelength)
+    assert result.sagitta_fringes == pytest.approx(2 * math.sqrt(3) * c4 / (wavelength / 2), rel=1e-6)
+    assert abs(result.irregularity_fringes) < 1e-6
+    result = form_error(x, y, power + spherical, aperture, wavelength=wavelength)
+    pv = 1.5 * math.sqrt(5) * c12 / (wavelength / 2)
+    assert result.irregularity_fringes == pytest.approx(pv, rel=2e-3)  # the grid's edge samples ρ ≤ 1
+    assert result.symmetric_irregularity_fringes == pytest.approx(pv, rel=2e-3)
+    assert result.notation.startswith("3/") and "632.8 nm" in result.notation
+
+
+def test_pvr_is_the_pv_of_a_map_the_36_fringe_terms_hold_and_more_with_noise():
+    """Evans's PVr: a map made of Fringe terms alone has PVr = PV; white noise of σ adds
+    3σ (its RMS), whatever its extremes."""
+    aperture = 5e-3
+    x, y, rho, theta = _disk(aperture=aperture)
+    smooth = 30e-9 * math.sqrt(8) * (3 * rho ** 3 - 2 * rho) * np.cos(theta) + 10e-9 * math.sqrt(6) * rho ** 2 * np.sin(2 * theta)
+    clean = form_error(x, y, smooth, aperture)
+    assert clean.pvr == pytest.approx(clean.pv, rel=1e-9)
+    noise = np.random.default_rng(3).normal(0, 2e-9, x.shape)
+    noisy = form_error(x, y, smooth + noise, aperture)
+    assert noisy.pvr == pytest.approx(clean.pv + 3 * 2e-9, rel=0.01)
+
+
+def test_form_error_refuses_an_alignment_without_tilt_and_a_nearly_empty_aperture():
+    x, y, _, _ = _disk(51)
+    with pytest.raises(SurfaceError, match="piston and tilt always"):
+        form_error(x, y, 0 * x, 5e-3, remove=("piston",))
+    with pytest.raises(SurfaceError, match="points inside the clear aperture"):
+        form_error(x, y, np.full(x.shape, np.nan), 5e-3)

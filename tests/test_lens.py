@@ -1,0 +1,130 @@
+"""Turning a surface of revolution with the nose radius compensated, against closed forms:
+the cusp between two passes on a sphere, the uncompensated cut as the sphere's offset,
+the radius-compensation and tool-height signatures, and a synchronous axial error motion's
+pattern on a face."""
+
+import math
+
+import numpy as np
+import pytest
+
+from surface.forms import EvenAsphere
+from surface.lens import LensTurning
+from surface.metrology.form import form_error
+from twin.core.errors import SurfaceError
+
+NOSE, FEED = 0.5e-3, 2e-6
+SPHERE = EvenAsphere(radius=25e-3, aperture=3e-3)
+
+
+def _grid(aperture: float, spacing: float = 10e-6):
+    g = np.arange(-aperture, aperture + spacing / 2, spacing)
+    return np.meshgrid(g, g)
+
+
+def _centre(lens: LensTurning, u: float) -> tuple[float, float]:
+    """The nose centre of pass u: X from the spiral's start, Z from the compensated sphere
+    path (centres on the sphere of radius R_s − R_p about the sphere's centre)."""
+    start = lens.tool_path(np.array([lens.form.aperture + lens.nose_radius]))[0][0]
+    x = start - lens.feed * u
+    inner = lens.form.radius - lens.nose_radius
+    return x, lens.form.radius - math.sqrt(inner * inner - x * x)
+
+
+def test_an_ideal_compensated_cut_leaves_no_form_on_a_sphere_or_an_asphere():
+    """No vibration, exact compensation, f = 2 µm, R = 0.5 mm (scallops of 1 nm): the
+    37-term form on the clear aperture is below 0.1 nm RMS, and nothing is cut below the
+    design (the envelope touches it from above)."""
+    asphere = EvenAsphere(radius=-30e-3, conic=-0.8, coefficients={4: 5.0, 6: -1e3}, aperture=3e-3)
+    for form in (SPHERE, asphere):
+        lens = LensTurning(form, NOSE, FEED)
+        x, y = _grid(form.aperture)
+        deviation = lens.heights(x, y) - form.sag(x, y)
+        inside = np.hypot(x, y) <= form.aperture
+        assert np.nanmin(deviation[inside]) > -1e-12
+        result = form_error(x, y, deviation, form.aperture)
+        assert result.form_rms < 0.1e-9, (form, result.form_rms)
+
+
+def test_the_cusp_between_two_passes_on_a_sphere_is_where_their_circles_meet():
+    """Two adjacent nose circles of radius R with centres at distance R_s − R from the
+    sphere's centre meet at distance d = (R_s − R)·cos α + √(R² − (R_s − R)²·sin²α) from it
+    (2α the centres' angle); the cut there stands above the sphere by that geometry, to
+    1e-3. Measured along the normal it is the flat scallop R − √(R² − (s/2)²) at the local
+    feed s (the arc between the contacts) times (R_s − R)/R_s: the bowl's curvature lowers
+    the cusp by R/R_s, 2 % here, to 1e-3."""
+    lens = LensTurning(SPHERE, NOSE, FEED)
+    Rs, inner = SPHERE.radius, SPHERE.radius - NOSE
+    for u in (300.5, 700.5, 1200.5):  # passes u − ½ and u + ½ on the ray φ = 0 (start angle 0)
+        (x1, _), (x2, _) = _centre(lens, u - 0.5), _centre(lens, u + 0.5)
+        b1, b2 = math.asin(x1 / inner), math.asin(x2 / inner)
+        alpha, phi = abs(b1 - b2) / 2, (b1 + b2) / 2
+        d = inner * math.cos(alpha) + math.sqrt(NOSE ** 2 - (inner * math.sin(alpha)) ** 2)
+        cusp_x, cusp_z = d * math.sin(phi), Rs - d * math.cos(phi)
+        expected = cusp_z - SPHERE.sag(np.array([cusp_x]), np.array([0.0]))[0]
+        got = lens.heights(np.array([cusp_x]), np.array([0.0]))[0] - SPHERE.sag(np.array([cusp_x]), np.array([0.0]))[0]
+        assert got == pytest.approx(expected, rel=1e-3), u
+        s = Rs * 2 * alpha
+        normal = expected * math.cos(phi)
+        flat = NOSE - math.sqrt(NOSE ** 2 - s * s / 4)
+        assert normal == pytest.approx(flat * inner / Rs, rel=1e-3), u
+        assert 1 - normal / flat > 0.015  # the curvature's share is there, not within the tolerance
+
+
+def test_without_compensation_the_cut_is_the_spheres_offset_by_the_nose():
+    """The nose centre on the design lifted by R: the centres lie on a sphere of radius R_s
+    about a point R above the design's centre, so the cut is the sphere of radius R_s + R
+    about it; its difference from the design is R(sec θ − 1) to first order (SPEC §14)."""
+    lens = LensTurning(SPHERE, NOSE, FEED, compensated=False)
+    r = np.linspace(0, SPHERE.aperture, 301)
+    outer = SPHERE.radius + NOSE
+    expected = (outer - np.sqrt(outer ** 2 - r * r)) - SPHERE.sag(r, 0 * r)
+    got = lens.heights(r, 0 * r) - SPHERE.sag(r, 0 * r)
+    scallop = FEED ** 2 / (8 * NOSE)
+    assert np.abs(got - expected).max() < 1.2 * scallop
+    assert np.abs(expected).max() > 100 * scallop  # the form error dwarfs the scallop
+    theta = np.arctan(SPHERE.profile(r)[1])
+    first_order = -NOSE * (1 / np.cos(theta) - 1)
+    assert np.abs(expected - first_order).max() < 0.03 * np.abs(first_order).max()
+
+
+def test_a_radius_compensation_error_leaves_e_sec_theta_and_a_height_error_an_uncut_centre():
+    """Programmed nose radius e above the true one: the cut stands e·sec θ above the design
+    (e(sec θ − 1) after piston). The tool tip h above the spindle axis: the disc ρ < |h| is
+    never cut, and elsewhere the part carries z(√(ρ² − h²)) − z(ρ)."""
+    e, h = 1e-6, 30e-6
+    r = np.linspace(0.1e-3, SPHERE.aperture, 201)
+    theta = np.arctan(SPHERE.profile(r)[1])
+    scallop = FEED ** 2 / (8 * NOSE)
+    got = LensTurning(SPHERE, NOSE, FEED, compensation_error=e).heights(r, 0 * r) - SPHERE.sag(r, 0 * r)
+    assert np.abs(got - e / np.cos(theta)).max() < 1.2 * scallop
+    lens = LensTurning(SPHERE, NOSE, FEED, centre_height_error=h)
+    rho = np.linspace(0, 1e-3, 2001)
+    cut = lens.heights(rho, 0 * rho)
+    assert np.isnan(cut[rho < h]).all() and np.isfinite(cut[rho > h]).all()
+    outside = rho > h
+    closed = (SPHERE.sag(np.sqrt(rho[outside] ** 2 - h * h), 0 * rho[outside]) - SPHERE.sag(rho[outside], 0 * rho[outside]))
+    assert np.abs(cut[outside] - SPHERE.sag(rho[outside], 0 * rho[outside]) - closed).max() < 1.2 * scallop
+
+
+def test_a_k_fold_synchronous_axial_error_motion_leaves_order_k_and_pv_2a_on_a_face():
+    """δ_z = a·cos(k·2πu) (u in spindle turns) on a flat: along a circle the cut carries a
+    pattern of azimuthal order k and amplitude a (PV 2a) within 1 %, the scallop's own
+    orders (f = 1 µm, R = 1 mm: 0.125 nm) aside."""
+    a, k = 10e-9, 3
+    face = EvenAsphere(aperture=2e-3)
+    lens = LensTurning(face, 1e-3, 1e-6)
+    phi = np.linspace(0, 2 * math.pi, 4096, endpoint=False)
+    r = 1e-3
+    cut = lens.heights(r * np.cos(phi), r * np.sin(phi), lambda u, p, rc: a * np.cos(k * 2 * math.pi * u),
+                       height_range=2 * a)
+    spectrum = np.fft.rfft(cut - cut.mean()) / len(phi) * 2
+    assert int(np.argmax(np.abs(spectrum))) == k
+    assert abs(spectrum[k]) == pytest.approx(a, rel=0.01)
+    assert np.ptp(cut) == pytest.approx(2 * a, rel=0.01)
+
+
+def test_a_surface_curving_tighter_than_the_nose_is_refused_naming_where_the_gouge_starts():
+    concave = EvenAsphere(radius=0.4e-3, aperture=0.3e-3)  # a bowl tighter than the 0.5 mm nose
+    with pytest.raises(SurfaceError, match=r"gouge from r = 0 mm"):
+        LensTurning(concave, NOSE, FEED).heights(np.array([0.1e-3]), np.array([0.0]))
