@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from twin.core.errors import SurfaceError
-
-EVEN_ORDERS = tuple(range(4, 21, 2))  # A4 … A20
+from twin.core.units import in_unit
+from twin.model.sections import EVEN_ORDERS, Part, conic_reach
 
 
 @dataclass(frozen=True)
@@ -46,7 +46,7 @@ class EvenAsphere:
         reach = self.real_sag_radius
         if reach < self.aperture:
             raise SurfaceError(f"part.conic = {self.conic:g} with radius {self.radius:g} m has real sag only out to "
-                               f"r = {reach * 1e3:.6g} mm, inside the clear aperture {self.aperture * 1e3:.6g} mm")
+                               f"r = {in_unit(reach, 'mm'):.6g} mm, inside the clear aperture {in_unit(self.aperture, 'mm'):.6g} mm")
 
     @property
     def curvature(self) -> float:
@@ -54,9 +54,12 @@ class EvenAsphere:
 
     @property
     def real_sag_radius(self) -> float:
-        """Where (1+k)c²r² reaches 1 (inf where it never does)."""
-        q = (1.0 + self.conic) * self.curvature ** 2
-        return np.inf if q <= 0 else 1.0 / np.sqrt(q)
+        return conic_reach(self.radius, self.conic)
+
+    @classmethod
+    def of(cls, part: Part) -> "EvenAsphere":
+        """The design form of a case's [part]."""
+        return cls(part.radius, part.conic, part.coefficients, part.aperture)
 
     def profile(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(z, dz/dr, d²z/dr²) at radii r from the axis."""

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
+from surface.forms import EvenAsphere
+from surface.lens import LensTurning
 from surface.metrology.heightmap import Heightmap
 from surface.raster import raster_heightmap, raster_run_overrides
 from surface.turning import turning_heightmap, turning_run_overrides
-from twin.core.errors import CaseError
+from twin.core.errors import CaseError, SurfaceError
 from twin.model.case import Case, load_case_like
 from twin.model.line_cycle import line_plan
 from twin.model.process import owner
@@ -42,10 +44,17 @@ def patch_case(case: Case, patch: Patch) -> Case:
 
 
 def plan_patches(case: Case) -> None:
-    """CaseError naming the patch if the run that cuts any [surface] patch is invalid.
+    """CaseError naming the patch if the run that cuts any [surface] patch is invalid, or
+    the part if its tool would gouge it.
     A line cycle's patch runs through whole line cycles (minutes of cut): predict, sweep and
     optimize evaluate it by the pulse map without that run, so only `run` (its preflight)
     and `cut` refuse one too long to simulate."""
+    if case.part is not None:
+        try:
+            LensTurning(EvenAsphere.of(case.part), case.process.nose_radius, case.process.feed_per_rev,
+                        case.part.compensated).check_reach()
+        except SurfaceError as exc:
+            raise CaseError(f"{exc} (process.nose_radius_mm = {case.process.nose_radius_mm:g})") from None
     if line_plan(case) is not None:
         return
     for patch in case.surface.patches:

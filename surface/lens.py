@@ -32,6 +32,7 @@ import numpy as np
 from surface.envelope import CHUNK_POINTS, nearby_passes
 from surface.forms import EvenAsphere
 from twin.core.errors import SurfaceError
+from twin.core.units import in_unit
 
 TABLE_POINTS = 20_001  # samples of the tool path over the aperture: its interpolation error ~1e-17 m
 # normal_offset(u, φ, r_contact) -> δ_n (m): pass u's displacement along the contact normal
@@ -77,8 +78,8 @@ class LensTurning:
         x_c = self.tool_path(r)[0]
         folds = np.flatnonzero(np.diff(x_c) <= 0)
         if folds.size:
-            raise SurfaceError(f"part: the tool (nose radius {self.nose_radius * 1e3:.6g} mm) would gouge from "
-                               f"r = {r[folds[0]] * 1e3:.6g} mm: the surface curves tighter than the nose there")
+            raise SurfaceError(f"part: the tool (nose radius {in_unit(self.nose_radius, 'mm'):.6g} mm) would gouge from "
+                               f"r = {in_unit(r[folds[0]], 'mm'):.6g} mm: the surface curves tighter than the nose there")
 
     def _table(self):
         """The path sampled: design radius r, nose centre (X_c, Z_c), contact normal, and
@@ -90,11 +91,34 @@ class LensTurning:
         touch = r if self.compensated else r - self.nose_radius * nx
         return r, x_c, z_c, nx, nz, touch
 
+    def _nearest(self, tables, rho, phi):
+        """Per point: the machine X of its contact, its fraction of a turn from the start
+        angle and the number of the whole turns before the pass that touches it."""
+        _, x_tab, _, _, _, touch_tab = tables
+        reach = np.sqrt(np.maximum(rho * rho - self.centre_height_error ** 2, 0.0))
+        frac = np.mod((self.start_angle - phi) / (2 * math.pi), 1.0)
+        base = np.round((float(x_tab[-1]) - np.interp(reach, touch_tab, x_tab)) / self.feed - frac)
+        return reach, frac, base
+
+    def contact_points(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each point moved along its radius to where its nearest pass touches the design
+        (a scallop's bottom): a form map sampled there holds no scallop, which a grid
+        coarser than the feed would alias into false form (an interferometer's pixels,
+        wider than the feed, average it into a piston)."""
+        tables = self._table()
+        rho, phi = np.hypot(x, y), np.arctan2(y, x)
+        _, frac, base = self._nearest(tables, rho, phi)
+        touch = np.interp(float(tables[1][-1]) - self.feed * (base + frac), tables[1], tables[5])
+        moved = np.sqrt(touch * touch + self.centre_height_error ** 2)
+        scale = np.divide(moved, rho, out=np.ones_like(rho), where=rho > 0)
+        return x * scale, y * scale
+
     def heights(self, x: np.ndarray, y: np.ndarray, normal_offset: NormalOffset | None = None,
                 height_range: float = 0.0) -> np.ndarray:
         """The cut surface at the points (x, y) of the part (m); height_range bounds the
         passes' normal offsets (peak to peak), which sets how many neighbours can be lowest."""
-        r_tab, x_tab, z_tab, nx_tab, nz_tab, touch_tab = self._table()
+        tables = self._table()
+        r_tab, x_tab, z_tab, nx_tab, nz_tab, _ = tables
         R, f, h = self.true_radius, self.feed, self.centre_height_error
         X0 = float(x_tab[-1])  # the spiral starts with the nose centre past the aperture
         K = nearby_passes(R, f, height_range + 1e-10)
@@ -105,10 +129,7 @@ class LensTurning:
             part = slice(start, start + CHUNK_POINTS)
             rho = np.hypot(flat_x[part], flat_y[part])
             phi = np.arctan2(flat_y[part], flat_x[part])
-            reach = np.sqrt(np.maximum(rho * rho - h * h, 0.0))  # machine X of the point's contact
-            frac = np.mod((self.start_angle - phi) / (2 * math.pi), 1.0)
-            centre_at_contact = np.interp(reach, touch_tab, x_tab)
-            base = np.round((X0 - centre_at_contact) / f - frac)
+            reach, frac, base = self._nearest(tables, rho, phi)
             best = np.full(rho.shape, np.inf)
             for dk in range(-K, K + 1):
                 u = base + dk + frac
@@ -125,4 +146,3 @@ class LensTurning:
             best[(rho < abs(h)) | ~np.isfinite(best)] = np.nan
             out[part] = best
         return out.reshape(x.shape)
-

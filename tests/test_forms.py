@@ -142,3 +142,52 @@ def test_form_error_refuses_an_alignment_without_tilt_and_a_nearly_empty_apertur
         form_error(x, y, 0 * x, 5e-3, remove=("piston",))
     with pytest.raises(SurfaceError, match="points inside the clear aperture"):
         form_error(x, y, np.full(x.shape, np.nan), 5e-3)
+
+
+def test_analyze_form_of_reads_a_numpy_written_interferogram_against_the_parts_aperture(tmp_path):
+    """A deviation map written by numpy (a matrix in nm, 40 µm spacing): 40 nm of power
+    (j = 4), 15 nm of vertical coma (j = 7) and 8 nm of oblique trefoil (j = 6), 0.3 µm of
+    tilt, over a 12 mm square holding the lens preset's 12.7 mm aperture only in part:
+    `analyze --form-of lens` fits on the largest circle the map holds (12 mm), recovers the
+    coefficients (normalised to that circle) to 0.5 %, and with --form-map sag subtracts the
+    design first."""
+    import json
+
+    from click.testing import CliRunner
+    from prysm.polynomials import zernike_nm
+
+    from twin.cli import main
+
+    aperture = 6e-3
+    g = np.arange(-aperture, aperture + 20e-6, 40e-6)
+    x, y = np.meshgrid(g, g)
+    rho, theta = np.hypot(x, y) / aperture, np.arctan2(y, x)
+    terms = {4: 40e-9, 7: 15e-9, 6: 8e-9}
+    deviation = sum(c * zernike_nm(*ansi_nm(j), rho, theta, norm=True) for j, c in terms.items()) + 0.3e-6 * x / aperture
+    np.savetxt(tmp_path / "map.txt", deviation * 1e9)
+    runner = CliRunner()
+    result = runner.invoke(main, ["analyze", str(tmp_path / "map.txt"), "--spacing-um", "40", "--height-unit", "nm",
+                                  "--form-of", "lens", "--out", str(tmp_path / "a"), "--quiet"])
+    assert result.exit_code == 0, result.output
+    form = json.loads((tmp_path / "a" / "form.json").read_text())
+    assert form["clear_aperture_diameter_mm"] == pytest.approx(12.0, abs=0.011)
+    for j, c in terms.items():
+        assert form["zernike_ansi_nm"][str(j)] == pytest.approx(c * 1e9, rel=5e-3), j
+    assert form["zernike_ansi_nm"]["1"] == 0.0  # tilt removed
+    for name in ("form_map.png", "zernike.png", "analysis.json"):
+        assert (tmp_path / "a" / name).exists()
+    # the same map as a profilometer's sag: the design added, then subtracted again
+    from surface.forms import EvenAsphere
+    from twin.model.case import load_case
+
+    design = EvenAsphere.of(load_case("lens").part)
+    np.savetxt(tmp_path / "sag.txt", (deviation + design.sag(x, y)) * 1e9)
+    result = runner.invoke(main, ["analyze", str(tmp_path / "sag.txt"), "--spacing-um", "40", "--height-unit", "nm",
+                                  "--form-of", "lens", "--form-map", "sag", "--out", str(tmp_path / "s"), "--quiet"])
+    assert result.exit_code == 0, result.output
+    sag = json.loads((tmp_path / "s" / "form.json").read_text())
+    for j, c in terms.items():
+        assert sag["zernike_ansi_nm"][str(j)] == pytest.approx(c * 1e9, rel=5e-3), j
+    result = runner.invoke(main, ["analyze", str(tmp_path / "map.txt"), "--spacing-um", "40", "--height-unit", "nm",
+                                  "--form-of", "updt", "--out", str(tmp_path / "u")])
+    assert result.exit_code == 2 and "no [part]" in result.output and not (tmp_path / "u").exists()

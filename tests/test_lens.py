@@ -128,3 +128,57 @@ def test_a_surface_curving_tighter_than_the_nose_is_refused_naming_where_the_gou
     concave = EvenAsphere(radius=0.4e-3, aperture=0.3e-3)  # a bowl tighter than the 0.5 mm nose
     with pytest.raises(SurfaceError, match=r"gouge from r = 0 mm"):
         LensTurning(concave, NOSE, FEED).heights(np.array([0.1e-3]), np.array([0.0]))
+
+
+def test_run_lens_puts_the_parts_form_first_and_each_source_apart(tmp_path):
+    """`spindle-twin run lens`: summary.json's form (PV, RMS, Sa after form removal first),
+    the ideal cut's form RMS numerical (< 0.1 nm), the tool setting's own form error
+    e(sec θ − 1)-shaped (mostly power: j = 4 holds > 90 % of its variance), the report's
+    form section before the vibration, and the map and Zernike figures beside it."""
+    import json
+
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    out = tmp_path / "lens"
+    result = CliRunner().invoke(main, ["run", "lens", "--no-rrd", "--quiet", "--out", str(out)], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    form = json.loads((out / "summary.json").read_text())["form"]
+    assert list(form["headline"]) == ["PV_nm", "RMS_nm", "Sa_after_form_removal_nm"]
+    sources = form["sources_form_RMS_nm"]
+    assert sources["ideal"] < 0.1 and sources["tool setting"] > 10 * sources["ideal"]
+    assert form["form"]["iso_10110_5"]["notation"].startswith("3/")
+    # the whole map's form is the tool setting's power, the spindle's share much smaller
+    zernike = form["form"]["zernike_ansi_nm"]
+    assert zernike["4"] ** 2 > 0.9 * sum(c * c for c in zernike.values())
+    report = (out / "report.md").read_text()
+    assert report.index("## Form of the part") < report.index("## Vibration")
+    for name in ("form_map.png", "zernike.png", "form_map.npz"):
+        assert (out / name).stat().st_size > 1000, name
+    with np.load(out / "form_map.npz") as data:
+        assert data["deviation_m"].shape == (len(data["y_m"]), len(data["x_m"]))
+        assert np.nanstd(data["deviation_m"]) * 1e9 == pytest.approx(form["form"]["RMS_nm"], rel=1e-3)
+
+
+def test_a_part_the_case_cannot_cut_exits_2_naming_the_field_and_writing_nothing(tmp_path):
+    """A sphere of 5 mm radius has no sag beyond r = 5 mm (the aperture asks 6.35); a bowl
+    of 0.3 mm under a 0.5 mm nose gouges from its centre; a part on a raster-milling case is
+    not modelled: each exits 2 naming the field, and no folder appears."""
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    runner = CliRunner()
+    for settings, words in ((["part.radius_mm=5", "part.conic=0"], "real sag only out to r = 5 mm"),
+                            (["part.radius_mm=0.3", "part.conic=0", "part.clear_aperture_diameter_mm=0.5"],
+                             "gouge from r = 0 mm"),):
+        out = tmp_path / words[:4]
+        result = runner.invoke(main, ["run", "lens", "--no-rrd", "--out", str(out), *sum((["--set", s] for s in settings), [])])
+        assert result.exit_code == 2 and words in result.output, result.output
+        assert not out.exists()
+    from twin.core.errors import CaseError
+    from twin.model.case import load_case
+
+    with pytest.raises(CaseError, match="part: a curved part is turned"):
+        load_case("uprm", {"part": {"clear_aperture_diameter_mm": 10.0}})

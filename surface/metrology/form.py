@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from twin.core.errors import SurfaceError
+from twin.core.units import in_unit
 
 HE_NE_M = 632.8e-9
 BLOCK = 32_768  # points per block of the normal equations: the block's terms stay in cache
@@ -78,14 +79,15 @@ def _basis(nms: list[tuple[int, int]], u: np.ndarray, v: np.ndarray, buffers: di
     return buffers["out"]
 
 def _on_aperture(x, y, z, aperture: float, centre=(0.0, 0.0)):
-    """The unit-disk coordinates (u, v) and heights of the finite points inside the aperture."""
+    """The unit-disk coordinates (u, v) and heights of the finite points inside the
+    aperture, and which of the (flattened) input points they are."""
     x, y, z = (np.asarray(a, dtype=float).ravel() for a in np.broadcast_arrays(x, y, z))
     u, v = (x - centre[0]) / aperture, (y - centre[1]) / aperture
     keep = (u * u + v * v <= 1.0) & np.isfinite(z)
     if keep.sum() < 3:
         raise SurfaceError(f"form: {int(keep.sum())} measured points inside the clear aperture "
-                           f"({aperture * 1e3:.6g} mm radius); a fit needs more")
-    return u[keep], v[keep], z[keep]
+                           f"({in_unit(aperture, 'mm'):.6g} mm radius); a fit needs more")
+    return u[keep], v[keep], z[keep], keep
 
 
 class NormalEquations:
@@ -148,39 +150,41 @@ class FormError:
     symmetric_irregularity_fringes: float  # C
     wavelength: float
     points: int
+    aligned: np.ndarray | None = None  # the aligned map, shaped as the input (NaN outside the aperture)
 
     @property
     def notation(self) -> str:
         return (f"3/{self.sagitta_fringes:.2g}({self.irregularity_fringes:.2g}/"
-                f"{self.symmetric_irregularity_fringes:.2g}) at λ = {self.wavelength * 1e9:.1f} nm")
+                f"{self.symmetric_irregularity_fringes:.2g}) at λ = {in_unit(self.wavelength, 'nm'):.1f} nm")
 
     def to_dict(self) -> dict:
-        return {"removed": list(self.removed), "PV_nm": self.pv * 1e9, "RMS_nm": self.rms * 1e9,
-                "form_RMS_nm": self.form_rms * 1e9, "residual_RMS_nm": self.residual_rms * 1e9,
-                "PVr_nm": self.pvr * 1e9, "zernike_ansi_nm": {str(j): c * 1e9 for j, c in self.zernike.items()},
+        return {"removed": list(self.removed), "PV_nm": in_unit(self.pv, "nm"), "RMS_nm": in_unit(self.rms, "nm"),
+                "form_RMS_nm": in_unit(self.form_rms, "nm"), "residual_RMS_nm": in_unit(self.residual_rms, "nm"),
+                "PVr_nm": in_unit(self.pvr, "nm"), "zernike_ansi_nm": {str(j): in_unit(c, "nm") for j, c in self.zernike.items()},
                 "iso_10110_5": {"notation": self.notation, "A_sagitta_fringes": self.sagitta_fringes,
                                 "B_irregularity_fringes": self.irregularity_fringes,
                                 "C_rotationally_symmetric_fringes": self.symmetric_irregularity_fringes,
-                                "wavelength_nm": self.wavelength * 1e9},
+                                "wavelength_nm": in_unit(self.wavelength, "nm")},
                 "points": self.points}
 
 
 def form_error(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, aperture: float,
                remove: tuple[str, ...] = ("piston", "tilt"), terms: int = 37, wavelength: float = HE_NE_M,
-               centre: tuple[float, float] = (0.0, 0.0)) -> FormError:
+               centre: tuple[float, float] = (0.0, 0.0), robust: bool = True) -> FormError:
     """The form error of `deviation` (surface − design, m, at x, y) inside the clear aperture
     of radius `aperture` about `centre`: `remove` (piston, tilt, power) taken out by least
     squares, then PV, RMS, PVr, the first `terms` ANSI Zernike coefficients of what is
-    left, and ISO 10110-5's A, B, C."""
+    left, and ISO 10110-5's A, B, C. robust=False skips PVr's 36-term Fringe fit (NaN then)
+    where only the Zernike form is wanted."""
     unknown = sorted(set(remove) - set(REMOVABLE))
     if unknown or not {"piston", "tilt"} <= set(remove):
         raise SurfaceError(f"form remove={list(remove)}: piston and tilt always, power optional "
                            f"(allowed: {', '.join(REMOVABLE)})")
     if not 4 <= terms <= 231:
         raise SurfaceError(f"form terms={terms}: from 4 to 231 (radial order 20)")
-    u, v, z = _on_aperture(x, y, deviation, aperture, centre)
+    u, v, z, keep = _on_aperture(x, y, deviation, aperture, centre)
     ansi = [ansi_nm(j) for j in range(terms)]
-    fringe = [fringe_nm(i) for i in range(1, 37)]
+    fringe = [fringe_nm(i) for i in range(1, 37)] if robust else []
     equations = NormalEquations(list(dict.fromkeys(ansi + fringe)), u, v, z)
     coefficients = equations.solve(ansi)
     # The removed terms (piston and tilt, power where asked) come out of the joint fit: on
@@ -193,7 +197,7 @@ def form_error(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, aperture: fl
         (ansi, coefficients), ([ansi[j] for j in dropped], coefficients[dropped]),
         # PVr's 36 Fringe terms, fitted to the aligned map: the removed terms are among them,
         # so their fit to the raw heights less the removed part is the aligned map's fit
-        (fringe, equations.solve(fringe)), ([ansi[j] for j in symmetric], coefficients[symmetric]),
+        (fringe, equations.solve(fringe) if robust else np.zeros(0)), ([ansi[j] for j in symmetric], coefficients[symmetric]),
         ([ansi[j] for j in kept_power], coefficients[kept_power])])
     aligned = z - removed_part
     fringe_fit = fringe_part - removed_part
@@ -207,8 +211,34 @@ def form_error(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, aperture: fl
         removed=tuple(remove), pv=float(np.ptp(aligned)), rms=float(np.sqrt(np.mean((aligned - aligned.mean()) ** 2))),
         form_rms=float(np.sqrt(sum(c * c for j, c in zernike.items() if j != 0))),
         residual_rms=float(np.sqrt(np.mean(residual ** 2))),
-        pvr=float(np.ptp(fringe_fit) + 3 * np.sqrt(np.mean(fringe_residual ** 2))), zernike=zernike,
+        pvr=float(np.ptp(fringe_fit) + 3 * np.sqrt(np.mean(fringe_residual ** 2))) if robust else math.nan,
+        zernike=zernike,
         sagitta_fringes=float(np.sign(power) * 2 * np.sqrt(3) * abs(power) / half),
         irregularity_fringes=float(np.ptp(irregular) / half),
         symmetric_irregularity_fringes=float(np.ptp(symmetric_part) / half) if symmetric else 0.0,
-        wavelength=wavelength, points=int(z.size))
+        wavelength=wavelength, points=int(z.size), aligned=_scatter(aligned, keep, np.shape(deviation)))
+
+
+def _scatter(values: np.ndarray, keep: np.ndarray, shape) -> np.ndarray:
+    out = np.full(keep.size, np.nan)
+    out[keep] = values
+    return out.reshape(shape)
+
+
+def surface_form(surface, aperture: float, centre: tuple[float, float] | None = None, design=None,
+                 remove: tuple[str, ...] = ("piston", "tilt"), terms: int = 37,
+                 wavelength: float = HE_NE_M) -> tuple[FormError, float, tuple[float, float]]:
+    """The form error of a measured (or simulated) Heightmap: its heights, less design(x, y)
+    where given (a profilometer's sag; an interferometer's map is already the deviation),
+    over the clear aperture about `centre` (default the map's middle), clipped to the
+    largest circle the map holds. Returns the form error, the aperture used and the centre."""
+    x, y = np.meshgrid(surface.x_m, surface.y_m)
+    if centre is None:
+        centre = (float(surface.x_m[0] + surface.x_m[-1]) / 2, float(surface.y_m[0] + surface.y_m[-1]) / 2)
+    held = min(centre[0] - surface.x_m[0], surface.x_m[-1] - centre[0], centre[1] - surface.y_m[0],
+               surface.y_m[-1] - centre[1])
+    used = min(aperture, float(held))
+    if used <= 0:
+        raise SurfaceError(f"form: the centre {centre} m lies outside the map")
+    deviation = surface.z_m if design is None else surface.z_m - design(x - centre[0], y - centre[1])
+    return form_error(x, y, deviation, used, remove, terms, wavelength, centre), used, centre

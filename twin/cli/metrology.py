@@ -41,13 +41,19 @@ from twin.core.units import in_unit, to_si
 @click.option("--case", "case_name", default=None,
               help="The case (preset or TOML) that cut it: process, speed and feed unless given, and the spindle's "
                    "modes and CTFs marked on the PSD.")
+@click.option("--form-of", "form_of", default=None,
+              help="A case with a [part]: also its form error on the map (form.json, form_map, zernike; the part's "
+                   "clear aperture about the map's middle or --centre-mm, its Zernike terms, wavelength, power removal).")
+@click.option("--form-map", type=click.Choice(["deviation", "sag"]), default="deviation", show_default=True,
+              help="With --form-of: the file holds the deviation from the design (an interferometer against a null) "
+                   "or the sag itself (a profilometer: the design is subtracted).")
 @click.option("--out", "out_dir", type=click.Path(path_type=Path), default=None,
               help="Output folder (default runs/<file>-analysis-<UTC time>).")
-@click.option("--set", "assignments", multiple=True, help="With --case: " + SET_HELP)
+@click.option("--set", "assignments", multiple=True, help="With --case or --form-of: " + SET_HELP)
 @reporting
 @figures
 def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, process, speed_rpm, feed_um_per_rev, centre_mm,
-            radius_mm, step_um, line_period_s, case_name, out_dir, assignments, as_json, quiet) -> None:
+            radius_mm, step_um, line_period_s, case_name, form_of, form_map, out_dir, assignments, as_json, quiet) -> None:
     """ISO metrology of a measured (or simulated) surface or profile: analysis.json, PNGs, report.
 
     FILE: .opd, .opdx, .dat, .datx, .x3p, .plu, .sur, .frt, .tmd, Mitutoyo .xlsx, matrix
@@ -83,13 +89,21 @@ def analyze(file, lc_mm, ls_um, form, spacing_um, height_unit, lateral_unit, pro
         machining = Machining(process, speed_rpm, feed_um_per_rev,
                               None if centre is None else (to_si(centre[0], "mm"), to_si(centre[1], "mm")),
                               None if radius_mm is None else to_si(radius_mm, "mm"), step_um, line_period_s)
+    part = None
+    if form_of:
+        part = load_case_options(form_of, assignments).part
+        if part is None:
+            raise CaseError(f"--form-of {form_of}: the case has no [part] (its design form and clear aperture)")
     surface = read_measurement(file, None if spacing_um is None else to_si(spacing_um, "um"), height_unit, lateral_unit)
     check_form(form)  # an unknown --form is refused before any work
     out_dir = out_path(out_dir, f"{Path(file).stem}-analysis")
     with OutputFolder(out_dir) as folder:
         result = run_analysis(surface, lc_mm, ls_um, form, machining=machining,
                               source={"file": str(file), "format": surface.meta.get("format", Path(file).suffix)})
-        folder.commit(analysis_files(surface, result, Path(file).name, feed_marks(machining, modes) or None))
+        files = analysis_files(surface, result, Path(file).name, feed_marks(machining, modes) or None)
+        if part is not None:
+            files.update(_form_files(surface, part, form_map, centre_mm, Path(file).name))
+        folder.commit(files)
     warn(result.filter["warnings"])
     report_done(f"{headline(result.roughness)}; wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "analysis.json", as_json)
 
@@ -144,3 +158,28 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -
         modes = summary.get("natural_frequencies_Hz") or {}
         folder.commit(comparison_files(simulated, measured, result, names, feed_marks(machining, modes)))
     report_done(f"wrote {out_dir}/; open {out_dir / 'report.html'}", out_dir, "compare.json", as_json)
+
+
+def _form_files(surface, part, form_map: str, centre_mm: str | None, name: str) -> dict[str, bytes]:
+    """form.json and its two figures: the map's form error against the part."""
+    from surface.forms import EvenAsphere
+    from surface.metrology.form import surface_form
+    from twin.core.io import json_bytes
+    from twin.core.rendering import figure_bytes, figure_name
+    from twin.outputs.plots import form_map as map_figure
+    from twin.outputs.plots import zernike_bars
+
+    centre = None
+    if centre_mm:
+        values = number_list(centre_mm, "--centre-mm", -1e6, 1e6)
+        centre = (to_si(values[0], "mm"), to_si(values[1], "mm"))
+    design = EvenAsphere.of(part).sag if form_map == "sag" else None
+    remove = ("piston", "tilt", "power") if part.remove_power else ("piston", "tilt")
+    result, used, centre = surface_form(surface, part.aperture, centre, design, remove, part.zernike_terms,
+                                        part.wavelength)
+    payload = {**result.to_dict(), "map": form_map, "clear_aperture_diameter_mm": 2 * in_unit(used, "mm"),
+               "centre_mm": [in_unit(c, "mm") for c in centre]}
+    return {"form.json": json_bytes(payload),
+            figure_name("form_map"): figure_bytes(map_figure(surface.x_m - centre[0], surface.y_m - centre[1],
+                                                             result.aligned, f"{name}: form error")),
+            figure_name("zernike"): figure_bytes(zernike_bars(result.zernike, f"{name}: Zernike terms"))}

@@ -19,10 +19,10 @@ from pydantic import ValidationError, model_validator
 from twin.core.errors import CaseError
 from twin.core.units import rpm_to_rad_per_s
 from twin.model.sections import (DEFAULT_STEPS_PER_PERIOD, LARGE_STEPS, MAX_STEPS, MIN_SAMPLES, MIN_STEPS,
-                                 MIN_STEPS_PER_PERIOD, NICE_MANTISSAS, PLAUSIBLE, Bearings, Forces, Process,
+                                 MIN_STEPS_PER_PERIOD, NICE_MANTISSAS, PLAUSIBLE, Bearings, Forces, Part, Process,
                                  RasterMilling, Section, Simulation, Spindle, SurfaceSettings, Turning, Uncertainty)
 
-PRESETS = ("updt", "uprm", "uprm-t63")
+PRESETS = ("updt", "uprm", "uprm-t63", "lens")
 
 
 class Case(Section):
@@ -34,6 +34,7 @@ class Case(Section):
     simulation: Simulation = Simulation()
     surface: SurfaceSettings = SurfaceSettings()
     uncertainty: Uncertainty | None = None
+    part: Part | None = None
 
     @model_validator(mode="after")
     def _time_step(self) -> "Case":
@@ -78,6 +79,9 @@ class Case(Section):
                 if patch.cross_lead_in_mm:
                     raise ValueError(f"surface.patches[{patch.name}].cross_lead_in_mm = {patch.cross_lead_in_mm}: "
                                      "only for raster milling (a turned face has no raster lines)")
+        elif self.part is not None:
+            raise ValueError("part: a curved part is turned (process.kind = \"turning\"); raster milling over a "
+                             "freeform is not modelled yet")
         for name in (self.uncertainty.relative_std if self.uncertainty else {}):
             if self.spindle.value(name) is None:
                 raise ValueError(f"uncertainty.{name}_rel_std: spindle.{name} is not set (an explicit "
@@ -200,7 +204,7 @@ def _describe(error: dict, known: dict[tuple, list[str]]) -> str:
 
 
 _SECTIONS = {"spindle": Spindle, "bearings": Bearings, "forces": Forces, "simulation": Simulation, "surface": SurfaceSettings,
-             "uncertainty": Uncertainty,
+             "uncertainty": Uncertainty, "part": Part,
              "turning": Turning, "raster_milling": RasterMilling}
 _BOUND_WORDS = (("ge", "{} <= value"), ("gt", "{} < value"), ("le", "value <= {}"), ("lt", "value < {}"))
 
@@ -235,6 +239,7 @@ def _known_keys() -> dict[tuple, list[str]]:
         ("simulation",): list(Simulation.model_fields),
         ("surface",): list(SurfaceSettings.model_fields),
         ("uncertainty",): list(Uncertainty.model_fields),
+        ("part",): list(Part.model_fields),
     }
 
 

@@ -550,6 +550,78 @@ class SurfaceSettings(Section):
         return self
 
 
+EVEN_ORDERS = tuple(range(4, 21, 2))  # an even asphere's A4 … A20
+
+
+def conic_reach(radius: float, conic: float) -> float:
+    """How far from the axis a conic of vertex radius `radius` (m; inf a flat) and conic
+    constant k has real sag: where (1+k)c²r² reaches 1 (inf where it never does)."""
+    q = (1.0 + conic) / radius ** 2 if math.isfinite(radius) else 0.0
+    return math.inf if q <= 0 else 1.0 / math.sqrt(q)
+
+
+class Part(Section):
+    """The optic a turning case cuts (SPEC §14): its design form over the clear aperture and
+    how its form error is read. The form is an ISO 10110-12 even asphere
+    z = c·r²/(1 + √(1 − (1+k)c²r²)) + Σ A_2i·r^2i (c = 1/R; no radius: a flat; k = 0 and
+    no coefficients: a sphere; R > 0 a bowl, its centre of curvature on the tool's side),
+    with sag, r and A_2i in mm (A_2i in mm^(1−2i), keyed "A4" … "A20"); the tool setting's
+    errors (the programmed nose radius less the true one; the tool tip above the spindle
+    axis) each leave their known signature; the form is read as interferometer software
+    reads it: piston and tilt removed (power too if asked), `zernike_terms` ANSI terms,
+    ISO 10110-5 in fringes of λ/2 at `wavelength_nm`."""
+
+    radius_mm: Span(-1e5, 1e5) | None = None
+    conic: Span(-1e3, 1e3) = 0.0
+    asphere_mm: dict[str, float] = {}
+    clear_aperture_diameter_mm: Span(1e-3, 1e3)
+    compensated: bool = True
+    compensation_error_um: Span(-1e3, 1e3) = 0.0
+    tool_centre_height_um: Span(-1e3, 1e3) = 0.0
+    form_grid_um: Span(1, 1000) = 20.0
+    zernike_terms: Annotated[int, Field(ge=4, le=231)] = 37
+    remove_power: bool = False
+    wavelength_nm: Span(100, 20000) = 632.8
+
+    compensation_error = si_view("compensation_error_um")
+    tool_centre_height = si_view("tool_centre_height_um")
+    form_grid = si_view("form_grid_um")
+    wavelength = si_view("wavelength_nm")
+
+    @model_validator(mode="after")
+    def _form(self) -> "Part":
+        if self.radius_mm == 0.0:
+            raise ValueError("part.radius_mm = 0: a vertex radius must be non-zero (leave it out for a flat)")
+        allowed = [f"A{order}" for order in EVEN_ORDERS]
+        for key, value in self.asphere_mm.items():
+            if key not in allowed:
+                hint = difflib.get_close_matches(key, allowed, n=1)
+                raise ValueError(f"part.asphere_mm.{key}: an even asphere has {allowed[0]} … {allowed[-1]}"
+                                 + (f"; did you mean {hint[0]!r}?" if hint else ""))
+            if not (math.isfinite(value) and abs(value) <= 1e3):
+                raise ValueError(f"part.asphere_mm.{key} = {value!r}: must be finite, |A| <= 1e3 mm^(1-2i)")
+        reach = conic_reach(self.radius, self.conic)
+        if reach < self.aperture:
+            raise ValueError(f"part.conic = {self.conic:g} with radius_mm = {self.radius_mm:g}: real sag only out to "
+                             f"r = {in_unit(reach, 'mm'):.6g} mm, inside the clear aperture's "
+                             f"{self.clear_aperture_diameter_mm / 2:g} mm (part.clear_aperture_diameter_mm)")
+        return self
+
+    @property
+    def radius(self) -> float:
+        return math.inf if self.radius_mm is None else to_si(self.radius_mm, "mm")
+
+    @property
+    def aperture(self) -> float:
+        """The clear aperture's radius, m."""
+        return to_si(self.clear_aperture_diameter_mm / 2, "mm")
+
+    @property
+    def coefficients(self) -> dict[int, float]:
+        """Order 2i -> A_2i in SI (m^(1−2i))."""
+        return {int(key[1:]): value * to_si(1.0, "mm") ** (1 - int(key[1:])) for key, value in self.asphere_mm.items()}
+
+
 class Uncertainty(Section):
     """The spindle parameters' standard uncertainties, for optimisation under uncertainty:
     each `<spindle field>_rel_std` is the standard deviation of the parameter's logarithm

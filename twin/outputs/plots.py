@@ -7,6 +7,7 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 from scipy.fft import prev_fast_len
 
+from surface.metrology.form import ansi_nm
 from surface.metrology.psd import psd
 from twin.core.rendering import figure, mark_frequencies, subplots
 from twin.core.units import DOF_TABLE, DOFS, in_unit, rpm_to_Hz
@@ -318,4 +319,31 @@ def sweep(rows: list[dict], metrics: tuple[str, ...], title: str) -> "Figure":
         ax.set_xlabel("spindle speed (rpm)")
     axes[0, 0].legend(title="depth of cut")
     fig.suptitle(title)
+    return fig
+
+
+def form_map(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, title: str) -> "Figure":
+    """The form error map (surface − design after alignment) in nm over the part in mm, at
+    equal aspect, NaN (outside the clear aperture, an uncut centre) blank."""
+    fig, ax = subplots(figsize=(7.2, 6), layout="constrained")
+    z = in_unit(deviation, "nm")
+    image = ax.imshow(z, origin="lower", cmap="RdBu_r", extent=(in_unit(x[0], "mm"), in_unit(x[-1], "mm"),
+                                                               in_unit(y[0], "mm"), in_unit(y[-1], "mm")),
+                      vmin=-np.nanmax(np.abs(z)), vmax=np.nanmax(np.abs(z)), interpolation="antialiased")
+    fig.colorbar(image, ax=ax, label="surface − design (nm), piston and tilt removed")
+    ax.set(xlabel="x (mm)", ylabel="y (mm)", title=title, aspect="equal")
+    return fig
+
+
+def zernike_bars(coefficients: dict[int, float], title: str) -> "Figure":
+    """The ANSI Zernike coefficients (RMS of each term, nm) of a form error, removed terms
+    shown empty; each bar labelled with its (n, m)."""
+    js = sorted(coefficients)
+    values = [in_unit(coefficients[j], "nm") for j in js]
+    fig, ax = subplots(figsize=(11, 3.8), layout="constrained")
+    ax.bar(js, values, color=["#1f5fa8" if v >= 0 else "#c0392b" for v in values])
+    ax.set_xticks(js, [f"{j}\n{ansi_nm(j)}" for j in js], fontsize=6)
+    ax.axhline(0, color="0.3", lw=0.6)
+    ax.set(xlabel="ANSI j (n, m)", ylabel="coefficient (nm RMS)", title=title)
+    ax.grid(alpha=0.3, axis="y")
     return fig

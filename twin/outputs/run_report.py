@@ -67,10 +67,38 @@ def motion_figures(case: Case, traj: Trajectory) -> list[Figure]:
     ]
 
 
+def form_blocks(case: Case, form: dict, figures: list[Figure]) -> list:
+    """The part's form, headline first: PV, RMS, Sa after form removal; ISO 10110-5; what
+    each source explains; the map and the Zernike terms."""
+    f, head = form["form"], form["headline"]
+    iso = f["iso_10110_5"]
+    return [
+        Heading("Form of the part"),
+        Table(["PV (nm)", "RMS (nm)", "PVr (nm)", "Sa after form removal (nm)", "ISO 10110-5"],
+              [[head["PV_nm"], head["RMS_nm"], f["PVr_nm"], head["Sa_after_form_removal_nm"], iso["notation"]]], digits=4),
+        Paragraph(f"Surface minus design on the {case.part.clear_aperture_diameter_mm:g} mm clear aperture "
+                  f"({form['grid']['points']} points at {form['grid']['spacing_um']:g} µm), "
+                  f"{', '.join(f['removed'])} removed, {len(f['zernike_ansi_nm'])} ANSI Zernike terms (ISO 24157, "
+                  f"orthonormal: each coefficient is its term's RMS); ISO 10110-5 in fringes of λ/2 at "
+                  f"{iso['wavelength_nm']:g} nm. Sa after form removal: a 0.1 mm patch at half the aperture's radius, "
+                  "the design subtracted and the least-squares plane removed (ISO 25178-2 S-F surface)."),
+        Heading("Where the form error comes from", level=3),
+        Table(["source", "form RMS (nm)"], [[name, value] for name, value in form["sources_form_RMS_nm"].items()],
+              digits=4),
+        Paragraph("Each source cut on its own: the ideal cut (numerical), the tool setting (nose-radius "
+                  "compensation error, tool-centre height), the spindle's synchronous error motion (ISO 230-7, "
+                  "projected on the surface normal at each contact), and all together. The asynchronous error "
+                  f"motion, {form['asynchronous_normal_RMS_nm']:.3g} nm RMS along the normal, changes from pass to "
+                  "pass: roughness and mid-spatial error, not form."),
+        *figures,
+    ]
+
+
 def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surface_figures: dict[str, Figure],
-               motion: list[Figure]) -> list:
+               motion: list[Figure], form: list | None = None) -> list:
     """The headline first (roughness per patch, the vibration), then the figures behind it
-    (motion: motion_figures of the run; surface_figures: each patch's height map), the frequencies, and the whole case last."""
+    (motion: motion_figures of the run; surface_figures: each patch's height map; form: a
+    part's form_blocks, first of all), the frequencies, and the whole case last."""
     blocks = [
         Paragraph(f"{case.description or case.name}. Simulated {summary['duration_s']:.4g} s at dt = "
                   f"{summary['dt_s']:g} s ({summary['steps']} RK4 steps) in {summary['simulation_wall_time_s']:.2f} s "
@@ -78,6 +106,7 @@ def run_blocks(case: Case, summary: dict, surfaces: dict[str, Heightmap], surfac
                   f"took {summary['wall_time_s']:.2f} s"
                   + (", the patches' cuts, the figures and the files included." if surfaces else
                      ", the figures and the files included.")),
+        *(form or []),
     ]
     if surfaces:
         blocks += [Heading("Roughness"),

@@ -28,7 +28,7 @@ from threadpoolctl import threadpool_info, threadpool_limits
 
 from surface.generate import heightmap, patch_case
 from twin.core.results import Result
-from twin.core.units import in_unit
+from twin.core.units import in_unit, to_si
 from twin.engines.exact import exact_rotor, simulate_exact, unbalance, wrench_to_dof
 from twin.engines.mujoco_twin import (ROLLOUT_CONTROL, full_state, initial_state, motor_command, rollout_control,
                                       set_rotor_state, simulate, stage_timers_off)
@@ -46,7 +46,8 @@ TARGETS = {"twin.rollout_rtf": (">=", 1.5), "twin.rtf": (">=", 1.2), "exact.rtf"
            "surface.uprm_points_per_s": (">=", 3e6), "surface.updt_points_per_s": (">=", 8e6),
            "sweep.table_6_3_s": ("<=", 5.0), "memory.run_10s_peak_mb": ("<=", 400.0),
            "startup.help_s": ("<=", 0.5), "startup.main_job_s": ("<=", 5.0),
-           "peers.ross_lsim_over_twin": (">=", 2.5), "peers.ross_lsim_over_exact": (">=", 50.0)}
+           "peers.ross_lsim_over_twin": (">=", 2.5), "peers.ross_lsim_over_exact": (">=", 50.0),
+           "surface.lens_points_per_s": (">=", 3e6), "form.zernike_fit_s": ("<=", 1.0)}
 
 
 @dataclass(frozen=True)
@@ -205,6 +206,27 @@ def surface_figures(quick: bool) -> dict:
         run = timed(heightmap, case, traj, patch)
         out[f"{preset}_points_per_s"] = run.result.z_m.size / run.best_s
     return out
+
+
+def lens_figures(quick: bool) -> dict:
+    """The lens preset's part turned (the ideal compensated cut, every grid point of the
+    square around the 12.7 mm aperture) at 5 µm (20 µm quick), and the 37-term Zernike fit
+    of that map on the aperture."""
+    from surface.forms import EvenAsphere
+    from surface.lens import LensTurning
+    from surface.metrology.form import _on_aperture, ansi_nm, fit
+
+    case = load_case("lens")
+    form = EvenAsphere.of(case.part)
+    lens = LensTurning(form, case.process.nose_radius, case.process.feed_per_rev)
+    xs = np.arange(-form.aperture, form.aperture, to_si(20.0 if quick else 5.0, "um"))
+    x, y = np.meshgrid(xs, xs)
+    repeat = 1 if quick else 2
+    cut = timed(lens.heights, x, y, repeat=repeat)
+    u, v, z, _ = _on_aperture(x, y, cut.result - form.sag(x, y), form.aperture)
+    fitted = timed(fit, u, v, z, [ansi_nm(j) for j in range(37)], repeat=repeat)
+    return {"surface": {"lens_points_per_s": x.size / cut.best_s, "lens_points": int(x.size)},
+            "form": {"zernike_fit_s": fitted.best_s, "zernike_fit_points": int(z.size), "zernike_terms": 37}}
 
 
 def scaling_figures(quick: bool) -> dict:
@@ -514,6 +536,9 @@ def run_bench(quick: bool = False, on_phase=None) -> dict:
         result[key] = result["updt"][key]
     result["surface"] = surface_figures(quick)
     result["surface"]["points_per_s"] = min(result["surface"].values())
+    lens = lens_figures(quick)
+    result["surface"].update(lens["surface"])
+    result["form"] = lens["form"]
     done(BENCH_PHASES[2])
     result["scaling"] = scaling_figures(quick)
     done(BENCH_PHASES[3])
@@ -549,7 +574,10 @@ def table(result: dict) -> str:
         lines.append(f"  speed-up at equal or better accuracy: twin {f['ratios']['twin_over_rk45']:.3g}x, "
                      f"exact {f['ratios']['exact_over_rk45']:.3g}x")
     s, sc = result["surface"], result["scaling"]
-    lines.append(f"surface: {s['updt_points_per_s']:.3g} points/s (UPDT), {s['uprm_points_per_s']:.3g} (UPRM)")
+    lines.append(f"surface: {s['updt_points_per_s']:.3g} points/s (UPDT), {s['uprm_points_per_s']:.3g} (UPRM), "
+                 f"{s['lens_points_per_s']:.3g} (the lens, {s['lens_points']} points)")
+    lines.append(f"form: 37-term Zernike fit of {result['form']['zernike_fit_points']} points in "
+                 f"{result['form']['zernike_fit_s']:.3g} s")
     lines.append(f"scaling: time ∝ duration^{sc['duration_exponent']:.2f}, ∝ grid^{sc['grid_exponent']:.2f}; "
                  f"rollout batch 2 threads vs 1: {sc['batch_speedup_2_threads']:.2f}x")
     lines.append(f"main job peak memory: {result['memory']['main_job_peak_mb']:.0f} MB")

@@ -17,7 +17,7 @@ from typing import Callable
 from surface.generate import heightmap
 from surface.metrology.heightmap import Heightmap
 from twin.core.errors import CaseError, ResultFolderError
-from twin.core.io import json_bytes
+from twin.core.io import json_bytes, npz_bytes
 from twin.core.results import Result, rows_dataframe
 from twin.engines.mujoco_twin import simulate
 from twin.model.case import Case, parse_case
@@ -177,9 +177,21 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
         from surface.metrology.export import surface_figure
         from surface.metrology.metrics import roughness_nm
         from twin.core.markup import figure_block, report_files
-        from twin.outputs.run_report import motion_figures, run_blocks
+        from twin.outputs.run_report import form_blocks, motion_figures, run_blocks
         from twin.outputs.summary import run_summary
 
+        form, form_figures = None, []
+        if case.part is not None:
+            from twin.outputs.plots import form_map, zernike_bars
+            from twin.studies.lens_form import lens_form
+
+            phase("cutting the part")
+            lens = lens_form(case, trajectory)
+            form = lens.summary()
+            form_figures = [figure_block("form_map", "Form error map (surface − design, aligned)",
+                                         form_map(lens.x, lens.y, lens.deviation, f"{case.name}: form error")),
+                            figure_block("zernike", "Zernike terms of the form error (ANSI, nm RMS)",
+                                         zernike_bars(lens.form.zernike, f"{case.name}: Zernike terms"))]
         phase("figures")
         motion = motion_figures(case, trajectory)
         if with_recording:
@@ -206,9 +218,13 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
                         for name, s in surfaces.items()}
             summary["roughness"] = next(iter(by_patch.values()))["roughness"]
             summary["surfaces"] = by_patch
+        if form is not None:
+            summary["form"] = form
+            files["form_map.npz"] = npz_bytes({"x_m": lens.x, "y_m": lens.y, "deviation_m": lens.deviation})
         files["summary.json"] = json_bytes(summary)
         phase("report")
-        files.update(report_files(f"spindle-twin run: {case.name}", run_blocks(case, summary, surfaces, images, motion)))
+        files.update(report_files(f"spindle-twin run: {case.name}", run_blocks(case, summary, surfaces, images, motion,
+                                                                             form_blocks(case, form, form_figures) if form else None)))
         if recording is not None:
             phase("recording")
             files["recording.rrd"] = recording.result()
