@@ -8,8 +8,9 @@ curvature from the same closed forms.
   that radius is refused, naming it.
 - Freeform: a base asphere plus Zernike terms in the ISO 24157 / ANSI Z80.28 convention
   (single index j = (n(n+2) + m)/2, orthonormal over the unit disk: unit RMS), over a
-  normalisation radius; the polynomials and their radial/azimuthal derivatives are
-  prysm's (`prysm.polynomials`, MIT), whose ANSI ordering and normalisation the tests check.
+  normalisation radius; the terms are the form metrology's compiled ones, their
+  radial/azimuthal derivatives prysm's (`prysm.polynomials`, MIT), whose ANSI ordering and
+  normalisation the tests check against ours.
 
 Heights are positive towards the tool (+z out of the part); x, y from the part's axis,
 which the decentre moves. SI units throughout.
@@ -58,7 +59,7 @@ class EvenAsphere:
 
     @classmethod
     def of(cls, part: Part) -> "EvenAsphere":
-        """The design form of a case's [part]."""
+        """The base form of a case's [part] (its Zernike terms apart: design_of)."""
         return cls(part.radius, part.conic, part.coefficients, part.aperture)
 
     def profile(self, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -121,14 +122,24 @@ class ZernikeFreeform:
         dx, dy = np.asarray(x, float) - self.base.decentre[0], np.asarray(y, float) - self.base.decentre[1]
         return np.hypot(dx, dy) / self.rho, np.arctan2(dy, dx)
 
-    def sag(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        from prysm.polynomials import zernike_nm as prysm_zernike
+    def departure(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Σ c_j·Z_j at (x, y): the sag less the base's (the compiled terms of the form metrology)."""
+        from surface.metrology.form import zernike_basis
 
-        rho, theta = self._polar(x, y)
-        z = self.base.sag(x, y)
-        for j, c in self.terms.items():
-            z = z + c * prysm_zernike(*zernike_nm(j), rho, theta, norm=True)
-        return z
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        js = sorted(self.terms)
+        u = (x.ravel() - self.base.decentre[0]) / self.rho
+        v = (y.ravel() - self.base.decentre[1]) / self.rho
+        basis = zernike_basis([zernike_nm(j) for j in js], u, v)
+        return (basis @ np.array([self.terms[j] for j in js])).reshape(x.shape)
+
+    def sag(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return self.base.sag(x, y) + self.departure(x, y)
+
+    @property
+    def orders(self) -> tuple[int, ...]:
+        """The azimuthal orders |m| of the terms."""
+        return tuple(sorted({abs(zernike_nm(j)[1]) for j in self.terms}))
 
     def gradient(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """∂z/∂x, ∂z/∂y: the base's plus each term's (∂Z/∂ρ, ∂Z/∂θ) from prysm turned into x, y."""
@@ -143,3 +154,9 @@ class ZernikeFreeform:
             gx = gx + c * (d_r * np.cos(theta) - d_t * np.sin(theta))
             gy = gy + c * (d_r * np.sin(theta) + d_t * np.cos(theta))
         return gx, gy
+
+
+def design_of(part: Part) -> EvenAsphere | ZernikeFreeform:
+    """A case's [part]: its even asphere, plus its Zernike terms where it has any."""
+    base = EvenAsphere.of(part)
+    return ZernikeFreeform(base, part.zernike) if part.zernike else base

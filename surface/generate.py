@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
-from surface.forms import EvenAsphere
-from surface.lens import LensTurning
+from surface.forms import EvenAsphere, ZernikeFreeform, design_of
+from surface.lens import LensTurning, SlowToolServo
 from surface.metrology.heightmap import Heightmap
 from surface.raster import raster_heightmap, raster_run_overrides
 from surface.turning import turning_heightmap, turning_run_overrides
 from twin.core.errors import CaseError, SurfaceError
+from twin.core.units import rpm_to_Hz
 from twin.model.case import Case, load_case_like
 from twin.model.line_cycle import line_plan
 from twin.model.process import owner
@@ -55,6 +56,10 @@ def plan_patches(case: Case) -> None:
                         case.part.compensated).check_reach()
         except SurfaceError as exc:
             raise CaseError(f"{exc} (process.nose_radius_mm = {case.process.nose_radius_mm:g})") from None
+        design = design_of(case.part)
+        if isinstance(design, ZernikeFreeform):
+            SlowToolServo(design.departure, design.orders, rpm_to_Hz(case.process.speed_rpm),
+                          case.part.servo_bandwidth_Hz, case.part.servo_damping).check()
     if line_plan(case) is not None:
         return
     for patch in case.surface.patches:

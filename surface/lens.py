@@ -146,3 +146,80 @@ class LensTurning:
             best[(rho < abs(h)) | ~np.isfinite(best)] = np.nan
             out[part] = best
         return out.reshape(x.shape)
+
+
+@dataclass(frozen=True)
+class SlowToolServo:
+    """The Z slide following a part that is not a surface of revolution (SPEC §14): along
+    the spiral it is commanded the freeform's departure from the base, Δz(r, φ) at the pass's
+    contact, and moves as a second-order servo of bandwidth B and damping ζ,
+    H(s) = ω²/(s² + 2ζωs + ω²), ω = 2πB, simulated in time over the whole spiral (the
+    command linear between `samples_per_rev` samples a turn: a first-order hold, whose
+    discretisation is exact for such a command, where a zero-order hold's half-step lag
+    would be 4 % of the following error at 720 a turn); its output moves each pass's nose vertically, its following
+    error is form error. The freeform's own slope is left out of the nose compensation (a
+    gentle freeform: its share R·tan θ·δθ is second order)."""
+
+    departure: Callable[[np.ndarray, np.ndarray], np.ndarray]  # Δz(x, y) of the part, m
+    orders: tuple[int, ...]  # the azimuthal orders |m| the departure holds
+    speed_rev_per_s: float
+    bandwidth_Hz: float
+    damping: float = 0.7
+    samples_per_rev: int = 720
+
+    def check(self) -> None:
+        """A servo too slow for the sag's angular content follows none of it."""
+        fastest = max(self.orders) * self.speed_rev_per_s
+        if fastest > self.bandwidth_Hz:
+            raise SurfaceError(f"part.servo_bandwidth_Hz = {self.bandwidth_Hz:g}: below the sag's content, "
+                               f"{max(self.orders)} per revolution at {self.speed_rev_per_s * 60:g} rpm = {fastest:g} Hz; "
+                               f"the servo must reach at least {fastest:g} Hz")
+
+    def following(self, lens: LensTurning) -> Callable[[np.ndarray], np.ndarray]:
+        """z_actual(u): the servo's position at spindle turn u of the lens's spiral."""
+        from scipy.signal import cont2discrete, lfilter
+
+        self.check()
+        tables = lens._table()
+        r_tab, x_tab, touch_tab = tables[0], tables[1], tables[5]
+        turns = (float(x_tab[-1]) - float(x_tab[0])) / lens.feed
+        u = np.arange(0.0, turns + 1.0, 1.0 / self.samples_per_rev)
+        contact = np.interp(float(x_tab[-1]) - lens.feed * u, x_tab, touch_tab)
+        phi = lens.start_angle - 2 * math.pi * u
+        command = self.departure(contact * np.cos(phi), contact * np.sin(phi))
+        omega = 2 * math.pi * self.bandwidth_Hz
+        dt = 1.0 / (self.samples_per_rev * self.speed_rev_per_s)
+        num, den, _ = cont2discrete(([omega ** 2], [1.0, 2 * self.damping * omega, omega ** 2]), dt, method="foh")
+        # started at rest on the first command: the spiral opens a nose radius outside the aperture
+        actual = lfilter(np.ravel(num), den, command - command[0]) + command[0]
+
+        def z_actual(turn: np.ndarray) -> np.ndarray:
+            return np.interp(turn, u, actual)
+        return z_actual
+
+
+def servo_offset(lens: LensTurning, servo: SlowToolServo) -> NormalOffset:
+    """The servo's vertical motion of each pass as a normal offset: a vertical move e of
+    the nose moves the cut by e vertically, e/√(1 + z'²) along the normal."""
+    z_actual = servo.following(lens)
+
+    def offset(u, phi, r_c):
+        slope = lens.form.profile(r_c)[1]
+        return z_actual(u) / np.sqrt(1 + slope * slope)
+    return offset
+
+
+def exact_departure(lens: LensTurning, departure: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> NormalOffset:
+    """A servo that follows the departure exactly: each pass moved by Δz at its own contact."""
+    def offset(u, phi, r_c):
+        slope = lens.form.profile(r_c)[1]
+        return departure(r_c * np.cos(phi), r_c * np.sin(phi)) / np.sqrt(1 + slope * slope)
+    return offset
+
+
+def combined(*offsets: NormalOffset | None) -> NormalOffset | None:
+    """The sum of the normal offsets given (None where there are none)."""
+    given = [o for o in offsets if o is not None]
+    if not given:
+        return None
+    return lambda u, phi, r_c: sum(o(u, phi, r_c) for o in given)

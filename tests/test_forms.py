@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from surface.forms import EvenAsphere, ZernikeFreeform
-from surface.metrology.form import _basis, ansi_nm, fit, form_error, fringe_nm
+from surface.metrology.form import ansi_nm, fit, form_error, fringe_nm, zernike_basis
 from twin.core.errors import SurfaceError
 
 
@@ -66,7 +66,7 @@ def test_ansi_indices_follow_z80_28_and_the_terms_are_prysms_and_orthonormal():
     inside = u * u + v * v <= 1
     u, v = u[inside], v[inside]
     nms = [ansi_nm(j) for j in range(66)]
-    ours = _basis(nms, u, v).copy()
+    ours = zernike_basis(nms, u, v).copy()
     theirs = np.array(list(zernike_nm_sequence(nms, np.hypot(u, v), np.arctan2(v, u), norm=True))).T
     assert np.abs(ours - theirs).max() < 1e-12
     gram = ours.T @ ours / len(u)

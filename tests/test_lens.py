@@ -182,3 +182,40 @@ def test_a_part_the_case_cannot_cut_exits_2_naming_the_field_and_writing_nothing
 
     with pytest.raises(CaseError, match="part: a curved part is turned"):
         load_case("uprm", {"part": {"clear_aperture_diameter_mm": 10.0}})
+
+
+def test_a_slow_tool_servo_following_trefoil_leaves_its_transfer_functions_error():
+    """A flat with 0.2 µm of trefoil (ANSI j = 9, n = m = 3) turned at 1000 rpm by a Z servo
+    of 200 Hz and ζ = 0.7, simulated in time along the spiral: along a circle the cut's
+    order-3 departure from the design is the command's times conj(H(i·3Ω)) − 1 (the tool
+    sweeps φ backwards), H(s) = ω²/(s² + 2ζωs + ω²), in magnitude and phase within 1 %."""
+    from surface.forms import ZernikeFreeform
+    from surface.lens import SlowToolServo, servo_offset
+
+    base = EvenAsphere(aperture=3e-3)
+    trefoil = ZernikeFreeform(base, {9: 200e-9})
+    lens = LensTurning(base, 0.5e-3, 5e-6)
+    speed, bandwidth, damping = 1000 / 60, 200.0, 0.7
+    servo = SlowToolServo(trefoil.departure, trefoil.orders, speed, bandwidth, damping)
+    phi = np.linspace(0, 2 * math.pi, 2048, endpoint=False)
+    x, y = 2e-3 * np.cos(phi), 2e-3 * np.sin(phi)
+    cut = lens.heights(x, y, servo_offset(lens, servo), height_range=0.5e-6)
+    design = trefoil.sag(x, y)
+    order3 = np.fft.fft(cut - design)[3] / np.fft.fft(design)[3]
+    omega, s = 2 * math.pi * bandwidth, 1j * 3 * 2 * math.pi * speed
+    expected = np.conj(omega ** 2 / (s * s + 2 * damping * omega * s + omega ** 2)) - 1
+    assert abs(order3) == pytest.approx(abs(expected), rel=0.01)
+    assert abs(np.angle(order3 / expected)) < 0.01 * 2 * math.pi
+    with pytest.raises(SurfaceError, match=r"servo_bandwidth_Hz = 40: below the sag's content, 3 per revolution"):
+        SlowToolServo(trefoil.departure, trefoil.orders, speed, 40.0).following(lens)
+
+
+def test_run_refuses_a_servo_slower_than_the_parts_angular_content(tmp_path):
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    out = tmp_path / "ff"
+    result = CliRunner().invoke(main, ["run", "lens", "--no-rrd", "--set", "part.zernike_um={ 9 = 0.2 }", "--out", str(out)])
+    assert result.exit_code == 2 and "part.servo_bandwidth_Hz = 200" in result.output and "300 Hz" in result.output
+    assert not out.exists()

@@ -60,7 +60,7 @@ def _radial_table(nms: list[tuple[int, int]]) -> np.ndarray:
     return table
 
 
-def _basis(nms: list[tuple[int, int]], u: np.ndarray, v: np.ndarray, buffers: dict | None = None) -> np.ndarray:
+def zernike_basis(nms: list[tuple[int, int]], u: np.ndarray, v: np.ndarray, buffers: dict | None = None) -> np.ndarray:
     """(points, terms): each orthonormal Zernike term at the unit-disk points (u, v), by the
     compiled kernel (prysm's recurrences give the same values, the tests check, at a tenth
     of the time); `buffers` (a dict the caller keeps) lets blocks of one size reuse their
@@ -102,7 +102,7 @@ class NormalEquations:
         from scipy.linalg.blas import dsyrk
 
         for part in self.blocks():
-            basis = _basis(self.nms, u[part], v[part], self.buffers)
+            basis = zernike_basis(self.nms, u[part], v[part], self.buffers)
             # the upper triangle only (BLAS syrk: half gemm's work), on basis.T without a copy
             self.gram = dsyrk(1.0, basis.T, beta=1.0, c=self.gram, trans=0, overwrite_c=True)
             self.rhs += z[part] @ basis
@@ -122,7 +122,7 @@ class NormalEquations:
             weights[[self.nms.index(nm) for nm in terms], column] = c
         maps = np.empty((self.u.size, len(fits)))
         for part in self.blocks():
-            maps[part] = _basis(self.nms, self.u[part], self.v[part], self.buffers) @ weights
+            maps[part] = zernike_basis(self.nms, self.u[part], self.v[part], self.buffers) @ weights
         return maps.T
 
 

@@ -565,7 +565,10 @@ class Part(Section):
     how its form error is read. The form is an ISO 10110-12 even asphere
     z = c·r²/(1 + √(1 − (1+k)c²r²)) + Σ A_2i·r^2i (c = 1/R; no radius: a flat; k = 0 and
     no coefficients: a sphere; R > 0 a bowl, its centre of curvature on the tool's side),
-    with sag, r and A_2i in mm (A_2i in mm^(1−2i), keyed "A4" … "A20"); the tool setting's
+    with sag, r and A_2i in mm (A_2i in mm^(1−2i), keyed "A4" … "A20"), plus freeform
+    Zernike terms (`zernike_um`, keyed by the ISO 24157 / ANSI index j, orthonormal over the
+    clear aperture, each coefficient its term's RMS in µm), cut by a slow tool servo of
+    `servo_bandwidth_Hz` and `servo_damping` whose following error is form error; the tool setting's
     errors (the programmed nose radius less the true one; the tool tip above the spindle
     axis) each leave their known signature; the form is read as interferometer software
     reads it: piston and tilt removed (power too if asked), `zernike_terms` ANSI terms,
@@ -574,6 +577,9 @@ class Part(Section):
     radius_mm: Span(-1e5, 1e5) | None = None
     conic: Span(-1e3, 1e3) = 0.0
     asphere_mm: dict[str, float] = {}
+    zernike_um: dict[str, float] = {}
+    servo_bandwidth_Hz: Span(1, 1e5) = 200.0
+    servo_damping: Span(0.05, 2) = 0.7
     clear_aperture_diameter_mm: Span(1e-3, 1e3)
     compensated: bool = True
     compensation_error_um: Span(-1e3, 1e3) = 0.0
@@ -600,6 +606,11 @@ class Part(Section):
                                  + (f"; did you mean {hint[0]!r}?" if hint else ""))
             if not (math.isfinite(value) and abs(value) <= 1e3):
                 raise ValueError(f"part.asphere_mm.{key} = {value!r}: must be finite, |A| <= 1e3 mm^(1-2i)")
+        for key, value in self.zernike_um.items():
+            if not (key.isdigit() and int(key) <= 230):
+                raise ValueError(f"part.zernike_um.{key}: keys are ANSI indices j = 0 … 230 (j = (n(n+2) + m)/2)")
+            if not (math.isfinite(value) and abs(value) <= 1e3):
+                raise ValueError(f"part.zernike_um.{key} = {value!r}: must be finite, |c| <= 1000 µm")
         reach = conic_reach(self.radius, self.conic)
         if reach < self.aperture:
             raise ValueError(f"part.conic = {self.conic:g} with radius_mm = {self.radius_mm:g}: real sag only out to "
@@ -615,6 +626,11 @@ class Part(Section):
     def aperture(self) -> float:
         """The clear aperture's radius, m."""
         return to_si(self.clear_aperture_diameter_mm / 2, "mm")
+
+    @property
+    def zernike(self) -> dict[int, float]:
+        """ANSI j -> coefficient in m."""
+        return {int(key): to_si(value, "um") for key, value in self.zernike_um.items()}
 
     @property
     def coefficients(self) -> dict[int, float]:

@@ -3,6 +3,10 @@ spiral with its nose radius compensated (surface.lens), and the result read as a
 shop reads it (surface.metrology.form): form error after alignment, Zernike terms,
 ISO 10110-5, and the roughness after form removal on a small patch.
 
+A part with Zernike terms is not a surface of revolution: the X–Z path follows its base
+asphere and the Z slide, a slow tool servo (surface.lens.SlowToolServo), cuts the
+departure along the spiral; its following error is a source of its own.
+
 Where the spindle shows up (ISO 230-7's split): the rotor's synchronous error motion (its
 motion averaged over the revolutions of the run's steady half, per spindle angle) is the
 same at every pass over an angle, so it is form; it is applied to every pass, projected on
@@ -30,12 +34,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surface.forms import EvenAsphere
-from surface.lens import LensTurning
+from surface.forms import EvenAsphere, ZernikeFreeform, design_of
+from surface.lens import LensTurning, SlowToolServo, combined, exact_departure, servo_offset
 from surface.metrology.form import FormError, form_error
 from surface.metrology.heightmap import Heightmap, grid
 from surface.metrology.metrics import roughness_nm
-from twin.core.units import in_unit
+from twin.core.units import in_unit, rpm_to_Hz
 from twin.model.case import Case
 from twin.model.kinematics import axis_point
 from twin.model.trajectory import Trajectory
@@ -115,16 +119,29 @@ class LensForm:
 
 def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     part = case.part
-    form = EvenAsphere.of(part)
+    design = design_of(part)
+    form = design.base if isinstance(design, ZernikeFreeform) else design  # what the X–Z path follows
     turning = case.process
     base = dict(form=form, nose_radius=turning.nose_radius, feed=turning.feed_per_rev)
     setting = dict(compensated=part.compensated, compensation_error=part.compensation_error,
                    centre_height_error=part.tool_centre_height)
     motion = SpindleMotion.of(trajectory)
-    offset = normal_offset(case, form, motion, float(trajectory.spin_angle_rad[0]))
+    spindle = normal_offset(case, form, motion, float(trajectory.spin_angle_rad[0]))
     swing = float(np.ptp(motion.synchronous[2])) + 2 * part.aperture * float(np.ptp(motion.synchronous[4]))
-    cuts = {"ideal": (LensTurning(**base), None), "tool setting": (LensTurning(**base, **setting), None),
-            "synchronous error motion": (LensTurning(**base), offset), "all": (LensTurning(**base, **setting), offset)}
+    ideal, following = None, None
+    if isinstance(design, ZernikeFreeform):
+        # a part that is not a surface of revolution: the Z slide's slow tool servo cuts the
+        # departure; "ideal" is a servo that follows it exactly
+        servo = SlowToolServo(design.departure, design.orders, rpm_to_Hz(turning.speed_rpm), part.servo_bandwidth_Hz,
+                              part.servo_damping)
+        ideal = exact_departure(LensTurning(**base), design.departure)
+        following = servo_offset(LensTurning(**base), servo)
+        swing += float(np.ptp(design.departure(*np.meshgrid(*[grid(-part.aperture, part.aperture, part.aperture / 50)] * 2))))
+    cuts = {"ideal": (LensTurning(**base), ideal), "tool setting": (LensTurning(**base, **setting), ideal),
+            "synchronous error motion": (LensTurning(**base), combined(ideal, spindle))}
+    if following is not None:
+        cuts["slow tool servo"] = (LensTurning(**base), following)
+    cuts["all"] = (LensTurning(**base, **setting), combined(following or ideal, spindle))
     xs = grid(-part.aperture, part.aperture, part.form_grid)
     x, y = np.meshgrid(xs, xs)
     remove = ("piston", "tilt", "power") if part.remove_power else ("piston", "tilt")
@@ -132,7 +149,7 @@ def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     def read(name):
         lens, normal = cuts[name]
         cx, cy = lens.contact_points(x, y)
-        deviation = lens.heights(cx, cy, normal, height_range=swing if normal else 0.0) - form.sag(cx, cy)
+        deviation = lens.heights(cx, cy, normal, height_range=swing if normal else 0.0) - design.sag(cx, cy)
         return form_error(x, y, deviation, part.aperture, remove, part.zernike_terms, part.wavelength,
                           robust=name == "all")
 
@@ -144,7 +161,7 @@ def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     px, py = grid(centre - ROUGHNESS_PATCH / 2, centre + ROUGHNESS_PATCH / 2, case.surface.spacing), \
         grid(-ROUGHNESS_PATCH / 2, ROUGHNESS_PATCH / 2, case.surface.spacing)
     gx, gy = np.meshgrid(px, py)
-    residual = lens.heights(gx, gy, normal, height_range=swing) - form.sag(gx, gy)
+    residual = lens.heights(gx, gy, normal, height_range=swing) - design.sag(gx, gy)
     patch = Heightmap(x_m=px - centre, y_m=py, z_m=residual,
                       meta={"process": "turning", "feed_axis": "x", "x_axis": "feed (radial)", "y_axis": "cutting",
                             "patch": {"radius_mm": in_unit(centre, "mm")}})
