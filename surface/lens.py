@@ -181,7 +181,7 @@ class SlowToolServo:
 
         self.check()
         tables = lens._table()
-        r_tab, x_tab, touch_tab = tables[0], tables[1], tables[5]
+        x_tab, touch_tab = tables[1], tables[5]
         turns = (float(x_tab[-1]) - float(x_tab[0])) / lens.feed
         u = np.arange(0.0, turns + 1.0, 1.0 / self.samples_per_rev)
         contact = np.interp(float(x_tab[-1]) - lens.feed * u, x_tab, touch_tab)

@@ -191,3 +191,20 @@ def test_analyze_form_of_reads_a_numpy_written_interferogram_against_the_parts_a
     result = runner.invoke(main, ["analyze", str(tmp_path / "map.txt"), "--spacing-um", "40", "--height-unit", "nm",
                                   "--form-of", "updt", "--out", str(tmp_path / "u")])
     assert result.exit_code == 2 and "no [part]" in result.output and not (tmp_path / "u").exists()
+
+
+def test_the_mid_spatial_rms_is_a_ripples_own_beside_the_form():
+    """A 2 nm ripple of 0.5 mm wavelength on 50 nm of power and 20 nm of coma: the RMS of
+    what 37 Zernike terms leave, in the 0.1–2 mm band, is the ripple's a/√2 within 1 %
+    (the form, outside the band and fitted, leaks nothing in)."""
+    from surface.metrology.form import band_rms
+
+    aperture = 6e-3
+    g = np.arange(-aperture, aperture, 20e-6)
+    x, y = np.meshgrid(g, g)
+    rho, theta = np.hypot(x, y) / aperture, np.arctan2(y, x)
+    ripple = 2e-9 * np.cos(2 * math.pi * x / 0.5e-3)
+    z = ripple + 50e-9 * math.sqrt(3) * (2 * rho ** 2 - 1) + 20e-9 * math.sqrt(8) * (3 * rho ** 3 - 2 * rho) * np.sin(theta)
+    result = form_error(x, y, z, aperture)
+    assert band_rms(g, g, result.residual, (0.1e-3, 2e-3)) == pytest.approx(2e-9 / math.sqrt(2), rel=0.01)
+    assert band_rms(g, g, result.residual, (3e-3, 10e-3)) < 0.05 * 2e-9  # nothing of it outside its band

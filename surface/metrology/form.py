@@ -151,6 +151,7 @@ class FormError:
     wavelength: float
     points: int
     aligned: np.ndarray | None = None  # the aligned map, shaped as the input (NaN outside the aperture)
+    residual: np.ndarray | None = None  # what the Zernike terms leave, shaped alike: mid-spatial error and roughness
 
     @property
     def notation(self) -> str:
@@ -216,7 +217,8 @@ def form_error(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, aperture: fl
         sagitta_fringes=float(np.sign(power) * 2 * np.sqrt(3) * abs(power) / half),
         irregularity_fringes=float(np.ptp(irregular) / half),
         symmetric_irregularity_fringes=float(np.ptp(symmetric_part) / half) if symmetric else 0.0,
-        wavelength=wavelength, points=int(z.size), aligned=_scatter(aligned, keep, np.shape(deviation)))
+        wavelength=wavelength, points=int(z.size), aligned=_scatter(aligned, keep, np.shape(deviation)),
+        residual=_scatter(residual, keep, np.shape(deviation)))
 
 
 def _scatter(values: np.ndarray, keep: np.ndarray, shape) -> np.ndarray:
@@ -242,3 +244,22 @@ def surface_form(surface, aperture: float, centre: tuple[float, float] | None = 
         raise SurfaceError(f"form: the centre {centre} m lies outside the map")
     deviation = surface.z_m if design is None else surface.z_m - design(x - centre[0], y - centre[1])
     return form_error(x, y, deviation, used, remove, terms, wavelength, centre), used, centre
+
+
+def band_rms(x: np.ndarray, y: np.ndarray, aligned: np.ndarray, band: tuple[float, float]) -> float:
+    """RMS of the map's content with wavelengths in `band` (m, shortest first): the
+    mid-spatial-frequency error, read on what the Zernike terms leave (FormError.residual:
+    the form, far larger, would leak into the band through the aperture's edge). The 2-D periodogram of the map (the points outside the
+    aperture or missing set to zero, the power then divided by the measured share: Parseval
+    on what was measured), summed over the annulus 1/λ_max ≤ |k| ≤ 1/λ_min."""
+    z = np.asarray(aligned, dtype=float)
+    measured = np.isfinite(z)
+    if not measured.any():
+        raise SurfaceError("form: no measured point for the mid-spatial band")
+    filled = np.where(measured, z - z[measured].mean(), 0.0)
+    dx, dy = float(x[1] - x[0]), float(y[1] - y[0])
+    power = np.abs(np.fft.fft2(filled)) ** 2 / filled.size ** 2 / measured.mean()
+    kx, ky = np.meshgrid(np.fft.fftfreq(z.shape[1], dx), np.fft.fftfreq(z.shape[0], dy))
+    k = np.hypot(kx, ky)
+    inside = (k >= 1.0 / band[1]) & (k <= 1.0 / band[0])
+    return float(np.sqrt(power[inside].sum()))

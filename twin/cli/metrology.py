@@ -163,7 +163,7 @@ def compare(run_dir, file, patch, lc_mm, ls_um, form, out_dir, as_json, quiet) -
 def _form_files(surface, part, form_map: str, centre_mm: str | None, name: str) -> dict[str, bytes]:
     """form.json and its two figures: the map's form error against the part."""
     from surface.forms import EvenAsphere
-    from surface.metrology.form import surface_form
+    from surface.metrology.form import band_rms, surface_form
     from twin.core.io import json_bytes
     from twin.core.rendering import figure_bytes, figure_name
     from twin.outputs.plots import form_map as map_figure
@@ -178,7 +178,9 @@ def _form_files(surface, part, form_map: str, centre_mm: str | None, name: str) 
     result, used, centre = surface_form(surface, part.aperture, centre, design, remove, part.zernike_terms,
                                         part.wavelength)
     payload = {**result.to_dict(), "map": form_map, "clear_aperture_diameter_mm": 2 * in_unit(used, "mm"),
-               "centre_mm": [in_unit(c, "mm") for c in centre]}
+               "centre_mm": [in_unit(c, "mm") for c in centre],
+               "mid_spatial": {"band_mm": list(part.msf_band_mm),
+                               "RMS_nm": in_unit(band_rms(surface.x_m, surface.y_m, result.residual, part.msf_band), "nm")}}
     return {"form.json": json_bytes(payload),
             figure_name("form_map"): figure_bytes(map_figure(surface.x_m - centre[0], surface.y_m - centre[1],
                                                              result.aligned, f"{name}: form error")),

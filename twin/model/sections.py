@@ -588,6 +588,8 @@ class Part(Section):
     zernike_terms: Annotated[int, Field(ge=4, le=231)] = 37
     remove_power: bool = False
     wavelength_nm: Span(100, 20000) = 632.8
+    # the mid-spatial-frequency band, shortest and longest wavelength, mm
+    msf_band_mm: Annotated[list[Span(1e-4, 1e3)], Field(min_length=2, max_length=2)] = [0.1, 2.0]
 
     compensation_error = si_view("compensation_error_um")
     tool_centre_height = si_view("tool_centre_height_um")
@@ -611,6 +613,8 @@ class Part(Section):
                 raise ValueError(f"part.zernike_um.{key}: keys are ANSI indices j = 0 … 230 (j = (n(n+2) + m)/2)")
             if not (math.isfinite(value) and abs(value) <= 1e3):
                 raise ValueError(f"part.zernike_um.{key} = {value!r}: must be finite, |c| <= 1000 µm")
+        if not self.msf_band_mm[0] < self.msf_band_mm[1]:
+            raise ValueError(f"part.msf_band_mm = {list(self.msf_band_mm)}: the shortest wavelength first, then a longer one")
         reach = conic_reach(self.radius, self.conic)
         if reach < self.aperture:
             raise ValueError(f"part.conic = {self.conic:g} with radius_mm = {self.radius_mm:g}: real sag only out to "
@@ -626,6 +630,10 @@ class Part(Section):
     def aperture(self) -> float:
         """The clear aperture's radius, m."""
         return to_si(self.clear_aperture_diameter_mm / 2, "mm")
+
+    @property
+    def msf_band(self) -> tuple[float, float]:
+        return to_si(self.msf_band_mm[0], "mm"), to_si(self.msf_band_mm[1], "mm")
 
     @property
     def zernike(self) -> dict[int, float]:

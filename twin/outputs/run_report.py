@@ -74,12 +74,15 @@ def form_blocks(case: Case, form: dict, figures: list[Figure]) -> list:
     iso = f["iso_10110_5"]
     return [
         Heading("Form of the part"),
-        Table(["PV (nm)", "RMS (nm)", "PVr (nm)", "Sa after form removal (nm)", "ISO 10110-5"],
-              [[head["PV_nm"], head["RMS_nm"], f["PVr_nm"], head["Sa_after_form_removal_nm"], iso["notation"]]], digits=4),
+        Table(["PV (nm)", "RMS (nm)", "PVr (nm)", "Sa after form removal (nm)",
+               f"MSF RMS {form['mid_spatial']['band_mm'][0]:g}–{form['mid_spatial']['band_mm'][1]:g} mm (nm)", "ISO 10110-5"],
+              [[head["PV_nm"], head["RMS_nm"], f["PVr_nm"], head["Sa_after_form_removal_nm"],
+                form["mid_spatial"]["RMS_nm"], iso["notation"]]], digits=4),
         Paragraph(f"Surface minus design on the {case.part.clear_aperture_diameter_mm:g} mm clear aperture "
                   f"({form['grid']['points']} points at {form['grid']['spacing_um']:g} µm), "
                   f"{', '.join(f['removed'])} removed, {len(f['zernike_ansi_nm'])} ANSI Zernike terms (ISO 24157, "
-                  f"orthonormal: each coefficient is its term's RMS); ISO 10110-5 in fringes of λ/2 at "
+                  f"orthonormal: each coefficient is its term's RMS), the mid-spatial RMS of what they leave in the "
+                  f"stated band (2-D periodogram); ISO 10110-5 in fringes of λ/2 at "
                   f"{iso['wavelength_nm']:g} nm. Sa after form removal: a 0.1 mm patch at half the aperture's radius, "
                   "the design subtracted and the least-squares plane removed (ISO 25178-2 S-F surface)."),
         Heading("Where the form error comes from", level=3),

@@ -36,7 +36,7 @@ import numpy as np
 
 from surface.forms import EvenAsphere, ZernikeFreeform, design_of
 from surface.lens import LensTurning, SlowToolServo, combined, exact_departure, servo_offset
-from surface.metrology.form import FormError, form_error
+from surface.metrology.form import FormError, band_rms, form_error
 from surface.metrology.heightmap import Heightmap, grid
 from surface.metrology.metrics import roughness_nm
 from twin.core.units import in_unit, rpm_to_Hz
@@ -106,11 +106,14 @@ class LensForm:
     roughness: dict
     asynchronous_normal_rms: float
     roughness_patch: Heightmap
+    msf_rms: float
+    msf_band: tuple[float, float]
 
     def summary(self) -> dict:
         f = self.form.to_dict()
         return {"headline": {"PV_nm": f["PV_nm"], "RMS_nm": f["RMS_nm"], "Sa_after_form_removal_nm": self.roughness["Sa_nm"]},
                 "form": f,
+                "mid_spatial": {"band_mm": [in_unit(b, "mm") for b in self.msf_band], "RMS_nm": in_unit(self.msf_rms, "nm")},
                 "sources_form_RMS_nm": {name: in_unit(s.form_rms, "nm") for name, s in self.sources.items()},
                 "asynchronous_normal_RMS_nm": in_unit(self.asynchronous_normal_rms, "nm"),
                 "roughness_after_form_removal_nm": self.roughness,
@@ -169,4 +172,6 @@ def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     slope = float(form.profile(np.array([centre]))[1][0])
     w = math.hypot(1.0, slope)
     async_normal = math.hypot(motion.asynchronous_rms[0] * slope / w, motion.asynchronous_rms[2] / w)
-    return LensForm(xs, xs, results["all"].aligned, results["all"], results, roughness_nm(patch), async_normal, patch)
+    msf = band_rms(xs, xs, results["all"].residual, part.msf_band)
+    return LensForm(xs, xs, results["all"].aligned, results["all"], results, roughness_nm(patch), async_normal, patch,
+                    msf, part.msf_band)
