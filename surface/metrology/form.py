@@ -154,6 +154,11 @@ class FormError:
     residual: np.ndarray | None = None  # what the Zernike terms leave, shaped alike: mid-spatial error and roughness
 
     @property
+    def removed_terms(self) -> tuple[int, ...]:
+        """The ANSI j the alignment took out."""
+        return tuple(j for name in self.removed for j in REMOVABLE[name])
+
+    @property
     def notation(self) -> str:
         return (f"3/{self.sagitta_fringes:.2g}({self.irregularity_fringes:.2g}/"
                 f"{self.symmetric_irregularity_fringes:.2g}) at λ = {in_unit(self.wavelength, 'nm'):.1f} nm")

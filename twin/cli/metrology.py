@@ -184,4 +184,4 @@ def _form_files(surface, part, form_map: str, centre_mm: str | None, name: str) 
     return {"form.json": json_bytes(payload),
             figure_name("form_map"): figure_bytes(map_figure(surface.x_m - centre[0], surface.y_m - centre[1],
                                                              result.aligned, f"{name}: form error")),
-            figure_name("zernike"): figure_bytes(zernike_bars(result.zernike, f"{name}: Zernike terms"))}
+            figure_name("zernike"): figure_bytes(zernike_bars(result.zernike, f"{name}: Zernike terms", result.removed_terms))}

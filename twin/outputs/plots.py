@@ -335,15 +335,17 @@ def form_map(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, title: str) ->
     return fig
 
 
-def zernike_bars(coefficients: dict[int, float], title: str) -> "Figure":
-    """The ANSI Zernike coefficients (RMS of each term, nm) of a form error, removed terms
-    shown empty; each bar labelled with its (n, m)."""
+def zernike_bars(coefficients: dict[int, float], title: str, removed: tuple[int, ...] = ()) -> "Figure":
+    """The ANSI Zernike coefficients (RMS of each term, nm) of a form error, each bar
+    labelled with its j and (n, m), the removed terms named in the title."""
     js = sorted(coefficients)
     values = [in_unit(coefficients[j], "nm") for j in js]
     fig, ax = subplots(figsize=(11, 3.8), layout="constrained")
     ax.bar(js, values, color=["#1f5fa8" if v >= 0 else "#c0392b" for v in values])
-    ax.set_xticks(js, [f"{j}\n{ansi_nm(j)}" for j in js], fontsize=6)
+    ax.set_xticks(js, [f"{j}\n{ansi_nm(j)[0]},{ansi_nm(j)[1]}" for j in js], fontsize=6)
+    ax.set_xlim(js[0] - 0.7, js[-1] + 0.7)
     ax.axhline(0, color="0.3", lw=0.6)
-    ax.set(xlabel="ANSI j (n, m)", ylabel="coefficient (nm RMS)", title=title)
+    note = f" (j = {', '.join(map(str, removed))} removed)" if removed else ""
+    ax.set(xlabel="ANSI j and (n, m)", ylabel="coefficient (nm RMS)", title=title + note)
     ax.grid(alpha=0.3, axis="y")
     return fig

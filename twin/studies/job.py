@@ -191,7 +191,8 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             form_figures = [figure_block("form_map", "Form error map (surface − design, aligned)",
                                          form_map(lens.x, lens.y, lens.deviation, f"{case.name}: form error")),
                             figure_block("zernike", "Zernike terms of the form error (ANSI, nm RMS)",
-                                         zernike_bars(lens.form.zernike, f"{case.name}: Zernike terms"))]
+                                         zernike_bars(lens.form.zernike, f"{case.name}: Zernike terms",
+                                                      lens.form.removed_terms))]
         phase("figures")
         motion = motion_figures(case, trajectory)
         if with_recording:
