@@ -14,7 +14,7 @@ import typing
 from importlib import resources
 from pathlib import Path
 
-from pydantic import ValidationError, model_validator
+from pydantic import ValidationError, model_serializer, model_validator
 
 from twin.core.errors import CaseError
 from twin.core.units import rpm_to_rad_per_s
@@ -35,6 +35,15 @@ class Case(Section):
     surface: SurfaceSettings = SurfaceSettings()
     uncertainty: Uncertainty | None = None
     part: Part | None = None
+
+    @model_serializer(mode="wrap")
+    def _no_absent_part(self, handler):
+        """A case without a [part] dumps as it did before parts existed: its files, the
+        sweep's fingerprint and every summary stay the same bits."""
+        data = handler(self)
+        if self.part is None:
+            data.pop("part", None)
+        return data
 
     @model_validator(mode="after")
     def _time_step(self) -> "Case":
