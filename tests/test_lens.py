@@ -130,20 +130,27 @@ def test_a_surface_curving_tighter_than_the_nose_is_refused_naming_where_the_gou
         LensTurning(concave, NOSE, FEED).heights(np.array([0.1e-3]), np.array([0.0]))
 
 
-def test_run_lens_puts_the_parts_form_first_and_each_source_apart(tmp_path):
+@pytest.fixture(scope="module")
+def lens_run(tmp_path_factory):
+    """`spindle-twin run lens --no-rrd`, once for the tests that read it."""
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    out = tmp_path_factory.mktemp("lens") / "run"
+    result = CliRunner().invoke(main, ["run", "lens", "--no-rrd", "--quiet", "--out", str(out)], catch_exceptions=False)
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_run_lens_puts_the_parts_form_first_and_each_source_apart(lens_run):
     """`spindle-twin run lens`: summary.json's form (PV, RMS, Sa after form removal first),
     the ideal cut's form RMS numerical (< 0.1 nm), the tool setting's own form error
     e(sec θ − 1)-shaped (mostly power: j = 4 holds > 90 % of its variance), the report's
     form section before the vibration, and the map and Zernike figures beside it."""
     import json
 
-    from click.testing import CliRunner
-
-    from twin.cli import main
-
-    out = tmp_path / "lens"
-    result = CliRunner().invoke(main, ["run", "lens", "--no-rrd", "--quiet", "--out", str(out)], catch_exceptions=False)
-    assert result.exit_code == 0, result.output
+    out = lens_run
     form = json.loads((out / "summary.json").read_text())["form"]
     assert list(form["headline"]) == ["PV_nm", "RMS_nm", "Sa_after_form_removal_nm"]
     sources = form["sources_form_RMS_nm"]
@@ -219,3 +226,33 @@ def test_run_refuses_a_servo_slower_than_the_parts_angular_content(tmp_path):
     result = CliRunner().invoke(main, ["run", "lens", "--no-rrd", "--set", "part.zernike_um={ 9 = 0.2 }", "--out", str(out)])
     assert result.exit_code == 2 and "part.servo_bandwidth_Hz = 200" in result.output and "300 Hz" in result.output
     assert not out.exists()
+
+
+def test_compare_part_puts_a_measured_interferogram_beside_the_runs_form(lens_run, tmp_path):
+    """A measured map written by numpy (the run's form plus 20 nm of coma, j = 8, and a
+    3 nm ripple of 1.5 mm, in nm at 20 µm): `compare RUN FILE --part` reads both on the
+    part's aperture; the difference of their coma is the 20 nm added (to 1 %), their power
+    the same (to 1 %), the ripple in the measured residual only (3/√2 nm, to 3 %)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    with np.load(lens_run / "form_map.npz") as data:
+        x, y = np.meshgrid(data["x_m"], data["y_m"])
+        deviation = data["deviation_m"]
+    rho, theta = np.hypot(x, y) / 6.35e-3, np.arctan2(y, x)
+    measured = (deviation + 20e-9 * math.sqrt(8) * (3 * rho ** 3 - 2 * rho) * np.cos(theta)
+                + 3e-9 * np.cos(2 * math.pi * x / 1.5e-3))
+    np.savetxt(tmp_path / "interferogram.txt", measured * 1e9)
+    out = tmp_path / "vs"
+    result = CliRunner().invoke(main, ["compare", str(lens_run), str(tmp_path / "interferogram.txt"), "--part",
+                                       "--spacing-um", "20", "--height-unit", "nm", "--out", str(out), "--quiet"])
+    assert result.exit_code == 0, result.output
+    both = json.loads((out / "form_compare.json").read_text())
+    meas, sim = both["interferogram.txt"], both["simulated (lens)"]
+    assert meas["zernike_ansi_nm"]["8"] - sim["zernike_ansi_nm"]["8"] == pytest.approx(20.0, rel=0.01)
+    assert meas["zernike_ansi_nm"]["4"] == pytest.approx(sim["zernike_ansi_nm"]["4"], rel=0.01)
+    assert meas["residual_RMS_nm"] == pytest.approx(3 / math.sqrt(2), rel=0.03) and sim["residual_RMS_nm"] < 0.3
+    assert (out / "form_compare.png").stat().st_size > 10000

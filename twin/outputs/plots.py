@@ -349,3 +349,31 @@ def zernike_bars(coefficients: dict[int, float], title: str, removed: tuple[int,
     ax.set(xlabel="ANSI j and (n, m)", ylabel="coefficient (nm RMS)", title=title + note)
     ax.grid(alpha=0.3, axis="y")
     return fig
+
+
+def form_comparison(maps: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]], zernikes: dict[str, dict[int, float]],
+                    title: str) -> "Figure":
+    """Two form error maps (name -> (x, y, deviation), m) at one colour scale and equal
+    aspect, over their Zernike coefficients side by side (nm RMS, ANSI j)."""
+    fig = figure(figsize=(12, 8.5), layout="constrained")
+    axes = fig.subplot_mosaic([[*maps], ["zernike"] * len(maps)], height_ratios=[2.2, 1])
+    limit = max(float(np.nanmax(np.abs(in_unit(z, "nm")))) for _, _, z in maps.values())
+    for name, (x, y, z) in maps.items():
+        image = axes[name].imshow(in_unit(z, "nm"), origin="lower", cmap="RdBu_r", vmin=-limit, vmax=limit,
+                                  extent=(in_unit(x[0], "mm"), in_unit(x[-1], "mm"), in_unit(y[0], "mm"), in_unit(y[-1], "mm")),
+                                  interpolation="antialiased")
+        axes[name].set(title=name, xlabel="x (mm)", ylabel="y (mm)", aspect="equal")
+    fig.colorbar(image, ax=[axes[name] for name in maps], shrink=0.9, label="surface − design (nm), one scale")
+    js = sorted(set().union(*zernikes.values()))
+    width = 0.8 / len(zernikes)
+    for k, (name, coefficients) in enumerate(zernikes.items()):
+        axes["zernike"].bar(np.array(js) + (k - (len(zernikes) - 1) / 2) * width,
+                            [in_unit(coefficients.get(j, 0.0), "nm") for j in js], width, label=name)
+    axes["zernike"].set_xticks(js, [str(j) for j in js], fontsize=7)
+    axes["zernike"].set_xlim(js[0] - 0.7, js[-1] + 0.7)
+    axes["zernike"].axhline(0, color="0.3", lw=0.6)
+    axes["zernike"].set(xlabel="ANSI j", ylabel="coefficient (nm RMS)")
+    axes["zernike"].legend(fontsize=8)
+    axes["zernike"].grid(alpha=0.3, axis="y")
+    fig.suptitle(title)
+    return fig
