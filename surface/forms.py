@@ -18,6 +18,7 @@ which the decentre moves. SI units throughout.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -156,7 +157,78 @@ class ZernikeFreeform:
         return gx, gy
 
 
-def design_of(part: Part) -> EvenAsphere | ZernikeFreeform:
-    """A case's [part]: its even asphere, plus its Zernike terms where it has any."""
+ORDER_SHARE = 1e-3  # an azimuthal order counts where its amplitude exceeds this share of the largest
+ORDER_RADII, ORDER_ANGLES = 16, 512  # circles and points a circle the orders are read on
+
+
+@dataclass(frozen=True)
+class SagMap:
+    """A design given as a sag map (a Heightmap read from a file, its middle on the part's
+    axis) over a base asphere the X–Z path follows: the departure is the map less the base,
+    interpolated bicubically (scipy's RectBivariateSpline)."""
+
+    base: EvenAsphere
+    heights: object  # Heightmap
+
+    @property
+    def aperture(self) -> float:
+        return self.base.aperture
+
+    @functools.cached_property
+    def _spline(self):
+        from scipy.interpolate import RectBivariateSpline
+
+        x = self.heights.x_m - (self.heights.x_m[0] + self.heights.x_m[-1]) / 2
+        y = self.heights.y_m - (self.heights.y_m[0] + self.heights.y_m[-1]) / 2
+        xx, yy = np.meshgrid(x, y)
+        return RectBivariateSpline(y, x, self.heights.z_m - self.base.sag(xx, yy), kx=3, ky=3)
+
+    def departure(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        return self._spline(y.ravel(), x.ravel(), grid=False).reshape(x.shape)
+
+    def sag(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return self.base.sag(x, y) + self.departure(x, y)
+
+    @property
+    def orders(self) -> tuple[int, ...]:
+        """The azimuthal orders the departure holds: along ORDER_RADII circles inside the
+        aperture, those whose Fourier amplitude exceeds ORDER_SHARE of the largest."""
+        r = self.aperture * np.arange(1, ORDER_RADII + 1) / ORDER_RADII
+        phi = 2 * np.pi * np.arange(ORDER_ANGLES) / ORDER_ANGLES
+        rings = self.departure(np.outer(r, np.cos(phi)), np.outer(r, np.sin(phi)))
+        amplitude = np.abs(np.fft.rfft(rings, axis=1)).max(axis=0)
+        return tuple(int(m) for m in np.flatnonzero(amplitude > ORDER_SHARE * amplitude.max()))
+
+    @classmethod
+    def read(cls, part: Part) -> "SagMap":
+        """The part's sag_file, refused (SurfaceError naming part.sag_file) without sizes and
+        units, short of the clear aperture, or with a missing point inside it."""
+        from surface.metrology.measured import read_measurement
+
+        try:
+            heights = read_measurement(part.sag_file)
+        except SurfaceError as exc:
+            raise SurfaceError(f"part.sag_file: {exc}") from None
+        half = min(np.ptp(heights.x_m), np.ptp(heights.y_m)) / 2
+        if half < part.aperture:
+            raise SurfaceError(f"part.sag_file: the map spans ±{in_unit(half, 'mm'):.6g} mm about its middle; the clear "
+                               f"aperture needs ±{in_unit(part.aperture, 'mm'):.6g} mm")
+        x = heights.x_m - (heights.x_m[0] + heights.x_m[-1]) / 2
+        y = heights.y_m - (heights.y_m[0] + heights.y_m[-1]) / 2
+        xx, yy = np.meshgrid(x, y)
+        missing = int((~np.isfinite(heights.z_m) & (np.hypot(xx, yy) <= part.aperture)).sum())
+        if missing:
+            raise SurfaceError(f"part.sag_file: {missing} missing points inside the clear aperture; a design needs none")
+        return cls(EvenAsphere.of(part), heights)
+
+
+FREEFORMS = (ZernikeFreeform, SagMap)  # the designs that are no surface of revolution
+
+
+def design_of(part: Part) -> EvenAsphere | ZernikeFreeform | SagMap:
+    """A case's [part]: its even asphere, plus its Zernike terms or its sag map where given."""
     base = EvenAsphere.of(part)
+    if part.sag_file is not None:
+        return SagMap.read(part)
     return ZernikeFreeform(base, part.zernike) if part.zernike else base

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
-from surface.forms import EvenAsphere, ZernikeFreeform, design_of
+from surface.forms import FREEFORMS, EvenAsphere, design_of
 from surface.lens import LensTurning, SlowToolServo
 from surface.metrology.heightmap import Heightmap
 from surface.raster import raster_heightmap, raster_run_overrides
@@ -57,7 +57,7 @@ def plan_patches(case: Case) -> None:
         except SurfaceError as exc:
             raise CaseError(f"{exc} (process.nose_radius_mm = {case.process.nose_radius_mm:g})") from None
         design = design_of(case.part)
-        if isinstance(design, ZernikeFreeform):
+        if isinstance(design, FREEFORMS):
             SlowToolServo(design.departure, design.orders, rpm_to_Hz(case.process.speed_rpm),
                           case.part.servo_bandwidth_Hz, case.part.servo_damping).check()
     if line_plan(case) is not None:

@@ -208,3 +208,53 @@ def test_the_mid_spatial_rms_is_a_ripples_own_beside_the_form():
     result = form_error(x, y, z, aperture)
     assert band_rms(g, g, result.residual, (0.1e-3, 2e-3)) == pytest.approx(2e-9 / math.sqrt(2), rel=0.01)
     assert band_rms(g, g, result.residual, (3e-3, 10e-3)) < 0.05 * 2e-9  # nothing of it outside its band
+
+
+def _x3p(path, z, spacing):
+    """An ISO 5436-2 file written by x3pio itself (not through our writer)."""
+    import x3pio
+
+    x3pio.Surface.from_array(z, x_scale=spacing, y_scale=spacing).save(path)
+
+
+def test_a_design_sag_map_from_an_x3p_is_the_zernike_form_it_was_written_from(tmp_path):
+    """The lens preset's asphere plus 0.2 µm of trefoil, written as a 20 µm sag map by
+    x3pio: read back as part.sag_file its departure from the base is the trefoil to 1e-6
+    of its amplitude anywhere in the aperture (bicubic), and its only azimuthal order is 3."""
+    from surface.forms import SagMap, ZernikeFreeform
+    from twin.model.case import load_case
+
+    part = load_case("lens").part
+    freeform = ZernikeFreeform(EvenAsphere.of(part), {9: 0.2e-6})
+    g = np.arange(-6.6e-3, 6.6e-3 + 1e-9, 20e-6)
+    x, y = np.meshgrid(g, g)
+    _x3p(tmp_path / "sag.x3p", freeform.sag(x, y), 20e-6)
+    design = SagMap.read(load_case("lens", {"part": {"sag_file": str(tmp_path / "sag.x3p")}}).part)
+    rng = np.random.default_rng(5)
+    r, phi = 6.35e-3 * np.sqrt(rng.random(2000)), 2 * math.pi * rng.random(2000)
+    px, py = r * np.cos(phi), r * np.sin(phi)
+    assert np.abs(design.departure(px, py) - freeform.departure(px, py)).max() < 1e-6 * 0.2e-6 * math.sqrt(8) * 2
+    assert design.orders == (3,) == freeform.orders
+
+
+def test_a_sag_map_with_holes_without_units_or_too_small_is_refused_naming_part_sag_file(tmp_path):
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    g = np.arange(-6.6e-3, 6.6e-3 + 1e-9, 40e-6)
+    x, y = np.meshgrid(g, g)
+    z = 1e-6 * (x * x + y * y) / 1e-4
+    holed = z.copy()
+    holed[len(g) // 2, len(g) // 2] = np.nan
+    _x3p(tmp_path / "holed.x3p", holed, 40e-6)
+    _x3p(tmp_path / "small.x3p", z[:100, :100], 40e-6)
+    np.savetxt(tmp_path / "plain.txt", z * 1e6)
+    runner = CliRunner()
+    for name, words in (("holed.x3p", "1 missing points inside the clear aperture"), ("small.x3p", "spans ±1.98 mm"),
+                        ("plain.txt", "no lateral size")):
+        out = tmp_path / f"out-{name}"
+        result = runner.invoke(main, ["run", "lens", "--no-rrd", "--set", f"part.sag_file='{tmp_path / name}'",
+                                      "--out", str(out)])
+        assert result.exit_code == 2 and "part.sag_file" in result.output and words in result.output, result.output
+        assert not out.exists()

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import difflib
 import math
+from pathlib import Path
 from typing import Annotated, Literal, Union
 
 import numpy as np
@@ -567,7 +568,10 @@ class Part(Section):
     no coefficients: a sphere; R > 0 a bowl, its centre of curvature on the tool's side),
     with sag, r and A_2i in mm (A_2i in mm^(1−2i), keyed "A4" … "A20"), plus freeform
     Zernike terms (`zernike_um`, keyed by the ISO 24157 / ANSI index j, orthonormal over the
-    clear aperture, each coefficient its term's RMS in µm), cut by a slow tool servo of
+    clear aperture, each coefficient its term's RMS in µm) or a design sag map from a file
+    (`sag_file`: any format the measured-surface readers take that carries its sizes and
+    units, centred on the part's axis, covering the clear aperture with no missing point),
+    either cut by a slow tool servo of
     `servo_bandwidth_Hz` and `servo_damping` whose following error is form error; the tool setting's
     errors (the programmed nose radius less the true one; the tool tip above the spindle
     axis) each leave their known signature; the form is read as interferometer software
@@ -578,6 +582,7 @@ class Part(Section):
     conic: Span(-1e3, 1e3) = 0.0
     asphere_mm: dict[str, float] = {}
     zernike_um: dict[str, float] = {}
+    sag_file: str | None = None
     servo_bandwidth_Hz: Span(1, 1e5) = 200.0
     servo_damping: Span(0.05, 2) = 0.7
     clear_aperture_diameter_mm: Span(1e-3, 1e3)
@@ -613,6 +618,10 @@ class Part(Section):
                 raise ValueError(f"part.zernike_um.{key}: keys are ANSI indices j = 0 … 230 (j = (n(n+2) + m)/2)")
             if not (math.isfinite(value) and abs(value) <= 1e3):
                 raise ValueError(f"part.zernike_um.{key} = {value!r}: must be finite, |c| <= 1000 µm")
+        if self.sag_file is not None and not Path(self.sag_file).is_file():
+            raise ValueError(f"part.sag_file = {self.sag_file!r}: no such file")
+        if self.sag_file is not None and self.zernike_um:
+            raise ValueError("part.sag_file and part.zernike_um: give the design's departure one way, not both")
         if not self.msf_band_mm[0] < self.msf_band_mm[1]:
             raise ValueError(f"part.msf_band_mm = {list(self.msf_band_mm)}: the shortest wavelength first, then a longer one")
         reach = conic_reach(self.radius, self.conic)

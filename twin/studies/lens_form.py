@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from surface.forms import EvenAsphere, ZernikeFreeform, design_of
+from surface.forms import FREEFORMS, EvenAsphere, design_of
 from surface.lens import LensTurning, SlowToolServo, combined, exact_departure, servo_offset
 from surface.metrology.form import FormError, band_rms, form_error
 from surface.metrology.heightmap import Heightmap, grid
@@ -123,7 +123,7 @@ class LensForm:
 def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     part = case.part
     design = design_of(part)
-    form = design.base if isinstance(design, ZernikeFreeform) else design  # what the X–Z path follows
+    form = design.base if isinstance(design, FREEFORMS) else design  # what the X–Z path follows
     turning = case.process
     base = dict(form=form, nose_radius=turning.nose_radius, feed=turning.feed_per_rev)
     setting = dict(compensated=part.compensated, compensation_error=part.compensation_error,
@@ -132,7 +132,7 @@ def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     spindle = normal_offset(case, form, motion, float(trajectory.spin_angle_rad[0]))
     swing = float(np.ptp(motion.synchronous[2])) + 2 * part.aperture * float(np.ptp(motion.synchronous[4]))
     ideal, following = None, None
-    if isinstance(design, ZernikeFreeform):
+    if isinstance(design, FREEFORMS):
         # a part that is not a surface of revolution: the Z slide's slow tool servo cuts the
         # departure; "ideal" is a servo that follows it exactly
         servo = SlowToolServo(design.departure, design.orders, rpm_to_Hz(turning.speed_rpm), part.servo_bandwidth_Hz,
