@@ -6,16 +6,24 @@ radial–axial plane). Near the centre the nose also reaches across it: a pass o
 opposite ray at radius ρ cuts the point at distance r + ρ from the nose centre.
 Passes far from r leave heights (Δr)²/(2R_r) above the nearest ones, so only the K
 nearest passes each side are evaluated, K chosen from the vibration's height range.
+
+Options of the case (without them the kinematic envelope, the same bits): the tool's edge
+waviness w(ψ) makes the edge at nose angle ψ a circle of radius R_r + w (the floor of a
+pass drops by at most max w); a material's minimum chip thickness h_min makes the order of
+the passes matter: each pass, in time order, cuts only where its undeformed chip (the
+surface so far less its own height) reaches h_min, and the thinner chip's material stays
+(Brammertz 1961: the scallop f²/8R grows by (h_min/2)(1 + R·h_min/f²)).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
 
-from surface.envelope import (CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward, nearby_passes,
-                              parabolic_floor)
+from surface.envelope import (BOUND_SLACK_M, CHUNK_POINTS, ENVELOPE_SLACK_M, both_ways, half_chord, lower_outward,
+                              nearby_passes, parabolic_floor)
 from surface.metrology.heightmap import Heightmap, SurfaceError, grid
 from twin.core.units import in_unit, to_si
 from twin.model.case import Case
@@ -30,15 +38,18 @@ def patch_grid(patch: Patch, spacing: float) -> tuple[np.ndarray, np.ndarray]:
     return grid(-half_cut, half_cut, spacing), grid(centre - half_feed, centre + half_feed, spacing)
 
 
-def _pass_height(signed, n, rev, tip_r, tip_z, nose):
+def _pass_height(signed, n, rev, tip_r, tip_z, nose, edge=None):
     """Height the pass number n leaves at signed radius (negative: across the centre) and
-    the offset from its nose centre; inf where it does not exist or cannot reach."""
+    the offset from its nose centre; inf where it does not exist or cannot reach. With an
+    edge w(ψ) (the tool's outward deviation at nose angle ψ = asin(d/R)) the edge there is a
+    circle of radius R + w: z + R − √((R + w)² − d²)."""
     valid = (n >= 0) & (n <= rev[-1])
     rho = np.interp(n, rev, tip_r)
     z = np.interp(n, rev, tip_z)
     d = signed - rho
     inside = valid & (np.abs(d) < nose)
-    return np.where(inside, z + nose - np.sqrt(np.maximum(nose * nose - d * d, 0.0)), np.inf), np.where(valid, d, np.inf)
+    reach = nose if edge is None else nose + edge(np.arcsin(np.clip(d / nose, -1.0, 1.0)))
+    return np.where(inside, z + nose - np.sqrt(np.maximum(reach * reach - d * d, 0.0)), np.inf), np.where(valid, d, np.inf)
 
 
 def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
@@ -54,11 +65,19 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
         raise SurfaceError("trajectory: the spindle must turn forward throughout the cut")
     psi0 = float(np.arctan2(tip[0, 1], tip[0, 0]))
     tip_z = np.ascontiguousarray(tip[:, 2])  # np.interp copies a strided array on every call
+    # The tool's edge and the material (options: without them the kinematic envelope):
+    # the edge's waviness widens the heights' spread by twice its amplitude and lowers a
+    # pass's floor by it; a minimum chip thickness makes the pass order matter.
+    edge, waviness, h_min = None, 0.0, 0.0
+    if case.tool_edge is not None and case.tool_edge.waviness > 0:
+        edge, waviness = functools.partial(case.tool_edge.deviation, nose_radius=nose), case.tool_edge.waviness
+    if case.material is not None:
+        h_min = case.material.chip_ratio * case.tool_edge.edge_radius
     # Passes that can still be lowest are set by the heights' actual spread, and none
     # beyond the nose's reach at this depth can cut at all.
     reach = half_chord(nose, process.depth)
     K = min(nearby_passes(nose, pitch, max(float(np.ptp(tip_z)), case.surface.nose_margin)
-                          + ENVELOPE_SLACK_M), math.ceil(reach / pitch) + 1)
+                          + 2 * waviness + h_min + ENVELOPE_SLACK_M), math.ceil(reach / pitch) + 1)
     span = min(K * pitch, reach)
     rho_start, rho_end = float(tip_r[0]), float(tip_r[-1])
     reached_centre = rho_end < pitch / 2
@@ -73,12 +92,15 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
         return r, phi, frac, np.round(centre_k - frac)
 
     def near(r, frac, base, step):
-        return _pass_height(r, frac + (base + step), rev, tip_r, tip_z, nose)
+        return _pass_height(r, frac + (base + step), rev, tip_r, tip_z, nose, edge)
+
+    def across_number(phi, step):
+        """The number of the pass `step` before the last on the opposite ray."""
+        frac = np.mod((psi0 - (phi + math.pi)) / (2 * math.pi), 1.0)
+        return frac + (np.floor(rev[-1] - frac) - step)
 
     def across(r, phi, step):
-        """The pass `step` before the last on the opposite ray."""
-        frac = np.mod((psi0 - (phi + math.pi)) / (2 * math.pi), 1.0)
-        return _pass_height(-r, frac + (np.floor(rev[-1] - frac) - step), rev, tip_r, tip_z, nose)
+        return _pass_height(-r, across_number(phi, step), rev, tip_r, tip_z, nose, edge)
 
     def covered(r, heights):
         inside = (rho_start >= r + span) & (reached_centre | (rho_end <= r - span))
@@ -87,12 +109,55 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     def heights_at(xx: np.ndarray, yy: np.ndarray) -> np.ndarray:
         """Every candidate pass of every point."""
         r, phi, frac, base = passes(xx, yy)
+        if h_min > 0:
+            return covered(r, ploughing(r, phi, frac, base))
         best = np.full(r.shape, np.inf)
         for dk in range(-K, K + 1):
             best = np.minimum(best, near(r, frac, base, dk)[0])
         for dk in range(0, K + 1):
             best = np.minimum(best, across(r, phi, dk)[0])
         return covered(r, best)
+
+    def ploughing(r, phi, frac, base):
+        """The candidates in the order they cut (pass number): a pass removes material only
+        where its undeformed chip, the surface so far less its own height, reaches h_min;
+        a thinner chip is ploughed and the material stays (Brammertz's ridge). The passes
+        along the ray come in that order already; those across the centre, which reach only
+        points within a nose radius of it, are sorted in there."""
+        nearest, offset = near(r, frac, base, 0)
+        offset = np.abs(offset)
+        heights = []
+        for dk in range(-K, K + 1):
+            if dk == 0:
+                heights.append(nearest)
+                continue
+            # a pass at least h_min above the nearest's height can neither cut nor change
+            # what the others leave: only those whose floor is below that are evaluated
+            height = np.full(r.shape, np.inf)
+            active = np.flatnonzero(lowest - waviness + parabolic_floor(abs(dk) * pitch - offset, 2 * wander,
+                                                                         nose + waviness)
+                                    < nearest + h_min + BOUND_SLACK_M)
+            height[active] = near(r[active], frac[active], base[active], dk)[0]
+            heights.append(height)
+        central = np.flatnonzero(r < nose)
+        if central.size:
+            rc, pc = r[central], phi[central]
+            numbers = np.array([frac[central] + (base[central] + dk) for dk in range(-K, K + 1)]
+                               + [across_number(pc, dk) for dk in range(K + 1)])
+            both = np.array([h[central] for h in heights] + [across(rc, pc, dk)[0] for dk in range(K + 1)])
+            ordered = np.take_along_axis(both, np.argsort(numbers, axis=0, kind="stable"), axis=0)
+        surface = _in_order(heights)
+        if central.size:
+            surface[central] = _in_order(ordered)
+        return surface
+
+    def _in_order(heights):
+        surface = np.full(np.shape(heights[0]), np.inf)
+        with np.errstate(invalid="ignore"):  # inf − inf where neither has cut: no cut either way
+            for height in heights:
+                cuts = (height < surface) & (~np.isfinite(surface) | (surface - height >= h_min))
+                surface = np.where(cuts, height, surface)
+        return surface
 
     # Bounds: a pass's radius is within `wander` of the straight feed line ρ_0 − f·n, its
     # height at least the lowest tool height, so a pass s pitches from a point's nearest
@@ -104,16 +169,19 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
 
     def grid_heights(xx, yy):
         """heights_at's minimum, nearest pass first."""
+        if h_min > 0:
+            return heights_at(xx, yy)
         r, phi, frac, base = passes(xx, yy)
         best, offset = near(r, frac, base, 0)
         offset = np.abs(offset)
         everyone = np.arange(r.size)
         best = lower_outward(best, everyone, both_ways(K),
-                             lambda i, s: lowest + parabolic_floor(abs(s) * pitch - offset[i], 2 * wander, nose),
+                             lambda i, s: lowest - waviness + parabolic_floor(abs(s) * pitch - offset[i], 2 * wander,
+                                                                              nose + waviness),
                              lambda i, s: near(r[i], frac[i], base[i], s)[0])
         best = lower_outward(best, everyone, (range(0, K + 1),),
-                             lambda i, s: lowest + parabolic_floor(r[i] + max(line_end + s * pitch - wander, 0.0), 0.0,
-                                                                   nose),
+                             lambda i, s: lowest - waviness + parabolic_floor(
+                                 r[i] + max(line_end + s * pitch - wander, 0.0), 0.0, nose + waviness),
                              lambda i, s: across(r[i], phi[i], s)[0])
         return covered(r, best)
 

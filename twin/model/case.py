@@ -19,10 +19,12 @@ from pydantic import ValidationError, model_serializer, model_validator
 from twin.core.errors import CaseError
 from twin.core.units import rpm_to_rad_per_s
 from twin.model.sections import (DEFAULT_STEPS_PER_PERIOD, LARGE_STEPS, MAX_STEPS, MIN_SAMPLES, MIN_STEPS,
-                                 MIN_STEPS_PER_PERIOD, NICE_MANTISSAS, PLAUSIBLE, Bearings, Forces, Part, Process,
-                                 RasterMilling, Section, Simulation, Spindle, SurfaceSettings, Turning, Uncertainty)
+                                 MIN_STEPS_PER_PERIOD, NICE_MANTISSAS, PLAUSIBLE, Bearings, Forces, Material, Part,
+                                 Process, RasterMilling, Section, Simulation, Spindle, SurfaceSettings, ToolEdge,
+                                 Turning, Uncertainty)
 
 PRESETS = ("updt", "uprm", "uprm-t63", "lens")
+OPTIONAL_SECTIONS = ("part", "tool_edge", "material")  # absent from a case's dump where not given
 
 
 class Case(Section):
@@ -35,14 +37,17 @@ class Case(Section):
     surface: SurfaceSettings = SurfaceSettings()
     uncertainty: Uncertainty | None = None
     part: Part | None = None
+    tool_edge: ToolEdge | None = None
+    material: Material | None = None
 
     @model_serializer(mode="wrap")
-    def _no_absent_part(self, handler):
-        """A case without a [part] dumps as it did before parts existed: its files, the
-        sweep's fingerprint and every summary stay the same bits."""
+    def _no_absent_options(self, handler):
+        """A case without the sections added since (part, tool_edge, material) dumps as it
+        did before them: its files, the sweep's fingerprint and every summary stay the same bits."""
         data = handler(self)
-        if self.part is None:
-            data.pop("part", None)
+        for name in OPTIONAL_SECTIONS:
+            if getattr(self, name) is None:
+                data.pop(name, None)
         return data
 
     @model_validator(mode="after")
@@ -88,9 +93,19 @@ class Case(Section):
                 if patch.cross_lead_in_mm:
                     raise ValueError(f"surface.patches[{patch.name}].cross_lead_in_mm = {patch.cross_lead_in_mm}: "
                                      "only for raster milling (a turned face has no raster lines)")
-        elif self.part is not None:
-            raise ValueError("part: a curved part is turned (process.kind = \"turning\"); raster milling over a "
-                             "freeform is not modelled yet")
+            edge = self.tool_edge.edge_radius if self.tool_edge else 0.0
+            if edge > self.process.depth:
+                raise ValueError(f"tool_edge.edge_radius_nm = {self.tool_edge.edge_radius_nm:g}: must be <= the depth of "
+                                 f"cut, process.depth_um = {self.process.depth_um:g} µm (an edge rounder than the cut "
+                                 "only ploughs)")
+            if self.material is not None and not edge:
+                raise ValueError("material: its minimum chip thickness scales with tool_edge.edge_radius_nm, which is "
+                                 "not set")
+        else:
+            for name in ("part", "tool_edge", "material"):
+                if getattr(self, name) is not None:
+                    raise ValueError(f"{name}: modelled for turning (process.kind = \"turning\") only so far; raster "
+                                     "milling does not take it yet")
         for name in (self.uncertainty.relative_std if self.uncertainty else {}):
             if self.spindle.value(name) is None:
                 raise ValueError(f"uncertainty.{name}_rel_std: spindle.{name} is not set (an explicit "
@@ -213,7 +228,7 @@ def _describe(error: dict, known: dict[tuple, list[str]]) -> str:
 
 
 _SECTIONS = {"spindle": Spindle, "bearings": Bearings, "forces": Forces, "simulation": Simulation, "surface": SurfaceSettings,
-             "uncertainty": Uncertainty, "part": Part,
+             "uncertainty": Uncertainty, "part": Part, "tool_edge": ToolEdge, "material": Material,
              "turning": Turning, "raster_milling": RasterMilling}
 _BOUND_WORDS = (("ge", "{} <= value"), ("gt", "{} < value"), ("le", "value <= {}"), ("lt", "value < {}"))
 
@@ -249,6 +264,8 @@ def _known_keys() -> dict[tuple, list[str]]:
         ("surface",): list(SurfaceSettings.model_fields),
         ("uncertainty",): list(Uncertainty.model_fields),
         ("part",): list(Part.model_fields),
+        ("tool_edge",): list(ToolEdge.model_fields),
+        ("material",): list(Material.model_fields),
     }
 
 

@@ -655,6 +655,55 @@ class Part(Section):
         return {int(key[1:]): value * to_si(1.0, "mm") ** (1 - int(key[1:])) for key, value in self.asphere_mm.items()}
 
 
+class ToolEdge(Section):
+    """The diamond's cutting edge as it is, not the perfect nose circle: its waviness, the
+    edge's deviation from the nominal circle (outward positive: it cuts deeper) along the
+    edge's arc s = R·ψ (ψ the angle from the nose's axis), w(ψ) = a·sin(2π·R·ψ/λ + φ0); and
+    its edge radius r_n (the rounding of the edge, 20–100 nm on a sharp diamond), which the
+    material's minimum chip thickness scales with. Turning only for now (raster milling
+    refuses it)."""
+
+    waviness_nm: Span(0, 1000) = 0.0
+    waviness_wavelength_um: Span(0.1, 1e4) = 50.0
+    waviness_phase_deg: Span(-360, 360) = 0.0
+    edge_radius_nm: Span(0, 5000) = 0.0
+
+    waviness = si_view("waviness_nm")
+    waviness_wavelength = si_view("waviness_wavelength_um")
+    edge_radius = si_view("edge_radius_nm")
+
+    def deviation(self, psi: np.ndarray, nose_radius: float) -> np.ndarray:
+        """w(ψ), m: the edge's outward deviation at nose angle ψ."""
+        return self.waviness * np.sin(2 * math.pi * nose_radius * psi / self.waviness_wavelength
+                                      + math.radians(self.waviness_phase_deg))
+
+
+class Material(Section):
+    """The workpiece material's answer to the edge: below a minimum undeformed chip thickness
+    h_min the edge ploughs instead of cutting, and the material it leaves stands as a ridge
+    (Brammertz 1961: the kinematic scallop f²/8R grows to f²/8R + (h_min/2)(1 + R·h_min/f²)).
+    h_min is `min_chip_ratio`·r_n, or from the friction coefficient μ between the chip and
+    the rounded edge, h_min/r_n = 1 − cos(π/4 − β/2), β = atan μ (Son, Lim and Ahn 2005,
+    Int. J. Mach. Tools Manuf. 45: 529–535); one of the two."""
+
+    name: str = ""
+    min_chip_ratio: Span(0, 1) | None = None
+    friction_coefficient: Span(0, 2) | None = None
+
+    @model_validator(mode="after")
+    def _one_way(self) -> "Material":
+        if (self.min_chip_ratio is None) == (self.friction_coefficient is None):
+            raise ValueError("material: give min_chip_ratio or friction_coefficient (h_min/r_n one way, not both)")
+        return self
+
+    @property
+    def chip_ratio(self) -> float:
+        """h_min / r_n."""
+        if self.min_chip_ratio is not None:
+            return self.min_chip_ratio
+        return 1.0 - math.cos(math.pi / 4 - math.atan(self.friction_coefficient) / 2)
+
+
 class Uncertainty(Section):
     """The spindle parameters' standard uncertainties, for optimisation under uncertainty:
     each `<spindle field>_rel_std` is the standard deviation of the parameter's logarithm

@@ -47,7 +47,8 @@ TARGETS = {"twin.rollout_rtf": (">=", 1.5), "twin.rtf": (">=", 1.2), "exact.rtf"
            "sweep.table_6_3_s": ("<=", 5.0), "memory.run_10s_peak_mb": ("<=", 400.0),
            "startup.help_s": ("<=", 0.5), "startup.main_job_s": ("<=", 5.0),
            "peers.ross_lsim_over_twin": (">=", 2.5), "peers.ross_lsim_over_exact": (">=", 50.0),
-           "surface.lens_points_per_s": (">=", 3e6), "form.zernike_fit_s": ("<=", 1.0)}
+           "surface.lens_points_per_s": (">=", 3e6), "form.zernike_fit_s": ("<=", 1.0),
+           "ratios.updt_material_over_kinematic": (">=", 0.5)}
 
 
 @dataclass(frozen=True)
@@ -205,7 +206,17 @@ def surface_figures(quick: bool) -> dict:
         traj = simulate_exact(case)
         run = timed(heightmap, case, traj, patch)
         out[f"{preset}_points_per_s"] = run.result.z_m.size / run.best_s
+    # UPDT with the tool's edge and the material on (raster milling takes neither yet)
+    patch = Patch(name="b", radius_mm=3.0, feed_mm=0.05, cross_mm=0.5)
+    case = patch_case(load_case("updt", {"surface": {"spacing_um": spacing}, **MATERIAL_OPTIONS}), patch)
+    run = timed(heightmap, case, simulate_exact(case), patch)
+    out["updt_points_per_s_material"] = run.result.z_m.size / run.best_s
     return out
+
+
+# every tool-edge and material option on, at a sharp diamond's values
+MATERIAL_OPTIONS = {"tool_edge": {"waviness_nm": 20.0, "waviness_wavelength_um": 50.0, "edge_radius_nm": 40.0},
+                    "material": {"min_chip_ratio": 0.25}}
 
 
 def lens_figures(quick: bool) -> dict:
@@ -535,7 +546,9 @@ def run_bench(quick: bool = False, on_phase=None) -> dict:
     for key in ("twin", "exact", "rk45", "ratios"):
         result[key] = result["updt"][key]
     result["surface"] = surface_figures(quick)
-    result["surface"]["points_per_s"] = min(result["surface"].values())
+    result["surface"]["points_per_s"] = min(result["surface"][f"{p}_points_per_s"] for p in ("updt", "uprm"))
+    result["ratios"] = {**result["ratios"], "updt_material_over_kinematic": result["surface"]["updt_points_per_s_material"]
+                        / result["surface"]["updt_points_per_s"]}
     lens = lens_figures(quick)
     result["surface"].update(lens["surface"])
     result["form"] = lens["form"]
