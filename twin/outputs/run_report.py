@@ -67,6 +67,11 @@ def motion_figures(case: Case, traj: Trajectory) -> list[Figure]:
     ]
 
 
+def _rms_words(nm: float) -> str:
+    """An RMS in words: below 1 pm it is the arithmetic's, not the spindle's."""
+    return f"{nm:.3g} nm RMS" if nm >= 1e-3 else "below 0.001 nm RMS (none: the run is periodic)"
+
+
 def form_blocks(case: Case, form: dict, figures: list[Figure]) -> list:
     """The part's form, headline first: PV, RMS, Sa after form removal; ISO 10110-5; what
     each source explains; the map and the Zernike terms."""
@@ -91,7 +96,7 @@ def form_blocks(case: Case, form: dict, figures: list[Figure]) -> list:
         Paragraph("Each source cut on its own: the ideal cut (numerical), the tool setting (nose-radius "
                   "compensation error, tool-centre height), the spindle's synchronous error motion (ISO 230-7, "
                   "projected on the surface normal at each contact), and all together. The asynchronous error "
-                  f"motion, {form['asynchronous_normal_RMS_nm']:.3g} nm RMS along the normal, changes from pass to "
+                  f"motion, {_rms_words(form['asynchronous_normal_RMS_nm'])} along the normal, changes from pass to "
                   "pass: roughness and mid-spatial error, not form."),
         *figures,
     ]
