@@ -71,7 +71,7 @@ def turning_heightmap(case: Case, traj: Trajectory, patch: Patch) -> Heightmap:
     edge, waviness, h_min = None, 0.0, 0.0
     if case.tool_edge is not None and case.tool_edge.waviness > 0:
         edge, waviness = functools.partial(case.tool_edge.deviation, nose_radius=nose), case.tool_edge.waviness
-    if case.material is not None:
+    if case.material is not None and case.material.ploughs:
         h_min = case.material.chip_ratio * case.tool_edge.edge_radius
     # Passes that can still be lowest are set by the heights' actual spread, and none
     # beyond the nose's reach at this depth can cut at all.

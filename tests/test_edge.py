@@ -1,6 +1,7 @@
 """The tool's edge and the material in a turned surface, against closed forms: Brammertz's
 minimum-chip-thickness scallop, an edge waviness's transfer at feeds far below and far
-above its wavelength, and the options off leaving the kinematic heights bit for bit."""
+above its wavelength, a single crystal's 4-fold force against the exact receptance, and
+the options off leaving the kinematic heights bit for bit."""
 
 import hashlib
 import math
@@ -96,3 +97,51 @@ def test_edge_and_material_inputs_outside_their_ranges_are_refused():
         load_case("updt", {"material": {"min_chip_ratio": 0.2}})
     with pytest.raises(CaseError, match="tool_edge: modelled for turning"):
         load_case("uprm", {"tool_edge": {"waviness_nm": 5.0}})
+
+
+def test_a_4_fold_force_variation_on_001_leaves_a_4_fold_pattern_of_the_receptances_amplitude():
+    """Single crystal (001), ε = 30 %: the force at 4× the spindle frequency drives the tool
+    along the face normal by |Σ_j H_zj(i·4Ω)·εF_j| (the exact model's receptance from each
+    force component at the tool to the normal there, computed apart from the simulation).
+    The exact engine's tool path carries that amplitude, and the centre patch, less the
+    same cut without the crystal, carries it as a 4-fold pattern along a circle: both
+    within 1e-3 (measured 5e-5 and 3e-5; 0.62 nm for ε·F_thrust = 15 mN)."""
+    from surface.generate import patch_case
+    from twin.engines.exact import exact_rotor, simulate_exact
+    from twin.model.forces import mean_magnitudes_N
+    from twin.model.process import owner
+    from twin.studies.frequency_response import site, site_row
+
+    epsilon, speed = 0.3, 3000.0
+    crystal = {"material": {"crystal_plane": "(001)", "crystal_force_variation_percent": 30.0}}
+    base = {"spindle": {"unbalance_um": 0.0}, "simulation": {"duration_s": 0.2}}
+    case = load_case("updt", {**base, **crystal})
+    point, normal = site(case)
+    force = mean_magnitudes_N(case) @ owner(case).force_axes
+    omega = 4 * 2 * math.pi * speed / 60
+    rotor = exact_rotor(case, speed)
+    out = site_row(point, normal)
+    response = sum(rotor.receptance(np.array([omega]), out, site_row(point, np.eye(3)[j]))[0] * epsilon * force[j]
+                   for j in range(3))
+    expected = abs(response)
+    run = simulate_exact(case)
+    half = len(run.t_s) // 2
+    t, z = run.t_s[half:], run.tool_tip_wp_m[half:, 2]
+    design = np.column_stack([np.cos(omega * t), np.sin(omega * t), np.ones_like(t)])
+    c, s, _ = np.linalg.lstsq(design, z, rcond=None)[0]
+    assert math.hypot(c, s) == pytest.approx(expected, rel=1e-3)
+    # on the face: the centre patch with and without the crystal, along a circle of 60 µm
+    patch = Patch(name="c", radius_mm=0.0, feed_mm=0.2, cross_mm=0.2)
+    surfaces = []
+    for overrides in (crystal, {}):
+        cut = patch_case(load_case("updt", {"spindle": {"unbalance_um": 0.0}, **overrides}), patch)
+        surfaces.append(heightmap(cut, simulate_exact(cut), patch))
+    phi = np.linspace(0, 2 * math.pi, 2048, endpoint=False)
+    x, y = 60e-6 * np.cos(phi), 60e-6 * np.sin(phi)
+    difference = surfaces[0].sampler(x, y) - surfaces[1].sampler(x, y)
+    spectrum = np.abs(np.fft.rfft(difference)) * 2 / len(phi)
+    assert int(np.argmax(spectrum[1:])) + 1 == 4
+    point_centre = np.array([0.0, 0.0, point[2]])  # near the centre the tilt's lever vanishes
+    centre = abs(sum(rotor.receptance(np.array([omega]), site_row(point_centre, normal),
+                                      site_row(point_centre, np.eye(3)[j]))[0] * epsilon * force[j] for j in range(3)))
+    assert spectrum[4] == pytest.approx(centre, rel=1e-3)

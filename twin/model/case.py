@@ -98,7 +98,7 @@ class Case(Section):
                 raise ValueError(f"tool_edge.edge_radius_nm = {self.tool_edge.edge_radius_nm:g}: must be <= the depth of "
                                  f"cut, process.depth_um = {self.process.depth_um:g} µm (an edge rounder than the cut "
                                  "only ploughs)")
-            if self.material is not None and not edge:
+            if self.material is not None and self.material.ploughs and not edge:
                 raise ValueError("material: its minimum chip thickness scales with tool_edge.edge_radius_nm, which is "
                                  "not set")
         else:

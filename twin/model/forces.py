@@ -231,6 +231,10 @@ def step_forces(case: Case, t_edges: np.ndarray) -> StepForces:
         mean = mean_magnitudes_N(case) @ owner(case).force_axes
         force = engagement(case, t_edges)[:, None] * mean[None, :]
     force = force * fluctuation_factor(case, n, case.dt)[:, None]
+    material = case.material
+    if material is not None and material.crystal_force_variation_percent:
+        # the crystal turns with the spindle: the workpiece angle under the tool is −φ_spin
+        force = force * material.force_factor(-nominal_spin_angle(case, t_mid))[:, None]
     moment = np.zeros_like(force)
     process = owner(case)
     # No force, no moment: free and unbalance-only runs skip the levers. Blocks keep the

@@ -678,30 +678,59 @@ class ToolEdge(Section):
                                       + math.radians(self.waviness_phase_deg))
 
 
+CRYSTAL_FOLDS = {"(001)": 4, "(110)": 2, "(111)": 6}  # the cut direction's symmetry on each face
+
+
 class Material(Section):
-    """The workpiece material's answer to the edge: below a minimum undeformed chip thickness
-    h_min the edge ploughs instead of cutting, and the material it leaves stands as a ridge
-    (Brammertz 1961: the kinematic scallop f²/8R grows to f²/8R + (h_min/2)(1 + R·h_min/f²)).
-    h_min is `min_chip_ratio`·r_n, or from the friction coefficient μ between the chip and
-    the rounded edge, h_min/r_n = 1 − cos(π/4 − β/2), β = atan μ (Son, Lim and Ahn 2005,
-    Int. J. Mach. Tools Manuf. 45: 529–535); one of the two."""
+    """The workpiece material's answer to the tool, each part optional:
+
+    - below a minimum undeformed chip thickness h_min the edge ploughs instead of cutting,
+      and the material it leaves stands as a ridge (Brammertz 1961: the kinematic scallop
+      f²/8R grows to f²/8R + (h_min/2)(1 + R·h_min/f²)). h_min is `min_chip_ratio`·r_n, or
+      from the friction coefficient μ between the chip and the rounded edge,
+      h_min/r_n = 1 − cos(π/4 − β/2), β = atan μ (Son, Lim and Ahn 2005, Int. J. Mach.
+      Tools Manuf. 45: 529–535); at most one of the two;
+    - a single crystal cut on a `crystal_plane` face: the cutting force varies with the
+      angle θ between the cut direction and the crystal axes as it turns under the tool,
+      F(θ) = F·(1 + ε·cos(k·θ + φ)), k = 4 on (001), 2 on (110), 6 on (111) (the 4-, 2- and
+      6-fold patterns of turned single crystals: To, Lee and Chan 1997, J. Mater. Process.
+      Technol. 63: 281–286); ε = `crystal_force_variation_percent`, φ = `crystal_phase_deg`,
+      θ the workpiece angle under the tool."""
 
     name: str = ""
     min_chip_ratio: Span(0, 1) | None = None
     friction_coefficient: Span(0, 2) | None = None
+    crystal_plane: Literal["(001)", "(110)", "(111)"] | None = None
+    crystal_force_variation_percent: Span(0, 90) = 0.0
+    crystal_phase_deg: Span(-360, 360) = 0.0
 
     @model_validator(mode="after")
     def _one_way(self) -> "Material":
-        if (self.min_chip_ratio is None) == (self.friction_coefficient is None):
+        if self.min_chip_ratio is not None and self.friction_coefficient is not None:
             raise ValueError("material: give min_chip_ratio or friction_coefficient (h_min/r_n one way, not both)")
+        if self.crystal_force_variation_percent and self.crystal_plane is None:
+            raise ValueError("material.crystal_force_variation_percent: needs material.crystal_plane "
+                             f"({', '.join(CRYSTAL_FOLDS)})")
         return self
 
     @property
+    def ploughs(self) -> bool:
+        return self.min_chip_ratio is not None or self.friction_coefficient is not None
+
+    @property
     def chip_ratio(self) -> float:
-        """h_min / r_n."""
+        """h_min / r_n (0 where neither is given)."""
         if self.min_chip_ratio is not None:
             return self.min_chip_ratio
-        return 1.0 - math.cos(math.pi / 4 - math.atan(self.friction_coefficient) / 2)
+        if self.friction_coefficient is not None:
+            return 1.0 - math.cos(math.pi / 4 - math.atan(self.friction_coefficient) / 2)
+        return 0.0
+
+    def force_factor(self, workpiece_angle: np.ndarray) -> np.ndarray:
+        """1 + ε·cos(k·θ + φ) at the workpiece angles θ under the tool."""
+        fold = CRYSTAL_FOLDS[self.crystal_plane]
+        return 1.0 + self.crystal_force_variation_percent / 100 * np.cos(
+            fold * workpiece_angle + math.radians(self.crystal_phase_deg))
 
 
 class Uncertainty(Section):
