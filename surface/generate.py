@@ -8,6 +8,9 @@ from __future__ import annotations
 
 from typing import Callable, NamedTuple
 
+import numpy as np
+
+from surface.envelope import half_chord
 from surface.forms import FREEFORMS, EvenAsphere, design_of
 from surface.lens import LensTurning, SlowToolServo
 from surface.metrology.heightmap import Heightmap
@@ -44,6 +47,28 @@ def patch_case(case: Case, patch: Patch) -> Case:
                         "smaller or the feed coarser") from None
 
 
+MIN_REVOLUTIONS = 2  # of the run's steady half: an ISO 230-7 average needs two at least
+
+
+def gentle_enough(case: Case) -> None:
+    """A raster-milled part must be gently curved: across the fly-cutter's chord at the depth
+    of cut, 2√(2·d1·d0), the sag may tilt the cut by less than the depth itself, or the arc
+    meets the part off its bottom and the flat raster's cusps no longer hold."""
+    process = case.process
+    design = design_of(case.part)
+    g = np.linspace(-case.part.aperture, case.part.aperture, 201)
+    x, y = np.meshgrid(g, g)
+    inside = np.hypot(x, y) <= case.part.aperture
+    h = 1e-7
+    slope = np.hypot((design.sag(x + h, y) - design.sag(x - h, y)) / (2 * h),
+                     (design.sag(x, y + h) - design.sag(x, y - h)) / (2 * h))[inside].max()
+    limit = process.depth / half_chord(process.swing_radius, process.depth)
+    if slope > limit:
+        raise CaseError(f"part: slopes up to {slope:.3g} rad, too steep to raster-mill on this arc: at most "
+                        f"{limit:.3g} rad (process.depth_um over the half chord √(2·d1·d0) of "
+                        f"process.swing_radius_mm = {process.swing_radius_mm:g})")
+
+
 def plan_patches(case: Case) -> None:
     """CaseError naming the patch if the run that cuts any [surface] patch is invalid, or
     the part if its tool would gouge it.
@@ -51,6 +76,15 @@ def plan_patches(case: Case) -> None:
     optimize evaluate it by the pulse map without that run, so only `run` (its preflight)
     and `cut` refuse one too long to simulate."""
     if case.part is not None:
+        # the synchronous error motion is read from the run's second half, whole turns of it
+        turns = case.simulation.duration_s * rpm_to_Hz(case.process.speed_rpm)
+        if turns < 2 * MIN_REVOLUTIONS:
+            raise CaseError(f"simulation.duration_s = {case.simulation.duration_s:g}: a [part] reads the spindle's "
+                            f"synchronous error motion from the run's second half, which needs >= {MIN_REVOLUTIONS} "
+                            f"revolutions: duration_s >= {2 * MIN_REVOLUTIONS / rpm_to_Hz(case.process.speed_rpm):.4g} s")
+    if case.part is not None and case.process.kind == "raster_milling":
+        gentle_enough(case)
+    elif case.part is not None:
         try:
             LensTurning(EvenAsphere.of(case.part), case.process.nose_radius, case.process.feed_per_rev,
                         case.part.compensated).check_reach()

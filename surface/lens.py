@@ -223,3 +223,28 @@ def combined(*offsets: NormalOffset | None) -> NormalOffset | None:
     if not given:
         return None
     return lambda u, phi, r_c: sum(o(u, phi, r_c) for o in given)
+
+
+RUN_IN_TIME_CONSTANTS = 20  # the run-in before each line: the servo's transient decays e^-20 over it
+
+
+def line_following(command: np.ndarray, spacing: float, speed: float, bandwidth_Hz: float, damping: float,
+                   forward: np.ndarray) -> np.ndarray:
+    """The Z slide's position along raster lines (rows of `command`, samples `spacing` apart,
+    traversed at `speed`, each row forwards where `forward` says, else backwards), as the
+    second-order servo of SlowToolServo (first-order hold). Each line runs in from outside
+    the map along its first slope, RUN_IN_TIME_CONSTANTS of 1/(ζω) long, the servo settled
+    at its start: inside the map it follows as it would in the middle of a long line."""
+    from scipy.signal import cont2discrete, lfilter, lfilter_zi
+
+    omega = 2 * math.pi * bandwidth_Hz
+    num, den, _ = cont2discrete(([omega ** 2], [1.0, 2 * damping * omega, omega ** 2]), spacing / speed, method="foh")
+    num = np.ravel(num)
+    ordered = np.where(forward[:, None], command, command[:, ::-1])
+    run_in = math.ceil(RUN_IN_TIME_CONSTANTS / (damping * omega) * speed / spacing)
+    slope = ordered[:, 1:2] - ordered[:, :1]
+    lead = ordered[:, :1] + slope * np.arange(-run_in, 0)[None, :]
+    padded = np.hstack([lead, ordered])
+    actual, _ = lfilter(num, den, padded, axis=1, zi=lfilter_zi(num, den)[None, :] * padded[:, :1])
+    actual = actual[:, run_in:]
+    return np.where(forward[:, None], actual, actual[:, ::-1])

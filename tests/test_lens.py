@@ -256,3 +256,74 @@ def test_compare_part_puts_a_measured_interferogram_beside_the_runs_form(lens_ru
     assert meas["zernike_ansi_nm"]["4"] == pytest.approx(sim["zernike_ansi_nm"]["4"], rel=0.01)
     assert meas["residual_RMS_nm"] == pytest.approx(3 / math.sqrt(2), rel=0.03) and sim["residual_RMS_nm"] < 0.3
     assert (out / "form_compare.png").stat().st_size > 10000
+
+
+def test_a_raster_z_slide_lags_a_sinusoidal_sag_as_its_transfer_function_says():
+    """Lines of A·sin(2πx/L) at v = 1 mm/s under a 20 Hz, ζ = 0.7 servo: past the run-in,
+    the following error is (H(iω) − 1)·A, ω = 2πv/L, in magnitude and phase within 1 %;
+    a line run backwards lags the other way (its error mirrors the forward line's)."""
+    from surface.lens import line_following
+
+    A, L, v, bandwidth, damping, dx = 50e-9, 0.5e-3, 1e-3, 20.0, 0.7, 2e-6
+    x = np.arange(0, 10e-3, dx)
+    command = np.vstack([A * np.sin(2 * math.pi * x / L)] * 2)
+    actual = line_following(command, dx, v, bandwidth, damping, np.array([True, False]))
+    error = actual - command
+    omega, w = 2 * math.pi * v / L, 2 * math.pi * bandwidth
+    H = w * w / (-omega * omega + 2j * damping * w * omega + w * w)
+    steady = x > 3e-3  # the run-in: 2 mm, 40 servo time constants
+    design = np.column_stack([np.sin(2 * math.pi * x / L), np.cos(2 * math.pi * x / L)])[steady]
+    s, c = np.linalg.lstsq(design, error[0, steady], rcond=None)[0]
+    assert complex(s, c) == pytest.approx((H - 1) * A, rel=0.01)  # A·Re((H−1)e^{iωt}) = s·sin + c·cos
+    back = x < 7e-3
+    design = np.column_stack([np.sin(2 * math.pi * x / L), np.cos(2 * math.pi * x / L)])[back]
+    s_b, c_b = np.linalg.lstsq(design, error[1, back], rcond=None)[0]
+    assert complex(s_b, c_b) == pytest.approx(np.conj(H - 1) * A, rel=0.01)
+
+
+def test_a_raster_z_slide_turns_power_into_a_lag_tilt_and_leaves_no_form():
+    """A power sag c₄·√3(2ρ² − 1) along unidirectional lines: the slide's lag, −(2ζ/ω)·ż,
+    is a tilt of ANSI coefficient −4√3·ζ·c₄·v/(ω·a) (within 1 %) plus a piston, so after
+    alignment no form is left: no other term above 1e-3 of that tilt, no point above 1 %
+    (the run-in follows the sag's slope, not its curvature: 0.6 % at the lines' starts,
+    decaying over 1/(ζω)); raster_form on the freeform preset
+    reads the same slide and reports it as the one source."""
+    from surface.lens import line_following
+    from surface.metrology.form import ansi_nm, fit
+    from twin.model.case import load_case
+    from twin.studies.lens_form import raster_form
+
+    a, c4, v, bandwidth, damping, dx = 6e-3, 0.5e-6, 1e-3, 20.0, 0.7, 20e-6
+    g = np.arange(-a, a + dx / 2, dx)
+    x, y = np.meshgrid(g, g)
+    rho2 = (x * x + y * y) / a ** 2
+    command = c4 * math.sqrt(3) * (2 * rho2 - 1)
+    following = line_following(command, dx, v, bandwidth, damping, np.ones(len(g), dtype=bool)) - command
+    inside = rho2 <= 1
+    coefficients, residual = fit(x[inside] / a, y[inside] / a, following[inside], [ansi_nm(j) for j in range(6)])
+    tilt = -4 * math.sqrt(3) * damping * c4 * v / (2 * math.pi * bandwidth * a)
+    assert coefficients[2] == pytest.approx(tilt, rel=0.01)
+    assert np.abs(coefficients[3:]).max() < 1e-3 * abs(tilt) and np.abs(residual).max() < 1e-2 * abs(tilt)
+    case = load_case("freeform", {"part": {"form_grid_um": 100.0}, "simulation": {"duration_s": 0.1}})
+    from twin.engines.exact import simulate_exact
+
+    result = raster_form(case, simulate_exact(case))
+    assert result.summary()["sources_form_RMS_nm"]["all"] == pytest.approx(
+        result.summary()["sources_form_RMS_nm"]["Z servo"], rel=1e-12)
+    assert result.summary()["sources_form_RMS_nm"]["ideal"] == 0.0
+
+
+def test_a_raster_part_too_steep_for_the_arc_or_a_run_too_short_for_its_motion_exits_2(tmp_path):
+    """On the 705G (d1 = 23 mm, d0 = 3 µm: at most 8.1 mrad) a 30 mm sphere slopes 0.21 rad
+    at its edge; a [part] run of one revolution has no steady half to average: both exit 2
+    naming the field and the limit, before anything is written."""
+    from click.testing import CliRunner
+
+    from twin.cli import main
+
+    runner = CliRunner()
+    steep = runner.invoke(main, ["run", "freeform", "--no-rrd", "--set", "part.radius_mm=30", "--out", str(tmp_path / "a")])
+    assert steep.exit_code == 2 and "too steep to raster-mill" in steep.output and "0.00808 rad" in steep.output
+    short = runner.invoke(main, ["run", "lens", "--no-rrd", "--set", "simulation.duration_s=0.01", "--out", str(tmp_path / "b")])
+    assert short.exit_code == 2 and "simulation.duration_s = 0.01" in short.output and ">= 0.04 s" in short.output
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -23,7 +23,7 @@ from twin.model.sections import (DEFAULT_STEPS_PER_PERIOD, LARGE_STEPS, MAX_STEP
                                  Process, RasterMilling, Section, Simulation, Spindle, SurfaceSettings, ToolEdge,
                                  Turning, Uncertainty)
 
-PRESETS = ("updt", "uprm", "uprm-t63", "lens")
+PRESETS = ("updt", "uprm", "uprm-t63", "lens", "freeform")
 OPTIONAL_SECTIONS = ("part", "tool_edge", "material")  # absent from a case's dump where not given
 
 
@@ -102,7 +102,7 @@ class Case(Section):
                 raise ValueError("material: its minimum chip thickness scales with tool_edge.edge_radius_nm, which is "
                                  "not set")
         else:
-            for name in ("part", "tool_edge", "material"):
+            for name in ("tool_edge", "material"):
                 if getattr(self, name) is not None:
                     raise ValueError(f"{name}: modelled for turning (process.kind = \"turning\") only so far; raster "
                                      "milling does not take it yet")

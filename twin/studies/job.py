@@ -180,19 +180,6 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
         from twin.outputs.run_report import form_blocks, motion_figures, run_blocks
         from twin.outputs.summary import run_summary
 
-        form, form_figures = None, []
-        if case.part is not None:
-            from twin.outputs.plots import form_map, zernike_bars
-            from twin.studies.lens_form import lens_form
-
-            phase("cutting the part")
-            lens = lens_form(case, trajectory)
-            form = lens.summary()
-            form_figures = [figure_block("form_map", "Form error map (surface − design, aligned)",
-                                         form_map(lens.x, lens.y, lens.deviation, f"{case.name}: form error")),
-                            figure_block("zernike", "Zernike terms of the form error (ANSI, nm RMS)",
-                                         zernike_bars(lens.form.zernike, f"{case.name}: Zernike terms",
-                                                      lens.form.removed_terms))]
         phase("figures")
         motion = motion_figures(case, trajectory)
         if with_recording:
@@ -211,6 +198,19 @@ def run_job(case: Case, with_surfaces: bool = True, with_recording: bool = True,
             surfaces[patch.name], data_files, exaggeration[patch.name] = cuts[patch.name].result()
             files.update(data_files)
         recording = pool.submit(recording_bytes, case, trajectory, surfaces, run_name) if with_recording else None
+        form, form_figures = None, []
+        if case.part is not None:
+            from twin.outputs.plots import form_map, zernike_bars
+            from twin.studies.lens_form import part_form
+
+            phase("cutting the part")
+            lens = part_form(case, trajectory, next(iter(surfaces.values()), None))
+            form = lens.summary()
+            form_figures = [figure_block("form_map", "Form error map (surface − design, aligned)",
+                                         form_map(lens.x, lens.y, lens.deviation, f"{case.name}: form error")),
+                            figure_block("zernike", "Zernike terms of the form error (ANSI, nm RMS)",
+                                         zernike_bars(lens.form.zernike, f"{case.name}: Zernike terms",
+                                                      lens.form.removed_terms))]
         summary = run_summary(case, trajectory, time.perf_counter() - began, simulation_s)
         if surfaces:
             by_patch = {name: {"roughness": roughness_nm(s), "run": _patch_run(plan.patch_cases[name]),

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from surface.forms import FREEFORMS, EvenAsphere, design_of
-from surface.lens import LensTurning, SlowToolServo, combined, exact_departure, servo_offset
+from surface.lens import LensTurning, SlowToolServo, combined, exact_departure, line_following, servo_offset
 from surface.metrology.form import FormError, band_rms, form_error
 from surface.metrology.heightmap import Heightmap, grid
 from surface.metrology.metrics import roughness_nm
@@ -105,13 +105,14 @@ class LensForm:
     sources: dict[str, FormError]
     roughness: dict
     asynchronous_normal_rms: float
-    roughness_patch: Heightmap
+    roughness_patch: Heightmap | None
     msf_rms: float
     msf_band: tuple[float, float]
 
     def summary(self) -> dict:
         f = self.form.to_dict()
-        return {"headline": {"PV_nm": f["PV_nm"], "RMS_nm": f["RMS_nm"], "Sa_after_form_removal_nm": self.roughness["Sa_nm"]},
+        return {"headline": {"PV_nm": f["PV_nm"], "RMS_nm": f["RMS_nm"],
+                             "Sa_after_form_removal_nm": self.roughness.get("Sa_nm")},
                 "form": f,
                 "mid_spatial": {"band_mm": [in_unit(b, "mm") for b in self.msf_band], "RMS_nm": in_unit(self.msf_rms, "nm")},
                 "sources_form_RMS_nm": {name: in_unit(s.form_rms, "nm") for name, s in self.sources.items()},
@@ -175,3 +176,43 @@ def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     msf = band_rms(xs, xs, results["all"].residual, part.msf_band)
     return LensForm(xs, xs, results["all"].aligned, results["all"], results, roughness_nm(patch), async_normal, patch,
                     msf, part.msf_band)
+
+
+def raster_form(case: Case, trajectory: Trajectory, patch: Heightmap | None = None) -> LensForm:
+    """A part raster-milled on the 705G: the lines run along x (one per form-grid row, the
+    real lines between them alike), the Z slide follows the whole sag along each at the
+    line feed (surface.lens.line_following), so its following error is the form error.
+    The fly-cutter cuts each revolution at the bottom of its arc, at one spindle angle:
+    the synchronous error motion there is the same for every pulse, a piston; the
+    asynchronous rest is reported along the surface normal (machine x), not cut. The
+    roughness after form removal is that of `patch`, the run's first [surface] patch (a
+    raster patch: the design's sag, which the slide follows, subtracted with it)."""
+    part = case.part
+    design = design_of(part)
+    process = case.process
+    xs = grid(-part.aperture, part.aperture, part.form_grid)
+    x, y = np.meshgrid(xs, xs)
+    forward = np.ones(len(xs), dtype=bool)
+    if process.line_cycle is not None and process.line_cycle.strategy == "zigzag":
+        forward[1::2] = False
+    speed = rpm_to_Hz(process.feed_per_rev * process.speed_rpm)
+    command = design.sag(x, y)
+    following = line_following(command, float(xs[1] - xs[0]), speed, part.servo_bandwidth_Hz, part.servo_damping,
+                               forward) - command
+    remove = ("piston", "tilt", "power") if part.remove_power else ("piston", "tilt")
+    results = {"ideal": form_error(x, y, np.zeros_like(x), part.aperture, remove, part.zernike_terms,
+                                   part.wavelength, robust=False),
+               "Z servo": form_error(x, y, following, part.aperture, remove, part.zernike_terms, part.wavelength,
+                                     robust=False),
+               "all": form_error(x, y, following, part.aperture, remove, part.zernike_terms, part.wavelength)}
+    motion = SpindleMotion.of(trajectory)
+    roughness = roughness_nm(patch) if patch is not None else {}
+    msf = band_rms(xs, xs, results["all"].residual, part.msf_band)
+    return LensForm(xs, xs, results["all"].aligned, results["all"], results, roughness,
+                    float(motion.asynchronous_rms[0]), patch, msf, part.msf_band)
+
+
+def part_form(case: Case, trajectory: Trajectory, patch: Heightmap | None = None) -> LensForm:
+    """The form the run leaves on its [part]: turned (lens_form) or raster-milled
+    (raster_form, its roughness read on `patch`)."""
+    return lens_form(case, trajectory) if case.process.kind == "turning" else raster_form(case, trajectory, patch)
