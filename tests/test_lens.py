@@ -170,8 +170,8 @@ def test_run_lens_puts_the_parts_form_first_and_each_source_apart(lens_run):
 
 def test_a_part_the_case_cannot_cut_exits_2_naming_the_field_and_writing_nothing(tmp_path):
     """A sphere of 5 mm radius has no sag beyond r = 5 mm (the aperture asks 6.35); a bowl
-    of 0.3 mm under a 0.5 mm nose gouges from its centre; a part on a raster-milling case is
-    not modelled yet: each exits 2 naming the field, and no folder appears."""
+    of 0.3 mm under a 0.5 mm nose gouges from its centre: each exits 2 naming the field,
+    and no folder appears."""
     from click.testing import CliRunner
 
     from twin.cli import main
@@ -184,11 +184,6 @@ def test_a_part_the_case_cannot_cut_exits_2_naming_the_field_and_writing_nothing
         result = runner.invoke(main, ["run", "lens", "--no-rrd", "--out", str(out), *sum((["--set", s] for s in settings), [])])
         assert result.exit_code == 2 and words in result.output, result.output
         assert not out.exists()
-    from twin.core.errors import CaseError
-    from twin.model.case import load_case
-
-    with pytest.raises(CaseError, match="part: modelled for turning"):
-        load_case("uprm", {"part": {"clear_aperture_diameter_mm": 10.0}})
 
 
 def test_a_slow_tool_servo_following_trefoil_leaves_its_transfer_functions_error():
