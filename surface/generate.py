@@ -28,10 +28,7 @@ from twin.model.trajectory import Trajectory
 class Generator(NamedTuple):
     run_overrides: Callable[[Case, Patch], dict]
     heightmap: Callable[[Case, Trajectory, Patch], Heightmap]
-
-
-GENERATORS = {"turning": Generator(turning_run_overrides, turning_heightmap),
-              "raster_milling": Generator(raster_run_overrides, raster_heightmap)}
+    check_part: Callable[[Case], None]  # CaseError where the process cannot cut the case's [part]
 
 
 def patch_case(case: Case, patch: Patch) -> Case:
@@ -48,6 +45,20 @@ def patch_case(case: Case, patch: Patch) -> Case:
 
 
 MIN_REVOLUTIONS = 2  # of the run's steady half: an ISO 230-7 average needs two at least
+
+
+def turnable(case: Case) -> None:
+    """A turned part: the nose must not gouge it, and a slow tool servo must reach the
+    angular content of a part that is no surface of revolution."""
+    try:
+        LensTurning(EvenAsphere.of(case.part), case.process.nose_radius, case.process.feed_per_rev,
+                    case.part.compensated).check_reach()
+    except SurfaceError as exc:
+        raise CaseError(f"{exc} (process.nose_radius_mm = {case.process.nose_radius_mm:g})") from None
+    design = design_of(case.part)
+    if isinstance(design, FREEFORMS):
+        SlowToolServo(design.departure, design.orders, rpm_to_Hz(case.process.speed_rpm),
+                      case.part.servo_bandwidth_Hz, case.part.servo_damping).check()
 
 
 def gentle_enough(case: Case) -> None:
@@ -69,6 +80,10 @@ def gentle_enough(case: Case) -> None:
                         f"process.swing_radius_mm = {process.swing_radius_mm:g})")
 
 
+GENERATORS = {"turning": Generator(turning_run_overrides, turning_heightmap, turnable),
+              "raster_milling": Generator(raster_run_overrides, raster_heightmap, gentle_enough)}
+
+
 def plan_patches(case: Case) -> None:
     """CaseError naming the patch if the run that cuts any [surface] patch is invalid, or
     the part if its tool would gouge it.
@@ -82,18 +97,7 @@ def plan_patches(case: Case) -> None:
             raise CaseError(f"simulation.duration_s = {case.simulation.duration_s:g}: a [part] reads the spindle's "
                             f"synchronous error motion from the run's second half, which needs >= {MIN_REVOLUTIONS} "
                             f"revolutions: duration_s >= {2 * MIN_REVOLUTIONS / rpm_to_Hz(case.process.speed_rpm):.4g} s")
-    if case.part is not None and case.process.kind == "raster_milling":
-        gentle_enough(case)
-    elif case.part is not None:
-        try:
-            LensTurning(EvenAsphere.of(case.part), case.process.nose_radius, case.process.feed_per_rev,
-                        case.part.compensated).check_reach()
-        except SurfaceError as exc:
-            raise CaseError(f"{exc} (process.nose_radius_mm = {case.process.nose_radius_mm:g})") from None
-        design = design_of(case.part)
-        if isinstance(design, FREEFORMS):
-            SlowToolServo(design.departure, design.orders, rpm_to_Hz(case.process.speed_rpm),
-                          case.part.servo_bandwidth_Hz, case.part.servo_damping).check()
+        GENERATORS[owner(case).kind].check_part(case)
     if line_plan(case) is not None:
         return
     for patch in case.surface.patches:

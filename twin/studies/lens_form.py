@@ -42,6 +42,7 @@ from surface.metrology.metrics import roughness_nm
 from twin.core.units import in_unit, rpm_to_Hz
 from twin.model.case import Case
 from twin.model.kinematics import axis_point
+from twin.model.process import owner
 from twin.model.trajectory import Trajectory
 from twin.studies.error_motion import per_revolution
 
@@ -212,7 +213,10 @@ def raster_form(case: Case, trajectory: Trajectory, patch: Heightmap | None = No
                     float(motion.asynchronous_rms[0]), patch, msf, part.msf_band)
 
 
+PART_FORMS = {"turning": lambda case, trajectory, patch: lens_form(case, trajectory), "raster_milling": raster_form}
+
+
 def part_form(case: Case, trajectory: Trajectory, patch: Heightmap | None = None) -> LensForm:
     """The form the run leaves on its [part]: turned (lens_form) or raster-milled
     (raster_form, its roughness read on `patch`)."""
-    return lens_form(case, trajectory) if case.process.kind == "turning" else raster_form(case, trajectory, patch)
+    return PART_FORMS[owner(case).kind](case, trajectory, patch)
