@@ -88,8 +88,7 @@ def form_blocks(case: Case, form: dict, figures: list[Figure]) -> list:
                   f"{', '.join(f['removed'])} removed, {len(f['zernike_ansi_nm'])} ANSI Zernike terms (ISO 24157, "
                   f"orthonormal: each coefficient is its term's RMS), the mid-spatial RMS of what they leave in the "
                   f"stated band (2-D periodogram); ISO 10110-5 in fringes of λ/2 at "
-                  f"{iso['wavelength_nm']:g} nm. Sa after form removal: a 0.1 mm patch at half the aperture's radius, "
-                  "the design subtracted and the least-squares plane removed (ISO 25178-2 S-F surface)."),
+                  f"{iso['wavelength_nm']:g} nm. Sa after form removal: {form['roughness_read_on']}."),
         Heading("Where the form error comes from", level=3),
         Table(["source", "form RMS (nm)"], [[name, value] for name, value in form["sources_form_RMS_nm"].items()],
               digits=4),

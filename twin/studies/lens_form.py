@@ -109,6 +109,7 @@ class LensForm:
     roughness_patch: Heightmap | None
     msf_rms: float
     msf_band: tuple[float, float]
+    roughness_note: str  # where the roughness after form removal was read
 
     def summary(self) -> dict:
         f = self.form.to_dict()
@@ -118,7 +119,7 @@ class LensForm:
                 "mid_spatial": {"band_mm": [in_unit(b, "mm") for b in self.msf_band], "RMS_nm": in_unit(self.msf_rms, "nm")},
                 "sources_form_RMS_nm": {name: in_unit(s.form_rms, "nm") for name, s in self.sources.items()},
                 "asynchronous_normal_RMS_nm": in_unit(self.asynchronous_normal_rms, "nm"),
-                "roughness_after_form_removal_nm": self.roughness,
+                "roughness_after_form_removal_nm": self.roughness, "roughness_read_on": self.roughness_note,
                 "grid": {"spacing_um": in_unit(float(self.x[1] - self.x[0]), "um"), "points": int(np.isfinite(self.deviation).sum())}}
 
 
@@ -176,7 +177,8 @@ def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     async_normal = math.hypot(motion.asynchronous_rms[0] * slope / w, motion.asynchronous_rms[2] / w)
     msf = band_rms(xs, xs, results["all"].residual, part.msf_band)
     return LensForm(xs, xs, results["all"].aligned, results["all"], results, roughness_nm(patch), async_normal, patch,
-                    msf, part.msf_band)
+                    msf, part.msf_band, "a 0.1 mm patch at half the aperture's radius, the design subtracted and the "
+                    "least-squares plane removed (ISO 25178-2 S-F surface)")
 
 
 def raster_form(case: Case, trajectory: Trajectory, patch: Heightmap | None = None) -> LensForm:
@@ -209,8 +211,10 @@ def raster_form(case: Case, trajectory: Trajectory, patch: Heightmap | None = No
     motion = SpindleMotion.of(trajectory)
     roughness = roughness_nm(patch) if patch is not None else {}
     msf = band_rms(xs, xs, results["all"].residual, part.msf_band)
+    note = ("the run's first [surface] patch, a raster patch (the sag the slide follows goes with the design), "
+            "its least-squares plane removed" if patch is not None else "none: the run cut no [surface] patch")
     return LensForm(xs, xs, results["all"].aligned, results["all"], results, roughness,
-                    float(motion.asynchronous_rms[0]), patch, msf, part.msf_band)
+                    float(motion.asynchronous_rms[0]), patch, msf, part.msf_band, note)
 
 
 PART_FORMS = {"turning": lambda case, trajectory, patch: lens_form(case, trajectory), "raster_milling": raster_form}
