@@ -161,6 +161,12 @@ ORDER_SHARE = 1e-3  # an azimuthal order counts where its amplitude exceeds this
 ORDER_RADII, ORDER_ANGLES = 16, 512  # circles and points a circle the orders are read on
 
 
+def _centred(heights) -> tuple[np.ndarray, np.ndarray]:
+    """A map's x and y from its middle (where a sag map puts the part's axis)."""
+    return (heights.x_m - (heights.x_m[0] + heights.x_m[-1]) / 2,
+            heights.y_m - (heights.y_m[0] + heights.y_m[-1]) / 2)
+
+
 @dataclass(frozen=True)
 class SagMap:
     """A design given as a sag map (a Heightmap read from a file, its middle on the part's
@@ -178,8 +184,7 @@ class SagMap:
     def _spline(self):
         from scipy.interpolate import RectBivariateSpline
 
-        x = self.heights.x_m - (self.heights.x_m[0] + self.heights.x_m[-1]) / 2
-        y = self.heights.y_m - (self.heights.y_m[0] + self.heights.y_m[-1]) / 2
+        x, y = _centred(self.heights)
         xx, yy = np.meshgrid(x, y)
         return RectBivariateSpline(y, x, self.heights.z_m - self.base.sag(xx, yy), kx=3, ky=3)
 
@@ -214,9 +219,7 @@ class SagMap:
         if half < part.aperture:
             raise SurfaceError(f"part.sag_file: the map spans ±{in_unit(half, 'mm'):.6g} mm about its middle; the clear "
                                f"aperture needs ±{in_unit(part.aperture, 'mm'):.6g} mm")
-        x = heights.x_m - (heights.x_m[0] + heights.x_m[-1]) / 2
-        y = heights.y_m - (heights.y_m[0] + heights.y_m[-1]) / 2
-        xx, yy = np.meshgrid(x, y)
+        xx, yy = np.meshgrid(*_centred(heights))
         missing = int((~np.isfinite(heights.z_m) & (np.hypot(xx, yy) <= part.aperture)).sum())
         if missing:
             raise SurfaceError(f"part.sag_file: {missing} missing points inside the clear aperture; a design needs none")

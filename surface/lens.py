@@ -23,6 +23,7 @@ tool), NaN where no pass reaches.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -81,7 +82,8 @@ class LensTurning:
             raise SurfaceError(f"part: the tool (nose radius {in_unit(self.nose_radius, 'mm'):.6g} mm) would gouge from "
                                f"r = {in_unit(r[folds[0]], 'mm'):.6g} mm: the surface curves tighter than the nose there")
 
-    def _table(self):
+    @functools.cached_property
+    def tables(self):
         """The path sampled: design radius r, nose centre (X_c, Z_c), contact normal, and
         the machine X where that pass touches (r itself when compensated; an uncompensated
         pass touches R_p·sin θ outwards of its centre)."""
@@ -105,7 +107,7 @@ class LensTurning:
         (a scallop's bottom): a form map sampled there holds no scallop, which a grid
         coarser than the feed would alias into false form (an interferometer's pixels,
         wider than the feed, average it into a piston)."""
-        tables = self._table()
+        tables = self.tables
         rho, phi = np.hypot(x, y), np.arctan2(y, x)
         _, frac, base = self._nearest(tables, rho, phi)
         touch = np.interp(float(tables[1][-1]) - self.feed * (base + frac), tables[1], tables[5])
@@ -117,7 +119,7 @@ class LensTurning:
                 height_range: float = 0.0) -> np.ndarray:
         """The cut surface at the points (x, y) of the part (m); height_range bounds the
         passes' normal offsets (peak to peak), which sets how many neighbours can be lowest."""
-        tables = self._table()
+        tables = self.tables
         r_tab, x_tab, z_tab, nx_tab, nz_tab, _ = tables
         R, f, h = self.true_radius, self.feed, self.centre_height_error
         X0 = float(x_tab[-1])  # the spiral starts with the nose centre past the aperture
@@ -180,7 +182,7 @@ class SlowToolServo:
         from scipy.signal import cont2discrete, lfilter
 
         self.check()
-        tables = lens._table()
+        tables = lens.tables
         x_tab, touch_tab = tables[1], tables[5]
         turns = (float(x_tab[-1]) - float(x_tab[0])) / lens.feed
         u = np.arange(0.0, turns + 1.0, 1.0 / self.samples_per_rev)

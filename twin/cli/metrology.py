@@ -188,7 +188,7 @@ def _read_form(surface, part, form_map: str, centre_mm: str | None):
         values = number_list(centre_mm, "--centre-mm", -1e6, 1e6)
         centre = (to_si(values[0], "mm"), to_si(values[1], "mm"))
     design = design_of(part).sag if form_map == "sag" else None
-    remove = ("piston", "tilt", "power") if part.remove_power else ("piston", "tilt")
+    remove = part.alignment
     return surface_form(surface, part.aperture, centre, design, remove, part.zernike_terms, part.wavelength)
 
 

@@ -641,6 +641,11 @@ class Part(Section):
         return to_si(self.clear_aperture_diameter_mm / 2, "mm")
 
     @property
+    def alignment(self) -> tuple[str, ...]:
+        """What the form reading removes: piston and tilt, and power where asked."""
+        return ("piston", "tilt", "power") if self.remove_power else ("piston", "tilt")
+
+    @property
     def msf_band(self) -> tuple[float, float]:
         return to_si(self.msf_band_mm[0], "mm"), to_si(self.msf_band_mm[1], "mm")
 

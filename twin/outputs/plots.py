@@ -322,16 +322,21 @@ def sweep(rows: list[dict], metrics: tuple[str, ...], title: str) -> "Figure":
     return fig
 
 
+def _form_image(ax, x: np.ndarray, y: np.ndarray, deviation: np.ndarray, limit_nm: float, title: str):
+    """A form error map (m) drawn in nm over mm at equal aspect, ±limit on a diverging map,
+    NaN (outside the clear aperture, an uncut centre) blank."""
+    image = ax.imshow(in_unit(deviation, "nm"), origin="lower", cmap="RdBu_r", vmin=-limit_nm, vmax=limit_nm,
+                      extent=(in_unit(x[0], "mm"), in_unit(x[-1], "mm"), in_unit(y[0], "mm"), in_unit(y[-1], "mm")),
+                      interpolation="antialiased")
+    ax.set(title=title, xlabel="x (mm)", ylabel="y (mm)", aspect="equal")
+    return image
+
+
 def form_map(x: np.ndarray, y: np.ndarray, deviation: np.ndarray, title: str) -> "Figure":
-    """The form error map (surface − design after alignment) in nm over the part in mm, at
-    equal aspect, NaN (outside the clear aperture, an uncut centre) blank."""
+    """The form error map (surface − design after alignment)."""
     fig, ax = subplots(figsize=(7.2, 6), layout="constrained")
-    z = in_unit(deviation, "nm")
-    image = ax.imshow(z, origin="lower", cmap="RdBu_r", extent=(in_unit(x[0], "mm"), in_unit(x[-1], "mm"),
-                                                               in_unit(y[0], "mm"), in_unit(y[-1], "mm")),
-                      vmin=-np.nanmax(np.abs(z)), vmax=np.nanmax(np.abs(z)), interpolation="antialiased")
-    fig.colorbar(image, ax=ax, label="surface − design (nm), piston and tilt removed")
-    ax.set(xlabel="x (mm)", ylabel="y (mm)", title=title, aspect="equal")
+    image = _form_image(ax, x, y, deviation, float(np.nanmax(np.abs(in_unit(deviation, "nm")))), title)
+    fig.colorbar(image, ax=ax, label="surface − design (nm), aligned")
     return fig
 
 
@@ -359,10 +364,7 @@ def form_comparison(maps: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]], 
     axes = fig.subplot_mosaic([[*maps], ["zernike"] * len(maps)], height_ratios=[2.2, 1])
     limit = max(float(np.nanmax(np.abs(in_unit(z, "nm")))) for _, _, z in maps.values())
     for name, (x, y, z) in maps.items():
-        image = axes[name].imshow(in_unit(z, "nm"), origin="lower", cmap="RdBu_r", vmin=-limit, vmax=limit,
-                                  extent=(in_unit(x[0], "mm"), in_unit(x[-1], "mm"), in_unit(y[0], "mm"), in_unit(y[-1], "mm")),
-                                  interpolation="antialiased")
-        axes[name].set(title=name, xlabel="x (mm)", ylabel="y (mm)", aspect="equal")
+        image = _form_image(axes[name], x, y, z, limit, name)
     fig.colorbar(image, ax=[axes[name] for name in maps], shrink=0.9, label="surface − design (nm), one scale")
     js = sorted(set().union(*zernikes.values()))
     width = 0.8 / len(zernikes)

@@ -150,7 +150,7 @@ def lens_form(case: Case, trajectory: Trajectory) -> LensForm:
     cuts["all"] = (LensTurning(**base, **setting), combined(following or ideal, spindle))
     xs = grid(-part.aperture, part.aperture, part.form_grid)
     x, y = np.meshgrid(xs, xs)
-    remove = ("piston", "tilt", "power") if part.remove_power else ("piston", "tilt")
+    remove = part.alignment
 
     def read(name):
         lens, normal = cuts[name]
@@ -202,7 +202,7 @@ def raster_form(case: Case, trajectory: Trajectory, patch: Heightmap | None = No
     command = design.sag(x, y)
     following = line_following(command, float(xs[1] - xs[0]), speed, part.servo_bandwidth_Hz, part.servo_damping,
                                forward) - command
-    remove = ("piston", "tilt", "power") if part.remove_power else ("piston", "tilt")
+    remove = part.alignment
     results = {"ideal": form_error(x, y, np.zeros_like(x), part.aperture, remove, part.zernike_terms,
                                    part.wavelength, robust=False),
                "Z servo": form_error(x, y, following, part.aperture, remove, part.zernike_terms, part.wavelength,
