@@ -322,3 +322,52 @@ def test_a_raster_part_too_steep_for_the_arc_or_a_run_too_short_for_its_motion_e
     short = runner.invoke(main, ["run", "lens", "--no-rrd", "--set", "simulation.duration_s=0.01", "--out", str(tmp_path / "b")])
     assert short.exit_code == 2 and "simulation.duration_s = 0.01" in short.output and ">= 0.04 s" in short.output
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_the_lens_form_does_not_hang_on_its_grid_tables_or_angle_samples(monkeypatch):
+    """Moving each numerical setting of the lens reading: the form grid 20 → 40 µm, the
+    tool-path table 20 001 → 40 001 samples, the synchronous table 360 → 720 angles. The
+    form RMS of every source (the numerical ideal apart) moves by < 1e-4 of itself and the
+    PV by < 1e-3 (measured: 6e-6 and 1e-4); a slow tool servo simulated at 1440 samples a
+    turn instead of 720 follows trefoil with the same error to 1e-3 (measured 2.3e-4)."""
+    import surface.lens
+    import twin.studies.lens_form as lens_form_module
+    from surface.forms import ZernikeFreeform
+    from surface.lens import SlowToolServo, servo_offset
+    from twin.engines.mujoco_twin import simulate
+    from twin.model.case import load_case
+
+    case = load_case("lens", {"part": {"form_grid_um": 40.0}})
+    trajectory = simulate(case)
+
+    def reading():
+        s = lens_form_module.lens_form(case, trajectory).summary()
+        return s["sources_form_RMS_nm"], s["form"]["PV_nm"]
+
+    sources, pv = reading()
+    assert reading() == (sources, pv)  # read again: the same bits (threads or not)
+    variants = []
+    coarse = load_case("lens", {"part": {"form_grid_um": 20.0}})
+    s = lens_form_module.lens_form(coarse, trajectory).summary()
+    variants.append((s["sources_form_RMS_nm"], s["form"]["PV_nm"]))
+    monkeypatch.setattr(surface.lens, "TABLE_POINTS", 40001)
+    variants.append(reading())
+    monkeypatch.setattr(surface.lens, "TABLE_POINTS", 20001)
+    monkeypatch.setattr(lens_form_module, "ANGLE_SAMPLES", 720)
+    variants.append(reading())
+    for other, other_pv in variants:
+        for name in ("tool setting", "synchronous error motion", "all"):
+            assert other[name] == pytest.approx(sources[name], rel=1e-4), name
+        assert other_pv == pytest.approx(pv, rel=1e-3)
+    base = EvenAsphere(aperture=3e-3)
+    trefoil = ZernikeFreeform(base, {9: 200e-9})
+    lens = LensTurning(base, 0.5e-3, 5e-6)
+    phi = np.linspace(0, 2 * math.pi, 2048, endpoint=False)
+    x, y = 2e-3 * np.cos(phi), 2e-3 * np.sin(phi)
+    ratios = []
+    for samples in (720, 1440):
+        servo = SlowToolServo(trefoil.departure, trefoil.orders, 1000 / 60, 200.0, 0.7, samples_per_rev=samples)
+        cut = lens.heights(x, y, servo_offset(lens, servo), height_range=0.5e-6)
+        design = trefoil.sag(x, y)
+        ratios.append(np.fft.fft(cut - design)[3] / np.fft.fft(design)[3])
+    assert abs(ratios[1] - ratios[0]) < 1e-3 * abs(ratios[0])
